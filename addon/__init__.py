@@ -1,0 +1,1 @@
+"""Footfall’s engine and its Blender adapters."""
