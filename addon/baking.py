@@ -1,0 +1,230 @@
+"""The bake, Blender side: validate, sample, trace, solve (in the core), write, report.
+
+Nothing in the file changes until everything is computed; the keys go into a new action
+``<source>.footfall`` (replacing an earlier bake), the source action is kept untouched.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from . import compat, keys, rig as rig_module, sampling, step_storage, tracing
+from .core import quality, rotations
+from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
+from .core.solve import ClipSolution, solve_clip
+from .core.steps import StepsByFoot, validate
+
+OUTPUT_SUFFIX = ".footfall"
+SUPPORTED_ROTATION_MODES = {'QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX'}
+
+
+@dataclass(frozen=True)
+class BakeRequest:
+    """What to bake; None means "from the scene and the armature's settings"."""
+
+    frame_start: int | None = None
+    frame_end: int | None = None
+    terrain: str | None = None
+    steps: StepsByFoot | None = None
+
+
+@dataclass(frozen=True)
+class BakeOutcome:
+    action: bpy.types.Action
+    report: dict
+
+    def summary(self) -> str:
+        legs = self.report["legs"]
+        first, last = self.report["frames"]
+        worst = max((leg["plant_error_mm"]["max"] or 0.0) for leg in legs.values())
+        unreachable = sum(leg["unreachable_frames"] for leg in legs.values())
+        return (
+            f"Baked '{self.action.name}': frames {first}-{last}, {len(legs)} legs, "
+            f"planted error max {worst:.1f} mm, {unreachable} unreachable frames, "
+            f"pelvis drop max {self.report['pelvis']['drop_max_m'] * 100:.1f} cm"
+        )
+
+
+def source_action(obj: bpy.types.Object) -> bpy.types.Action:
+    """The animator's action: the assigned one, or the one a Footfall output was baked from."""
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None:
+        raise FootfallError(f"Armature '{obj.name}' has no action to bake: animate it first")
+    return action.footfall.source or action
+
+
+def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
+    """The legs set in the armature's Footfall settings, or found from the bone names."""
+    stored = obj.footfall.legs
+    if not stored:
+        return rig_module.find_legs(obj.data)
+    return [
+        rig_module.LegBones(
+            rig_module.side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
+        )
+        for index, leg in enumerate(stored)
+    ]
+
+
+def _frames(scene, action, request: BakeRequest) -> np.ndarray:
+    start = scene.frame_start if request.frame_start is None else request.frame_start
+    end = scene.frame_end if request.frame_end is None else request.frame_end
+    if end < start:
+        raise FrameRangeError(f"Frame range {start}-{end} is reversed: the end comes before the start")
+    first, last = (int(round(f)) for f in action.frame_range)
+    if start < first or end > last:
+        raise FrameRangeError(
+            f"Frames {start}-{end} are outside action '{action.name}' (keyed {first}-{last}): "
+            "bake a range the action covers"
+        )
+    return np.arange(start, end + 1)
+
+
+def _terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
+    if request.terrain is not None:
+        collection = bpy.data.collections.get(request.terrain)
+        if collection is None:
+            raise TerrainError(f"No collection named '{request.terrain}' to use as terrain")
+        return collection
+    if obj.footfall.terrain is None:
+        raise TerrainError(
+            f"No terrain set for '{obj.name}': pick the collection of ground meshes in the "
+            "Footfall panel"
+        )
+    return obj.footfall.terrain
+
+
+def _steps(action, request: BakeRequest, legs, frames) -> StepsByFoot:
+    steps = request.steps if request.steps is not None else step_storage.read_steps(action)
+    if not any(steps.values()):
+        raise StepsError(
+            f"Action '{action.name}' has no steps: mark when each foot plants and lifts, or "
+            "import a steps JSON file"
+        )
+    feet = {leg.foot for leg in legs}
+    unknown = sorted(set(steps) - feet)
+    if unknown:
+        raise StepsError(
+            f"Steps name {', '.join(unknown)}, which are not feet of this armature's legs "
+            f"({', '.join(sorted(feet))})"
+        )
+    validate(steps, (int(frames[0]), int(frames[-1])) if request.steps is None else None)
+    return steps
+
+
+def _check_rotation_modes(obj, names) -> None:
+    for name in names:
+        mode = obj.pose.bones[name].rotation_mode
+        if mode not in SUPPORTED_ROTATION_MODES:
+            raise RigError(
+                f"Bone '{name}' uses rotation mode {mode}: set it to Quaternion or an Euler order"
+            )
+
+
+def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
+    """Key values for a solved rotation, continuous with the animator's channel."""
+    quaternion = solution.rotations[name]
+    reference = channels.rotation[name]
+    mode = obj.pose.bones[name].rotation_mode
+    if mode == 'QUATERNION':
+        flip = np.einsum("ij,ij->i", quaternion, reference) < 0
+        return np.where(flip[:, None], -quaternion, quaternion), "rotation_quaternion"
+    euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
+    return rotations.euler_make_compatible(euler, reference), "rotation_euler"
+
+
+def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.types.Action:
+    """Copy the source into the output action and key the solved channels into it."""
+    output = source.copy()
+    try:
+        output.use_fake_user = False
+        output.footfall.source = source
+        step_storage.write_steps(output, steps)
+        output_slot = compat.matching_slot(output, slot)
+        frames = solution.frames
+        for name in solution.rotations:
+            values, path = _rotation_values(solution, channels, obj, name)
+            for index in range(values.shape[1]):
+                keys.write_channel(
+                    output, output_slot, f'pose.bones["{name}"].{path}', index, name, frames,
+                    values[:, index],
+                )
+        location = channels.location[rig.pelvis] + solution.pelvis_location_delta
+        for index in range(3):
+            keys.write_channel(
+                output, output_slot, f'pose.bones["{rig.pelvis}"].location', index, rig.pelvis,
+                frames, location[:, index],
+            )
+    except Exception:
+        bpy.data.actions.remove(output)
+        raise
+    return output
+
+
+def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeOutcome:
+    """Bake ``obj`` onto its terrain. Raises FootfallError, with the file unchanged."""
+    timings = {}
+    clock = time.perf_counter()
+    if obj is None:
+        raise FootfallError("No active object: select the armature to bake")
+    if obj.type != 'ARMATURE':
+        raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
+    source = source_action(obj)
+    frames = _frames(scene, source, request)
+    collection = _terrain_collection(obj, request)
+    legs = leg_bones(obj)
+    steps = _steps(source, request, legs, frames)
+    settings = obj.footfall.bake_settings()
+    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    keyed = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)] + [rig.pelvis]
+    _check_rotation_modes(obj, keyed)
+
+    animation = obj.animation_data
+    assigned, slot = animation.action, compat.assigned_slot(obj)
+    source_slot = compat.matching_slot(source, slot) if slot is not None else None
+    compat.assign_action(obj, source, source_slot)
+    try:
+        samples, channels = sampling.sample_pose(
+            scene, obj, rig_module.bones_to_sample(rig), keyed, frames
+        )
+        timings["sample_fk"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
+        timings["build_bvh"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        solution = solve_clip(samples, rig, steps, terrain, settings)
+        report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
+        timings["trace_solve_blend"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        output = _write_output(obj, source, source_slot, solution, channels, rig, steps)
+    except Exception:
+        compat.assign_action(obj, assigned, slot)
+        raise
+    timings["write_keys"] = time.perf_counter() - clock
+
+    name = source.name + OUTPUT_SUFFIX
+    previous = bpy.data.actions.get(name)
+    if previous is not None and previous != source:
+        previous.user_remap(output)
+        bpy.data.actions.remove(previous)
+    output.name = name
+    source.use_fake_user = True
+    compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
+    scene.frame_set(scene.frame_current)
+
+    report.update(
+        armature=obj.name,
+        source_action=source.name,
+        action=output.name,
+        terrain=collection.name,
+        terrain_triangles=terrain.triangle_count,
+        fps=samples.fps,
+        pelvis_bone=rig.pelvis,
+        timings_s={k: round(v, 4) for k, v in timings.items()},
+        blender=bpy.app.version_string,
+    )
+    return BakeOutcome(output, report)

@@ -1,0 +1,71 @@
+"""The body over the terrain (method part 0) and the pelvis lowered where a leg cannot reach
+(part 2), over the whole clip at once.
+
+An offline bake sees the future: smoothing is symmetric in time, so the body starts to rise
+before a step up and to lower before a step down, where a runtime spring would lag behind.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _window(radius: int) -> np.ndarray:
+    """A smooth, normalised kernel of ``2 * radius + 1`` taps (a Hann window)."""
+    taps = np.hanning(2 * radius + 3)[1:-1]
+    return taps / taps.sum()
+
+
+def _filter(values: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Convolve along frames with the clip's ends held (no pull towards zero at the ends)."""
+    radius = len(kernel) // 2
+    padded = np.pad(values, radius, mode="edge")
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def smooth(values: np.ndarray, radius_frames: float) -> np.ndarray:
+    """Smooth a per-frame curve, shape ``(N,)``, over ``radius_frames`` either side."""
+    radius = int(round(radius_frames))
+    if radius < 1 or len(values) < 2:
+        return values.copy()
+    return _filter(values, _window(radius))
+
+
+def required_drop(hip: np.ndarray, target: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far the hip must move down for the leg to reach its target.
+
+    Parameters
+    ----------
+    hip, target : array, shape (N, 3)
+    reach : float
+        Longest allowed hip-to-ankle distance.
+
+    Returns
+    -------
+    drop : array, shape (N,)
+        Non-negative vertical drop; where no drop can help (the target is further away
+        horizontally than the reach) the drop that brings the hip level with it.
+    reachable : array, shape (N,), bool
+    """
+    offset = hip - target
+    horizontal_sq = np.sum(offset[:, :2] ** 2, axis=1)
+    reachable = horizontal_sq <= reach * reach
+    vertical_room = np.sqrt(np.clip(reach * reach - horizontal_sq, 0.0, None))
+    drop = np.where(reachable, offset[:, 2] - vertical_room, offset[:, 2])
+    return np.clip(drop, 0.0, None), reachable
+
+
+def drop_envelope(required: np.ndarray, radius_frames: float) -> np.ndarray:
+    """A smooth curve that is never below ``required`` and close above it.
+
+    A running maximum over ``radius`` frames either side, then a kernel of the same radius:
+    every sample the kernel averages is at least ``required`` at the centre frame, so the
+    result is too — the pelvis goes exactly as low as needed and no lower than the running
+    maximum, and it starts to go down ahead of the frame that needs it.
+    """
+    radius = int(round(radius_frames))
+    if radius < 1 or len(required) < 2:
+        return required.copy()
+    padded = np.pad(required, radius, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * radius + 1)
+    return _filter(windows.max(axis=1), _window(radius))

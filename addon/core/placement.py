@@ -1,0 +1,195 @@
+"""Where each foot must be: traces under planted feet and the per-frame foot targets.
+
+Method parts 1 and 2. One anchor per plant (Kovar et al.'s footskate cleanup): the foot is
+traced once per step, placed so its sole meets the terrain and tilted to the surface normal,
+and held there for every planted frame, which removes sliding. Around each plant the
+correction eases in and out, so that the foot joins its own animated path without a jump.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from . import rotations
+from .steps import Step
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class TraceHits:
+    """Results of vertical traces, one per query point.
+
+    hit : array, shape (N,), bool
+    location : array, shape (N, 3); undefined where not hit
+    normal : array, shape (N, 3), unit, pointing up; undefined where not hit
+    """
+
+    hit: np.ndarray
+    location: np.ndarray
+    normal: np.ndarray
+
+
+class Terrain(Protocol):
+    """The level geometry, as method part 1's ``trace(from, to, geometry)``."""
+
+    def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
+        """First hit going down from ``points + above * UP`` to ``points - below * UP``."""
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """A plant placed on the terrain.
+
+    ``rotation`` turns the foot (about its ankle) from its reference FK orientation to the
+    anchor's; ``ankle`` is where the ankle stays for the whole plant; ``lift`` is the
+    vertical offset from the FK ankle at the reference frame.
+    """
+
+    step: Step
+    reference: int  # index into the clip's frames
+    ankle: np.ndarray  # (3,)
+    rotation: np.ndarray  # (3, 3)
+    lift: float
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """C1 ease from 0 to 1 on [0, 1], clamped outside."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def limited_tilt(normal: np.ndarray, tilt_limit: float) -> np.ndarray:
+    """Rotation ``(3, 3)`` taking UP towards ``normal``, by at most ``tilt_limit`` radians."""
+    axis = np.cross(UP, normal)
+    angle = np.arctan2(np.linalg.norm(axis), np.dot(UP, normal))
+    return rotations.axis_angle_matrix(axis, min(angle, tilt_limit))
+
+
+def place_plant(
+    step: Step,
+    reference: int,
+    ankle: np.ndarray,
+    sole: np.ndarray,
+    terrain: Terrain,
+    trace_origin_lift: float,
+    settings,
+) -> Anchor | None:
+    """Place one plant on the terrain, or None where nothing is under the foot.
+
+    Parameters
+    ----------
+    ankle : array, shape (3,)
+        FK ankle at the reference frame (world).
+    sole : array, shape (P, 3)
+        FK sole points (heel, ball, toe tip) at the reference frame (world).
+    trace_origin_lift : float
+        How far the terrain is already known to be above the animation's floor here: traces
+        start ``settings.trace_above`` above that, so a climbing character keeps finding the
+        steps under it without tracing from the sky (and hitting overhangs).
+    """
+    above = trace_origin_lift + settings.trace_above
+    below = settings.trace_below - trace_origin_lift
+    centre = terrain.cast_down(sole.mean(axis=0)[None], above, below)
+    if not centre.hit[0]:
+        return None
+    tilt = limited_tilt(centre.normal[0], settings.tilt_limit)
+    tilted = ankle + (sole - ankle) @ tilt.T
+    hits = terrain.cast_down(tilted, above, below)
+    if not hits.hit.any():
+        return None
+    # Lowest point touching, none inside: on a step edge the part over the lower tread hangs.
+    lift = float(np.max(hits.location[hits.hit, 2] - tilted[hits.hit, 2]))
+    return Anchor(step, reference, ankle + lift * UP, tilt, lift)
+
+
+@dataclass(frozen=True)
+class FootTargets:
+    """Per-frame targets of one foot, all shape ``(N, ...)``.
+
+    offset : vertical offset of the foot's path from its FK path (the terrain under it)
+    correction : (N, 3) extra translation of the ankle (sliding removed, eased)
+    rotation : (N, 3, 3) world rotation applied to the FK foot about its ankle
+    lock : (N,) 1 while planted on an anchor, easing to 0 away from it
+    weight : (N,) IK weight; 0 where the foot has no terrain under it
+    """
+
+    offset: np.ndarray
+    correction: np.ndarray
+    rotation: np.ndarray
+    lock: np.ndarray
+    weight: np.ndarray
+
+
+def _interpolate_offsets(frames: np.ndarray, anchors: list[Anchor]) -> np.ndarray:
+    """Offset held through each plant and eased (C1) across each swing."""
+    if not anchors:
+        return np.zeros(frames.shape)
+    offset = np.full(frames.shape, anchors[0].lift)
+    for before, after in zip(anchors, anchors[1:]):
+        start, end = before.step.lift - 1, after.step.plant
+        span = frames[(frames > start) & (frames < end)]
+        t = smoothstep((span - start) / (end - start))
+        offset[(frames > start) & (frames < end)] = before.lift + t * (after.lift - before.lift)
+        offset[frames >= end] = after.lift
+    return offset
+
+
+def _ease_around(frames: np.ndarray, step: Step, blend_frames: float) -> np.ndarray:
+    """1 on the step's planted frames, easing to 0 over ``blend_frames`` on either side."""
+    before = step.plant - frames
+    after = frames - (step.lift - 1)
+    distance = np.maximum(np.maximum(before, after), 0)
+    return smoothstep(1.0 - distance / (blend_frames + 1.0))
+
+
+def foot_targets(
+    frames: np.ndarray,
+    fk_ankle: np.ndarray,
+    fk_foot_rotation: np.ndarray,
+    anchors: list[Anchor],
+    unsupported: list[Step],
+    blend_frames: float,
+) -> FootTargets:
+    """Targets of one foot over the clip from its anchors.
+
+    Parameters
+    ----------
+    frames : array, shape (N,)
+    fk_ankle : array, shape (N, 3)
+    fk_foot_rotation : array, shape (N, 3, 3)
+        World orientation of the FK foot bone (may include the armature's scale).
+    anchors : placed plants, in time order
+    unsupported : plants with no terrain under them: the foot keeps its FK pose there
+    """
+    count = len(frames)
+    offset = _interpolate_offsets(frames, anchors)
+    correction = np.zeros((count, 3))
+    quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
+    lock = np.zeros(count)
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
+    for anchor in anchors:
+        ease = _ease_around(frames, anchor.step, blend_frames)
+        planted = (frames >= anchor.step.plant) & (frames < anchor.step.lift)
+        # The anchor's pose relative to the FK foot on each planted frame; outside the plant,
+        # the relation at the nearest planted frame, scaled down by the ease.
+        nearest = np.clip(
+            np.clip(frames, anchor.step.plant, anchor.step.lift - 1) - frames[0], 0, count - 1
+        )
+        anchor_rotation = anchor.rotation @ fk_foot_rotation[anchor.reference]
+        relative = anchor_rotation @ np.linalg.inv(fk_foot_rotation[nearest])
+        relative_q = rotations.quat_from_matrix(relative)
+        slide = anchor.ankle - (fk_ankle[nearest] + anchor.lift * UP)
+        influence = np.where(planted, 1.0, ease)
+        active = influence > 0
+        correction[active] += influence[active, None] * slide[active]
+        eased_q = rotations.quat_slerp(identity, relative_q[active], influence[active])
+        quaternion[active] = rotations.quat_multiply(eased_q, quaternion[active])
+        lock = np.maximum(lock, influence)
+    weight = np.ones(count)
+    for step in unsupported:
+        weight = np.minimum(weight, 1.0 - _ease_around(frames, step, blend_frames))
+    return FootTargets(offset, correction, rotations.matrix_from_quat(quaternion), lock, weight)

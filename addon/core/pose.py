@@ -1,0 +1,72 @@
+"""Bone matrices over frames: world space, and back to the local channels Blender keys.
+
+Blender composes a pose bone as
+``pose = parent_pose @ (parent_rest^-1 @ rest) @ basis`` (armature space, ``rest`` being
+``Bone.matrix_local``); the root of a chain has ``pose = rest @ basis``. Keys store ``basis``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def orthonormalize(matrices: np.ndarray) -> np.ndarray:
+    """The nearest rotation to each matrix (polar decomposition), shape ``(..., 3, 3)``.
+
+    Pose matrices carry the armature's scale; rotations for keys and slerp must not.
+    A mirrored basis (determinant < 0) keeps its mirror, as Blender's own decomposition does.
+    """
+    u, _, vt = np.linalg.svd(matrices)
+    return u @ vt
+
+
+def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """World matrices ``(N, 4, 4)`` from object matrices and armature-space pose matrices."""
+    return object_matrix @ pose
+
+
+def rest_relative(rest: np.ndarray, parent_rest: np.ndarray | None) -> np.ndarray:
+    """``parent_rest^-1 @ rest``, the bone's rest transform in its parent's space, ``(4, 4)``."""
+    if parent_rest is None:
+        return rest
+    return np.linalg.inv(parent_rest) @ rest
+
+
+def local_rotation(
+    pose_rotation: np.ndarray,
+    parent_pose_rotation: np.ndarray | None,
+    rest: np.ndarray,
+    parent_rest: np.ndarray | None,
+) -> np.ndarray:
+    """Basis rotations ``(N, 3, 3)`` that give the armature-space rotations ``pose_rotation``.
+
+    Parameters
+    ----------
+    pose_rotation : array, shape (N, 3, 3)
+        Wanted armature-space orientation of the bone (may include scale).
+    parent_pose_rotation : array, shape (N, 3, 3), or None for a root bone
+    rest, parent_rest : array, shape (4, 4)
+        ``Bone.matrix_local`` of the bone and of its parent.
+    """
+    relative = rest_relative(rest, parent_rest)[:3, :3]
+    if parent_pose_rotation is None:
+        basis = np.linalg.inv(relative) @ pose_rotation
+    else:
+        basis = np.linalg.inv(parent_pose_rotation @ relative) @ pose_rotation
+    return orthonormalize(basis)
+
+
+def local_translation_delta(
+    armature_delta: np.ndarray,
+    parent_pose_rotation: np.ndarray | None,
+    rest: np.ndarray,
+    parent_rest: np.ndarray | None,
+) -> np.ndarray:
+    """Change of a bone's location channels ``(N, 3)`` that moves its head by ``armature_delta``.
+
+    Valid for bones with local location (Blender's default), where the location channels are
+    expressed in the bone's rest frame.
+    """
+    relative = rest_relative(rest, parent_rest)[:3, :3]
+    frame = relative if parent_pose_rotation is None else parent_pose_rotation @ relative
+    return np.linalg.solve(frame, armature_delta[..., None])[..., 0]

@@ -1,0 +1,93 @@
+"""Measuring a bake the way the method's "done" list does: planted error, sliding, knees,
+pelvis. The same numbers go into the bake report and into the tests' expectations."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .placement import Terrain
+from .solve import ClipSolution, LegResult
+
+
+def sole_clearance(
+    sole: np.ndarray, terrain: Terrain, above: float, below: float, trace_from: np.ndarray | None = None
+) -> np.ndarray:
+    """Height of each sole's closest point above the terrain under it, shape (N,).
+
+    Negative: sunk in. NaN where nothing is under any sole point. ``trace_from`` (N, P, 3)
+    sets where the traces start (``above`` over it), when the sole itself may be far from the
+    ground (the FK sole on stairs).
+    """
+    count, points, _ = sole.shape
+    origin = (sole if trace_from is None else trace_from).reshape(-1, 3)
+    lifted = np.maximum(origin[:, 2] - sole.reshape(-1, 3)[:, 2], 0.0)
+    query = sole.reshape(-1, 3) + lifted[:, None] * np.array([0.0, 0.0, 1.0])
+    hits = terrain.cast_down(query, above, below + lifted.max(initial=0.0))
+    height = np.where(hits.hit, sole.reshape(-1, 3)[:, 2] - hits.location[:, 2], np.inf)
+    clearance = height.reshape(count, points).min(axis=1)
+    return np.where(np.isfinite(clearance), clearance, np.nan)
+
+
+def planted_slide(sole: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """Horizontal motion of the sole between consecutive planted frames, shape (N-1,)."""
+    motion = np.linalg.norm(np.diff(sole[:, :, :2], axis=0), axis=2).max(axis=1)
+    return np.where(planted[1:] & planted[:-1], motion, 0.0)
+
+
+def knee_bend(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, hinge: np.ndarray) -> np.ndarray:
+    """Signed knee bend about the hinge axis, radians, shape (N,); negative bends backwards."""
+    thigh = knee - hip
+    shin = ankle - knee
+    sine = np.einsum("ij,ij->i", np.cross(thigh, shin), hinge)
+    cosine = np.einsum("ij,ij->i", thigh, shin)
+    return np.arctan2(sine, cosine)
+
+
+def _stats_mm(values: np.ndarray) -> dict:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {"mean": None, "max": None}
+    return {"mean": round(float(values.mean()) * 1000, 3), "max": round(float(values.max()) * 1000, 3)}
+
+
+def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> dict:
+    planted = leg.planted
+    fk_clearance = sole_clearance(
+        leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted]
+    )
+    clearance = sole_clearance(leg.sole[planted], terrain, above, below)
+    bend = knee_bend(leg.hip, leg.knee, leg.ankle, leg.hinge)
+    fk_bend = knee_bend(leg.fk_hip, leg.fk_knee, leg.fk_ankle, leg.hinge)
+    active = leg.weight > 0
+    return {
+        "planted_frames": int(planted.sum()),
+        "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
+        "plant_error_mm": _stats_mm(np.abs(clearance)),
+        "fk_plant_error_mm": _stats_mm(np.abs(fk_clearance)),
+        "slide_mm_per_frame_max": _stats_mm(planted_slide(leg.sole, planted))["max"] or 0.0,
+        "unreachable_frames": int(np.sum(active & ~leg.reached)),
+        "knee_bend_deg": {
+            "min": round(float(np.degrees(bend.min())), 2),
+            "max": round(float(np.degrees(bend.max())), 2),
+        },
+        "knee_change_deg_per_frame_max": round(float(np.degrees(np.abs(np.diff(bend)).max(initial=0))), 2),
+        "fk_knee_change_deg_per_frame_max": round(
+            float(np.degrees(np.abs(np.diff(fk_bend)).max(initial=0))), 2
+        ),
+    }
+
+
+def clip_report(solution: ClipSolution, terrain: Terrain, above: float, below: float) -> dict:
+    """The measured quality of a solved clip, as plain JSON-ready data."""
+    return {
+        "frames": [int(solution.frames[0]), int(solution.frames[-1])],
+        "legs": {
+            foot: leg_report(leg, terrain, above, below) for foot, leg in solution.legs.items()
+        },
+        "pelvis": {
+            "drop_max_m": round(float(solution.pelvis_drop.max()), 4),
+            "drop_mean_m": round(float(solution.pelvis_drop.mean()), 4),
+            "body_offset_min_m": round(float(solution.body_offset.min()), 4),
+            "body_offset_max_m": round(float(solution.body_offset.max()), 4),
+        },
+    }

@@ -1,0 +1,388 @@
+"""The bake, as the method reads: carry the body, place the feet, lower the pelvis, solve the
+legs, blend IK with FK — over all frames at once, on plain arrays.
+
+The Blender side samples the FK pose into :class:`PoseSamples`, describes the rig with
+:class:`RigRest`, passes a :class:`~.placement.Terrain` and gets back a
+:class:`ClipSolution`: the local channels to key and what they do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import ccd, pelvis, placement, pose, rotations
+from .errors import StepsError
+from .placement import UP
+from .steps import Step, StepsByFoot, planted_mask
+
+
+@dataclass(frozen=True)
+class BakeSettings:
+    """How the bake adapts the animation. Times in seconds, lengths in metres, angles in
+    radians."""
+
+    tilt_limit: float = np.radians(30.0)
+    blend_time: float = 0.12
+    body_smoothing: float = 0.25
+    pelvis_smoothing: float = 0.15
+    max_extension: float = 0.98
+    trace_above: float = 0.6
+    trace_below: float = 1.0
+    ccd: ccd.CCDSettings = field(default_factory=ccd.CCDSettings)
+
+
+@dataclass(frozen=True)
+class SolePoint:
+    """A point of the sole, fixed in a bone's rest frame (homogeneous ``local``, shape (4,))."""
+
+    bone: str
+    local: np.ndarray
+
+
+@dataclass(frozen=True)
+class LegRig:
+    """One leg: the bone chain and its sole. ``foot`` names the leg in step annotations."""
+
+    thigh: str
+    shin: str
+    foot: str
+    toe: str | None
+    sole: tuple[SolePoint, ...]
+
+    @property
+    def bones(self) -> tuple[str, ...]:
+        return tuple(b for b in (self.thigh, self.shin, self.foot, self.toe) if b)
+
+
+@dataclass(frozen=True)
+class RigRest:
+    """What the bake needs of the armature at rest.
+
+    rest : bone name -> ``Bone.matrix_local``, shape (4, 4), for the pelvis, its parent and
+        every leg bone
+    parent : bone name -> parent bone name or None
+    pelvis : the bone whose location carries the body (an ancestor of every thigh)
+    """
+
+    pelvis: str
+    legs: tuple[LegRig, ...]
+    rest: dict[str, np.ndarray]
+    parent: dict[str, str | None]
+
+
+@dataclass(frozen=True)
+class PoseSamples:
+    """The FK animation, sampled.
+
+    frames : array, shape (N,), consecutive integer frames
+    object_matrix : array, shape (N, 4, 4), the armature object's world matrix
+    pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
+    """
+
+    frames: np.ndarray
+    fps: float
+    object_matrix: np.ndarray
+    pose: dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class LegResult:
+    """What the bake did to one leg; positions in world space, shape (N, ...)."""
+
+    planted: np.ndarray  # (N,) planted on terrain (annotated and traced)
+    unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
+    target: np.ndarray  # (N, 3) IK ankle target
+    hip: np.ndarray  # (N, 3) final hip joint
+    knee: np.ndarray  # (N, 3)
+    ankle: np.ndarray  # (N, 3)
+    sole: np.ndarray  # (N, P, 3) final sole points
+    fk_knee: np.ndarray  # (N, 3) FK joint positions, for comparisons
+    fk_hip: np.ndarray
+    fk_ankle: np.ndarray
+    fk_sole: np.ndarray  # (N, P, 3)
+    hinge: np.ndarray  # (N, 3) knee hinge axis (world)
+    weight: np.ndarray  # (N,) IK weight
+    reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
+
+
+@dataclass(frozen=True)
+class ClipSolution:
+    """Local channels to key, and what they do.
+
+    rotations : bone name -> basis quaternions, shape (N, 4), (w, x, y, z)
+    pelvis_location_delta : (N, 3) change of the pelvis bone's location channels
+    body_offset : (N,) world-vertical carry of the body over the terrain
+    pelvis_drop : (N,) how far the pelvis was lowered below the carried body for reach
+    """
+
+    frames: np.ndarray
+    rotations: dict[str, np.ndarray]
+    pelvis_location_delta: np.ndarray
+    body_offset: np.ndarray
+    pelvis_drop: np.ndarray
+    legs: dict[str, LegResult]
+
+
+def _translation(matrices: np.ndarray) -> np.ndarray:
+    return matrices[:, :3, 3]
+
+
+def _sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
+    """World sole points, shape (N, P, 3)."""
+    return np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+
+
+def _hinge_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir: np.ndarray) -> np.ndarray:
+    """The knee hinge axis in the thigh's frame, from the FK pose (where it bends most).
+
+    Fixed in the thigh, the axis keeps the animation's bend plane: the knee cannot flip.
+    """
+    bend_axis = np.cross(thigh_dir, shin_dir)
+    local = np.linalg.solve(thigh_rotation, bend_axis[..., None])[..., 0]
+    strength = np.linalg.norm(bend_axis, axis=1)
+    best = int(np.argmax(strength))
+    if strength[best] < 1e-6:
+        # A leg that never bends in the clip: Blender's convention, knees bend about bone X.
+        return np.array([1.0, 0.0, 0.0])
+    axis = local[best]
+    return axis / np.linalg.norm(axis)
+
+
+def _place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
+    """Anchors per foot, tracing the plants in time order.
+
+    The terrain found under one plant tells where to start tracing the next (see
+    :func:`placement.place_plant`).
+    """
+    first, last = int(frames[0]), int(frames[-1])
+    plants = sorted(
+        (step.plant, foot, step)
+        for foot, foot_steps in steps.items()
+        for step in foot_steps
+        if step.lift > first and step.plant <= last
+    )
+    anchors = {foot: [] for foot in steps}
+    unsupported = {foot: [] for foot in steps}
+    known_lift = 0.0
+    for _, foot, step in plants:
+        fk = legs_fk[foot]
+        reference = int(np.clip((step.plant + step.lift - 1) // 2, first, last)) - first
+        anchor = placement.place_plant(
+            step, reference, fk["ankle"][reference], fk["sole"][reference], terrain,
+            known_lift, settings,
+        )
+        if anchor is None:
+            unsupported[foot].append(step)
+        else:
+            anchors[foot].append(anchor)
+            known_lift = anchor.lift
+    return anchors, unsupported
+
+
+def _leg_fk(world, leg: LegRig):
+    thigh, shin, foot = world[leg.thigh], world[leg.shin], world[leg.foot]
+    return {
+        "hip": _translation(thigh),
+        "knee": _translation(shin),
+        "ankle": _translation(foot),
+        "foot_rotation": foot[:, :3, :3],
+        "sole": _sole_points(world, leg),
+    }
+
+
+def _compose(parent_pose: np.ndarray, relative: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    return parent_pose @ relative @ basis
+
+
+def solve_clip(
+    samples: PoseSamples,
+    rig: RigRest,
+    steps: StepsByFoot,
+    terrain: placement.Terrain,
+    settings: BakeSettings = BakeSettings(),
+) -> ClipSolution:
+    """Adapt the sampled FK animation to the terrain.
+
+    Raises
+    ------
+    StepsError
+        If a leg has no step inside the frames.
+    """
+    frames = samples.frames
+    count = len(frames)
+    world = {
+        name: pose.to_world(samples.object_matrix, matrices)
+        for name, matrices in samples.pose.items()
+    }
+    legs_fk = {leg.foot: _leg_fk(world, leg) for leg in rig.legs}
+    for leg in rig.legs:
+        foot_steps = steps.get(leg.foot, ())
+        if not any(s.lift > frames[0] and s.plant <= frames[-1] for s in foot_steps):
+            raise StepsError(
+                f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
+                "it plants and lifts"
+            )
+
+    # Part 2: one anchor per plant on the terrain; targets for every frame.
+    anchors, unsupported = _place_all_plants(frames, legs_fk, steps, terrain, settings)
+    blend_frames = settings.blend_time * samples.fps
+    targets = {
+        leg.foot: placement.foot_targets(
+            frames,
+            legs_fk[leg.foot]["ankle"],
+            legs_fk[leg.foot]["foot_rotation"],
+            anchors[leg.foot],
+            unsupported[leg.foot],
+            blend_frames,
+        )
+        for leg in rig.legs
+    }
+
+    # Part 0: the body follows the ground its feet stand on, smoothed with look-ahead.
+    mean_offset = np.mean([targets[leg.foot].offset for leg in rig.legs], axis=0)
+    body_offset = pelvis.smooth(mean_offset, settings.body_smoothing * samples.fps)
+
+    # Part 2: lower the pelvis just enough for every leg to reach (never further than the
+    # clip's own longest leg, so a leg the animation stretches is not stretched more).
+    ik_target = {}
+    required = np.zeros(count)
+    for leg in rig.legs:
+        fk, target = legs_fk[leg.foot], targets[leg.foot]
+        ik_target[leg.foot] = fk["ankle"] + target.offset[:, None] * UP + target.correction
+        length = np.median(
+            np.linalg.norm(fk["knee"] - fk["hip"], axis=1)
+            + np.linalg.norm(fk["ankle"] - fk["knee"], axis=1)
+        )
+        reach = max(
+            settings.max_extension * length,
+            float(np.max(np.linalg.norm(fk["ankle"] - fk["hip"], axis=1))),
+        )
+        carried_hip = fk["hip"] + body_offset[:, None] * UP
+        drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
+        required = np.maximum(required, np.where(target.weight > 0, drop, 0.0))
+    pelvis_drop = pelvis.drop_envelope(required, settings.pelvis_smoothing * samples.fps)
+    pelvis_offset = body_offset - pelvis_drop
+    lift = pelvis_offset[:, None] * UP
+
+    # Part 4: CCD per leg, from the FK pose carried with the pelvis.
+    object_rotation = samples.object_matrix[:, :3, :3]
+    to_armature = np.linalg.inv(object_rotation)
+    armature_lift = (to_armature @ lift[..., None])[..., 0]
+    final_pose = {}
+    solved_world = {}
+    results = {}
+    new_rotations = {}
+
+    def pose_rotation_of(name, world_rotation):
+        return to_armature @ world_rotation
+
+    def relative(name):
+        parent = rig.parent[name]
+        return pose.rest_relative(rig.rest[name], rig.rest[parent] if parent else None)
+
+    parent_of_thighs = {}
+    for leg in rig.legs:
+        fk = legs_fk[leg.foot]
+        thigh_rotation = world[leg.thigh][:, :3, :3]
+        hinge = _hinge_local(
+            pose.orthonormalize(thigh_rotation), fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"]
+        )
+        hinge_world = pose.orthonormalize(thigh_rotation) @ hinge
+        solution = ccd.solve_leg(
+            fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target[leg.foot],
+            hinge_world, settings.ccd,
+        )
+        target = targets[leg.foot]
+        ik_world_rotation = {
+            leg.thigh: solution.thigh_rotation @ thigh_rotation,
+            leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
+            leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
+        }
+        # Blend per joint in local space: slerp from FK to IK by the leg's weight (part 5).
+        parent_fk_rotation = None
+        parent_ik_rotation = None
+        parent_name = rig.parent[leg.thigh]
+        if parent_name is not None:
+            parent_fk_rotation = samples.pose[parent_name][:, :3, :3]
+            parent_ik_rotation = parent_fk_rotation
+        for name in (leg.thigh, leg.shin, leg.foot):
+            parent = rig.parent[name]
+            parent_rest = rig.rest[parent] if parent else None
+            fk_local = pose.local_rotation(
+                samples.pose[name][:, :3, :3], parent_fk_rotation, rig.rest[name], parent_rest
+            )
+            ik_pose_rotation = pose_rotation_of(name, ik_world_rotation[name])
+            ik_local = pose.local_rotation(
+                ik_pose_rotation, parent_ik_rotation, rig.rest[name], parent_rest
+            )
+            q_fk = rotations.quat_from_matrix(fk_local)
+            q_ik = rotations.quat_from_matrix(ik_local)
+            new_rotations[name] = rotations.quat_slerp(q_fk, q_ik, target.weight)
+            parent_fk_rotation = samples.pose[name][:, :3, :3]
+            parent_ik_rotation = ik_pose_rotation
+        parent_of_thighs[leg.foot] = parent_name
+        results[leg.foot] = (solution, hinge_world)
+
+    # What Blender will evaluate from the keys: compose the final chain exactly as it does.
+    for leg in rig.legs:
+        parent_name = rig.parent[leg.thigh]
+        if parent_name is None:
+            parent_pose = np.tile(np.eye(4), (count, 1, 1))
+        else:
+            parent_pose = samples.pose[parent_name].copy()
+            if parent_name == rig.pelvis or _is_descendant(rig, parent_name, rig.pelvis):
+                parent_pose[:, :3, 3] += armature_lift
+        for name in leg.bones:
+            fk_parent = samples.pose[rig.parent[name]] if rig.parent[name] else np.eye(4)
+            fk_basis = np.linalg.inv(fk_parent @ relative(name)) @ samples.pose[name]
+            basis = fk_basis.copy()
+            if name in new_rotations:
+                scale = np.linalg.norm(fk_basis[:, :3, :3], axis=1, keepdims=True)
+                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
+            final_pose[name] = _compose(parent_pose, relative(name), basis)
+            parent_pose = final_pose[name]
+        solved_world.update(
+            {name: pose.to_world(samples.object_matrix, final_pose[name]) for name in leg.bones}
+        )
+
+    for leg in rig.legs:
+        fk = legs_fk[leg.foot]
+        solution, hinge_world = results[leg.foot]
+        target = targets[leg.foot]
+        foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
+        results[leg.foot] = LegResult(
+            planted=planted_mask(foot_steps, frames),
+            unsupported=tuple(unsupported[leg.foot]),
+            target=ik_target[leg.foot],
+            hip=_translation(solved_world[leg.thigh]),
+            knee=_translation(solved_world[leg.shin]),
+            ankle=_translation(solved_world[leg.foot]),
+            sole=_sole_points(solved_world, leg),
+            fk_knee=fk["knee"],
+            fk_hip=fk["hip"],
+            fk_ankle=fk["ankle"],
+            fk_sole=fk["sole"],
+            hinge=hinge_world,
+            weight=target.weight,
+            reached=solution.reached,
+        )
+
+    pelvis_name = rig.pelvis
+    pelvis_parent = rig.parent[pelvis_name]
+    pelvis_delta = pose.local_translation_delta(
+        armature_lift,
+        samples.pose[pelvis_parent][:, :3, :3] if pelvis_parent else None,
+        rig.rest[pelvis_name],
+        rig.rest[pelvis_parent] if pelvis_parent else None,
+    )
+    return ClipSolution(frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, results)
+
+
+def _is_descendant(rig: RigRest, bone: str, ancestor: str) -> bool:
+    while bone is not None:
+        if bone == ancestor:
+            return True
+        bone = rig.parent.get(bone)
+    return False

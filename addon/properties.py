@@ -1,0 +1,143 @@
+"""Footfall's data in the .blend: settings per armature (``Object.footfall``) and step
+annotations per action (``Action.footfall``), so steps travel with the animation."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+from bpy.props import (
+    CollectionProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from .core import ccd
+from .core.solve import BakeSettings
+
+
+class FOOTFALL_PG_step(bpy.types.PropertyGroup):
+    """One planted interval of one foot: frames plant <= f < lift."""
+
+    foot: StringProperty(name="Foot", description="Foot bone this step belongs to")
+    plant: IntProperty(name="Plant", description="First frame the foot stands still on the ground")
+    lift: IntProperty(name="Lift", description="First frame after the foot leaves the ground")
+
+
+class FOOTFALL_PG_action(bpy.types.PropertyGroup):
+    steps: CollectionProperty(type=FOOTFALL_PG_step, name="Steps")
+    active_step: IntProperty(name="Active Step")
+    source: PointerProperty(
+        type=bpy.types.Action,
+        name="Source",
+        description="The action this one was baked from (set on Footfall's output actions)",
+    )
+
+
+class FOOTFALL_PG_leg(bpy.types.PropertyGroup):
+    thigh: StringProperty(name="Thigh")
+    shin: StringProperty(name="Shin")
+    foot: StringProperty(name="Foot")
+    toe: StringProperty(name="Toe", description="Optional")
+
+
+class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
+    terrain: PointerProperty(
+        type=bpy.types.Collection,
+        name="Terrain",
+        description="Collection of the ground meshes the feet are placed on",
+    )
+    legs: CollectionProperty(
+        type=FOOTFALL_PG_leg,
+        name="Legs",
+        description="Leg bones; found automatically from the bone names when empty",
+    )
+    sole_height: FloatProperty(
+        name="Sole Height",
+        description="Height of the ankle above the sole; 0 measures it from the rest pose",
+        default=0.0, min=0.0, soft_max=0.3, unit='LENGTH',
+    )
+    tilt_limit: FloatProperty(
+        name="Tilt Limit",
+        description="Largest angle a planted foot turns to follow the ground's slope",
+        default=BakeSettings.tilt_limit, min=0.0, max=math.radians(80), subtype='ANGLE',
+    )
+    blend_time: FloatProperty(
+        name="Blend Time",
+        description="Seconds over which a foot eases onto and off its planted spot",
+        default=BakeSettings.blend_time, min=0.0, soft_max=0.5, unit='TIME_ABSOLUTE',
+    )
+    body_smoothing: FloatProperty(
+        name="Body Smoothing",
+        description="Seconds over which the body's climb over the terrain is smoothed",
+        default=BakeSettings.body_smoothing, min=0.0, soft_max=1.0, unit='TIME_ABSOLUTE',
+    )
+    pelvis_smoothing: FloatProperty(
+        name="Pelvis Smoothing",
+        description="Seconds over which the pelvis lowers ahead of a reach it needs",
+        default=BakeSettings.pelvis_smoothing, min=0.0, soft_max=1.0, unit='TIME_ABSOLUTE',
+    )
+    max_extension: FloatProperty(
+        name="Max Extension",
+        description="Longest leg, as a fraction of thigh + shin, before the pelvis is lowered",
+        default=BakeSettings.max_extension, min=0.5, max=1.0, subtype='FACTOR',
+    )
+    trace_above: FloatProperty(
+        name="Trace Above",
+        description="How far above the foot the ground is looked for (the highest step up)",
+        default=BakeSettings.trace_above, min=0.01, soft_max=3.0, unit='LENGTH',
+    )
+    trace_below: FloatProperty(
+        name="Trace Below",
+        description="How far below the foot the ground is looked for (the deepest step down)",
+        default=BakeSettings.trace_below, min=0.01, soft_max=5.0, unit='LENGTH',
+    )
+    tolerance: FloatProperty(
+        name="Tolerance",
+        description="Distance from its target at which a leg counts as reached",
+        default=ccd.CCDSettings.tolerance, min=1e-6, soft_max=0.01, unit='LENGTH', precision=5,
+    )
+    max_iterations: IntProperty(
+        name="Iterations",
+        description="Most CCD sweeps per frame for targets that are out of reach",
+        default=ccd.CCDSettings.max_iterations, min=1, max=100,
+    )
+    last_report: StringProperty(
+        name="Last Report", description="Summary of the last bake of this armature"
+    )
+
+    def bake_settings(self) -> BakeSettings:
+        """These settings as the core's :class:`BakeSettings`."""
+        return BakeSettings(
+            tilt_limit=self.tilt_limit,
+            blend_time=self.blend_time,
+            body_smoothing=self.body_smoothing,
+            pelvis_smoothing=self.pelvis_smoothing,
+            max_extension=self.max_extension,
+            trace_above=self.trace_above,
+            trace_below=self.trace_below,
+            ccd=ccd.CCDSettings(tolerance=self.tolerance, max_iterations=self.max_iterations),
+        )
+
+
+classes = (
+    FOOTFALL_PG_step,
+    FOOTFALL_PG_action,
+    FOOTFALL_PG_leg,
+    FOOTFALL_PG_settings,
+)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    bpy.types.Object.footfall = PointerProperty(type=FOOTFALL_PG_settings)
+    bpy.types.Action.footfall = PointerProperty(type=FOOTFALL_PG_action)
+
+
+def unregister():
+    del bpy.types.Action.footfall
+    del bpy.types.Object.footfall
+    _unregister_classes()

@@ -1,0 +1,19 @@
+"""Operators and the command line: they validate input, call the engine, report."""
+
+import bpy
+
+from . import bake, cli, legs, steps
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(
+    bake.classes + legs.classes + steps.classes
+)
+
+
+def register():
+    _register_classes()
+    cli.register()
+
+
+def unregister():
+    cli.unregister()
+    _unregister_classes()

@@ -1,0 +1,127 @@
+"""Step annotation operators: import/export the steps JSON, add and remove steps."""
+
+import json
+import pathlib
+
+import bpy
+from bpy.props import IntProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from ..addon import baking, step_storage
+from ..addon.core import steps as core_steps
+from ..addon.core.errors import FootfallError
+
+
+def _active_action(context):
+    obj = context.active_object
+    if obj is None or obj.type != 'ARMATURE':
+        raise FootfallError("Select an armature first")
+    return baking.source_action(obj)
+
+
+class FOOTFALL_OT_import_steps(bpy.types.Operator, ImportHelper):
+    """Replace the active armature's step annotations with those of a footfall.steps JSON file"""
+
+    bl_idname = "footfall.import_steps"
+    bl_label = "Import Steps"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={'HIDDEN'})
+
+    def execute(self, context):
+        try:
+            action = _active_action(context)
+            path = pathlib.Path(bpy.path.abspath(self.filepath))
+            try:
+                text = path.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as error:
+                raise FootfallError(f"Cannot read steps file '{path}': {error}") from None
+            steps = core_steps.from_json_text(text, source=f"Steps file '{path.name}'")
+        except FootfallError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        step_storage.write_steps(action, steps)
+        count = sum(len(s) for s in steps.values())
+        self.report({'INFO'}, f"Imported {count} steps of {len(steps)} feet into '{action.name}'")
+        return {'FINISHED'}
+
+
+class FOOTFALL_OT_export_steps(bpy.types.Operator, ExportHelper):
+    """Write the active armature's step annotations to a footfall.steps JSON file"""
+
+    bl_idname = "footfall.export_steps"
+    bl_label = "Export Steps"
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={'HIDDEN'})
+
+    def execute(self, context):
+        try:
+            action = _active_action(context)
+            steps = step_storage.read_steps(action)
+            path = pathlib.Path(bpy.path.abspath(self.filepath))
+            try:
+                path.write_text(json.dumps(core_steps.to_json_dict(steps), indent=2) + "\n")
+            except OSError as error:
+                raise FootfallError(f"Cannot write steps file '{path}': {error}") from None
+        except FootfallError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Exported steps of '{action.name}' to {path}")
+        return {'FINISHED'}
+
+
+class FOOTFALL_OT_add_step(bpy.types.Operator):
+    """Add a step for a foot, planted from the current frame"""
+
+    bl_idname = "footfall.add_step"
+    bl_label = "Add Step"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    foot: StringProperty(name="Foot", description="Foot bone of the step")
+    length: IntProperty(name="Length", description="Planted frames", default=12, min=1)
+
+    def execute(self, context):
+        try:
+            action = _active_action(context)
+            steps = dict(step_storage.read_steps(action))
+            plant = context.scene.frame_current
+            new = core_steps.Step(plant, plant + self.length)
+            steps[self.foot] = tuple(sorted(steps.get(self.foot, ()) + (new,)))
+            core_steps.validate(steps)
+        except FootfallError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        step_storage.write_steps(action, steps)
+        return {'FINISHED'}
+
+
+class FOOTFALL_OT_remove_step(bpy.types.Operator):
+    """Remove the selected step"""
+
+    bl_idname = "footfall.remove_step"
+    bl_label = "Remove Step"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        try:
+            action = _active_action(context)
+        except FootfallError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        stored = action.footfall.steps
+        if not 0 <= action.footfall.active_step < len(stored):
+            self.report({'ERROR'}, "No step selected")
+            return {'CANCELLED'}
+        stored.remove(action.footfall.active_step)
+        action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
+        return {'FINISHED'}
+
+
+classes = (
+    FOOTFALL_OT_import_steps,
+    FOOTFALL_OT_export_steps,
+    FOOTFALL_OT_add_step,
+    FOOTFALL_OT_remove_step,
+)

@@ -1,0 +1,116 @@
+"""Shared set-up for the Blender tests: the bpy wheel with its own user folder, paths, and
+the sample scene builder."""
+
+import hashlib
+import importlib.util
+import os
+import pathlib
+import sys
+import tempfile
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def _load(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+blender_env = _load("footfall_blender_env", ROOT / "tools" / "blender_env.py")
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-tests-"))
+bpy = pytest.importorskip("bpy")
+from mathutils import Vector  # noqa: E402  (importable only once bpy is)
+
+
+def load_sample_scenes():
+    """The sample scene builder (not part of the extension), loaded from its file."""
+    return _load("footfall_walk_scene", ROOT / "sample_scenes" / "walk_scene.py")
+
+
+# --- Measuring baked animation, independently of Footfall's own code ----------------------
+
+def world_matrices(obj, bones, frames):
+    """World matrices ``{bone: (N, 4, 4)}`` as Blender evaluates them on each frame."""
+    scene = bpy.context.scene
+    out = {name: np.empty((len(frames), 4, 4)) for name in bones}
+    for index, frame in enumerate(frames):
+        scene.frame_set(int(frame))
+        world = np.array(obj.matrix_world)
+        for name in bones:
+            out[name][index] = world @ np.array(obj.pose.bones[name].matrix)
+    return out
+
+
+def sole_points_local(obj, foot, toe):
+    """Heel, ball and toe tip in their bones' rest frames (the rest pose's floor plane)."""
+    bones = obj.data.bones
+    foot_bone, toe_bone = bones[foot], bones[toe]
+    ankle, ball, tip = (np.array(v) for v in (foot_bone.head_local, foot_bone.tail_local, toe_bone.tail_local))
+    floor = min(ball[2], tip[2])
+
+    def local(point, bone):
+        return np.linalg.inv(np.array(bone.matrix_local)) @ np.array([point[0], point[1], floor, 1.0])
+
+    return [(foot, local(ankle, foot_bone)), (foot, local(ball, foot_bone)), (toe, local(tip, toe_bone))]
+
+
+def sole_world(matrices, sole):
+    """World sole points ``(N, P, 3)``."""
+    return np.stack([(matrices[bone] @ point)[:, :3] for bone, point in sole], axis=1)
+
+
+def ground_height(points, terrain_objects):
+    """Terrain height under each point (scene ray cast from high above), NaN where none."""
+    scene = bpy.context.scene
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    flat = points.reshape(-1, 3)
+    heights = np.full(len(flat), np.nan)
+    for index, (x, y, _) in enumerate(flat):
+        origin = Vector((x, y, 50.0))
+        while True:
+            hit, location, _, _, obj, _ = scene.ray_cast(depsgraph, origin, Vector((0, 0, -1)), distance=200)
+            if not hit:
+                break
+            if obj in terrain_objects:
+                heights[index] = location.z
+                break
+            origin = location - Vector((0, 0, 1e-4))
+    return heights.reshape(points.shape[:-1])
+
+
+def knee_bends(matrices, thigh, shin, foot, hinge):
+    """Signed knee bend (radians) about ``hinge`` (N,3), from joint positions."""
+    hip, knee, ankle = (matrices[b][:, :3, 3] for b in (thigh, shin, foot))
+    upper, lower = knee - hip, ankle - knee
+    return np.arctan2(np.einsum("ij,ij->i", np.cross(upper, lower), hinge), np.einsum("ij,ij->i", upper, lower))
+
+
+def file_state():
+    """A digest of every action's keys and every object's assigned action: what a failed bake
+    must leave exactly as it was."""
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    digest = hashlib.sha256()
+    for action in sorted(bpy.data.actions, key=lambda a: a.name):
+        digest.update(action.name.encode())
+        slots = list(action.slots) if compat.SLOTTED_ACTIONS else [None]
+        for slot in slots:
+            for fcurve in compat.action_fcurves(action, slot):
+                co = np.empty(len(fcurve.keyframe_points) * 2)
+                fcurve.keyframe_points.foreach_get("co", co)
+                digest.update(f"{fcurve.data_path}[{fcurve.array_index}]".encode())
+                digest.update(co.tobytes())
+        for step in action.footfall.steps:
+            digest.update(f"{step.foot}:{step.plant}-{step.lift}".encode())
+    for obj in sorted(bpy.data.objects, key=lambda o: o.name):
+        data = obj.animation_data
+        assigned = data.action.name if data and data.action else None
+        slot = compat.assigned_slot(obj)
+        digest.update(f"{obj.name}:{assigned}:{slot.identifier if slot else None}".encode())
+    return digest.hexdigest()

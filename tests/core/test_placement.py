@@ -1,0 +1,95 @@
+"""Placing a plant on analytic terrains: sole on the surface, tilted within the limit."""
+
+import numpy as np
+import pytest
+
+from footfall.addon.core import placement
+from footfall.addon.core.solve import BakeSettings
+from footfall.addon.core.steps import Step
+
+
+class HeightField:
+    """A terrain given by a height function, traced exactly (for core tests)."""
+
+    def __init__(self, height, gradient, defined=lambda x, y: True):
+        self.height, self.gradient, self.defined = height, gradient, defined
+
+    def cast_down(self, points, above, below):
+        z = np.array([self.height(x, y) for x, y, _ in points])
+        hit = np.array([self.defined(x, y) for x, y, _ in points]) & (z <= points[:, 2] + above) & (
+            z >= points[:, 2] - below
+        )
+        gradient = np.array([self.gradient(x, y) for x, y, _ in points])
+        normal = np.column_stack([-gradient[:, 0], -gradient[:, 1], np.ones(len(points))])
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        return placement.TraceHits(hit, np.column_stack([points[:, :2], z]), normal)
+
+
+ANKLE = np.array([0.1, 0.0, 0.08])
+# Heel under the ankle, ball 14 cm and toe tip 20 cm ahead (towards -Y), on the floor z=0.
+SOLE = np.array([[0.1, 0.0, 0.0], [0.1, -0.14, 0.0], [0.1, -0.20, 0.0]])
+SETTINGS = BakeSettings()
+
+
+def _placed_sole(anchor):
+    return anchor.ankle + (SOLE - ANKLE) @ anchor.rotation.T
+
+
+def test_slope_sole_lies_on_the_plane_tilted_to_its_normal():
+    slope = np.tan(np.radians(12))
+    terrain = HeightField(lambda x, y: 0.3 - slope * y, lambda x, y: (0.0, -slope))
+    anchor = placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS)
+    sole = _placed_sole(anchor)
+    heights = sole[:, 2] - (0.3 - slope * sole[:, 1])
+    assert np.abs(heights).max() < 1e-3  # x/y move a little with the tilt; the plane is exact
+    assert heights.min() > -1e-9
+    pitch = np.degrees(np.arctan2(sole[2, 2] - sole[0, 2], -(sole[2, 1] - sole[0, 1])))
+    assert pitch == pytest.approx(12.0, abs=0.01)
+
+
+def test_tilt_is_limited():
+    slope = np.tan(np.radians(50))
+    terrain = HeightField(lambda x, y: -slope * y, lambda x, y: (0.0, -slope))
+    anchor = placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS)
+    angle = np.degrees(np.arccos(np.clip(anchor.rotation[2, 2], -1, 1)))
+    assert angle == pytest.approx(np.degrees(SETTINGS.tilt_limit), abs=1e-6)
+    assert (_placed_sole(anchor)[:, 2] - (-slope * _placed_sole(anchor)[:, 1])).min() > -1e-9
+
+
+def test_step_edge_lifts_foot_onto_the_higher_tread_without_penetration():
+    # The toe reaches over a 16 cm riser at y = -0.17: the toe tip stands on the upper tread.
+    terrain = HeightField(lambda x, y: 0.16 if y < -0.17 else 0.0, lambda x, y: (0.0, 0.0))
+    anchor = placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS)
+    assert anchor.lift == pytest.approx(0.16)
+    assert np.allclose(anchor.rotation, np.eye(3))
+
+
+def test_foot_over_a_hole_is_not_placed():
+    terrain = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0), defined=lambda x, y: False)
+    assert placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS) is None
+
+
+def test_ground_above_the_trace_window_is_found_from_the_last_known_height():
+    terrain = HeightField(lambda x, y: 1.28, lambda x, y: (0.0, 0.0))
+    assert placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS) is None
+    anchor = placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.96, SETTINGS)
+    assert anchor.lift == pytest.approx(1.28)
+
+
+def test_targets_ease_in_and_out_and_hold_still_while_planted():
+    frames = np.arange(1, 41)
+    # An FK foot sliding 2 mm a frame along X while planted on frames 10-19.
+    ankle = np.column_stack([0.002 * frames, np.zeros(40), np.full(40, 0.08)])
+    rotation = np.tile(np.eye(3), (40, 1, 1))
+    anchor = placement.Anchor(Step(10, 20), 14, ankle[14] + [0, 0, 0.16], np.eye(3), 0.16)
+    targets = placement.foot_targets(frames, ankle, rotation, [anchor], [], blend_frames=3)
+    target = ankle + targets.offset[:, None] * placement.UP + targets.correction
+    planted = (frames >= 10) & (frames < 20)
+    assert np.allclose(target[planted], anchor.ankle)
+    assert np.allclose(targets.lock[planted], 1.0)
+    # Far from the plant the foot is back on its own (carried) path.
+    assert np.allclose(targets.correction[:5], 0.0) and np.allclose(targets.correction[-10:], 0.0)
+    # No jumps: the 10 mm slide correction at each end of the plant is spread over the blend
+    # frames, at most smoothstep's steepest slope (1.5 / (blend + 1)) of it per frame.
+    slide = 0.010
+    assert np.abs(np.diff(target[:, 0])).max() <= 0.002 + slide * 1.5 / 4 + 1e-12

@@ -1,0 +1,51 @@
+"""Footfall inside the bpy wheel, enabled the way Blender enables an extension.
+
+The source tree is linked into a development extension repository, so ``bl_ext`` imports it
+exactly as it would a user's install. Used by the tests, the demo and the benchmark.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+REPOSITORY = "footfall_dev"
+MODULE = f"bl_ext.{REPOSITORY}.footfall"
+
+
+def import_bpy():
+    """Import bpy with a private user folder, so nothing is written to ~/.config/blender."""
+    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-user-"))
+    import bpy
+
+    return bpy
+
+
+def enable_footfall():
+    """Enable Footfall from this source tree; returns its package."""
+    bpy = import_bpy()
+    import addon_utils
+
+    if MODULE in sys.modules and MODULE in bpy.context.preferences.addons:
+        return sys.modules[MODULE]
+    folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-repo-"))
+    (folder / "footfall").symlink_to(ROOT, target_is_directory=True)
+    bpy.context.preferences.extensions.repos.new(
+        name=REPOSITORY, module=REPOSITORY, custom_directory=str(folder), source='USER'
+    )
+
+    def fail(error):
+        raise error
+
+    addon_utils.enable(MODULE, default_set=True, handle_error=fail)
+    return sys.modules[MODULE]
+
+
+def disable_footfall():
+    """Unregister everything before the interpreter exits (bpy 4.2 crashes otherwise)."""
+    import addon_utils
+
+    addon_utils.disable(MODULE, default_set=True)
