@@ -174,12 +174,12 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
     if obj.type != 'ARMATURE':
         raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
     source = source_action(obj)
+    legs = leg_bones(obj)
+    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
     frames = _frames(scene, source, request)
     collection = _terrain_collection(obj, request)
-    legs = leg_bones(obj)
     steps = _steps(source, request, legs, frames)
     settings = obj.footfall.bake_settings()
-    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
     keyed = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)] + [rig.pelvis]
     _check_rotation_modes(obj, keyed)
 

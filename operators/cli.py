@@ -90,6 +90,8 @@ def _write_atomically(path: pathlib.Path, write) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(handle)
+    # Blender keeps a .blend1 backup of a file it overwrites: let it write a new one.
+    os.remove(temporary)
     try:
         write(temporary)
         os.replace(temporary, path)

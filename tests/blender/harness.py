@@ -91,26 +91,36 @@ def knee_bends(matrices, thigh, shin, foot, hinge):
     return np.arctan2(np.einsum("ij,ij->i", np.cross(upper, lower), hinge), np.einsum("ij,ij->i", upper, lower))
 
 
+def action_digest(action):
+    """A digest of an action's keys (every slot) and stored steps."""
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    digest = hashlib.sha256(action.name.encode())
+    slots = list(action.slots) if compat.SLOTTED_ACTIONS else [None]
+    for slot in slots:
+        for fcurve in compat.action_fcurves(action, slot):
+            co = np.empty(len(fcurve.keyframe_points) * 2)
+            fcurve.keyframe_points.foreach_get("co", co)
+            digest.update(f"{fcurve.data_path}[{fcurve.array_index}]".encode())
+            digest.update(co.tobytes())
+    for step in action.footfall.steps:
+        digest.update(f"{step.foot}:{step.plant}-{step.lift}".encode())
+    return digest.hexdigest()
+
+
 def file_state():
-    """A digest of every action's keys and every object's assigned action: what a failed bake
-    must leave exactly as it was."""
+    """A digest of every action's keys and every object's assigned action and settings: what a
+    failed bake must leave exactly as it was."""
     from bl_ext.footfall_dev.footfall.addon import compat
 
     digest = hashlib.sha256()
     for action in sorted(bpy.data.actions, key=lambda a: a.name):
-        digest.update(action.name.encode())
-        slots = list(action.slots) if compat.SLOTTED_ACTIONS else [None]
-        for slot in slots:
-            for fcurve in compat.action_fcurves(action, slot):
-                co = np.empty(len(fcurve.keyframe_points) * 2)
-                fcurve.keyframe_points.foreach_get("co", co)
-                digest.update(f"{fcurve.data_path}[{fcurve.array_index}]".encode())
-                digest.update(co.tobytes())
-        for step in action.footfall.steps:
-            digest.update(f"{step.foot}:{step.plant}-{step.lift}".encode())
+        digest.update(action_digest(action).encode())
     for obj in sorted(bpy.data.objects, key=lambda o: o.name):
         data = obj.animation_data
         assigned = data.action.name if data and data.action else None
         slot = compat.assigned_slot(obj)
         digest.update(f"{obj.name}:{assigned}:{slot.identifier if slot else None}".encode())
+        if obj.type == 'ARMATURE':
+            digest.update(obj.footfall.last_report.encode())
     return digest.hexdigest()

@@ -1,0 +1,129 @@
+"""Bad input: a clear message naming what to fix, and the file exactly as it was."""
+
+import json
+
+import pytest
+
+from harness import bpy, file_state
+
+
+@pytest.fixture
+def walk(empty_file, footfall, walk_scene_module):
+    scene = walk_scene_module.build_walk_scene("stairs", cycles=3)
+    steps = footfall.addon.core.steps.from_pairs(scene.steps)
+    footfall.addon.step_storage.write_steps(scene.armature.animation_data.action, steps)
+    scene.armature.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = scene.armature
+    return scene
+
+
+def _refused(message, **bake_options):
+    """Bake, expect the operator's error report, and the file untouched."""
+    before = file_state()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.footfall.bake(**bake_options)
+    assert file_state() == before
+
+
+def _armature_with_bones(chain, name="Rig"):
+    """An animated armature with a chain of bones given as (name, head, tail, parent)."""
+    data = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode='EDIT')
+    for bone_name, head, tail, parent in chain:
+        bone = data.edit_bones.new(bone_name)
+        bone.head, bone.tail = head, tail
+        if parent:
+            bone.parent = data.edit_bones[parent]
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for frame in (bpy.context.scene.frame_start, bpy.context.scene.frame_end):
+        obj.pose.bones[chain[0][0]].location = (0, -0.01 * frame, 0)
+        obj.pose.bones[chain[0][0]].keyframe_insert("location", frame=frame)
+    return obj
+
+
+def test_no_active_object(walk):
+    bpy.context.view_layer.objects.active = None
+    _refused("No active object: select the armature")
+
+
+def test_active_object_is_not_an_armature(walk):
+    bpy.context.view_layer.objects.active = walk.terrain.all_objects[0]
+    _refused(r"is not an armature \(mesh\)")
+
+
+def test_legs_not_found(walk):
+    _armature_with_bones([("a", (0, 0, 1), (0, 0, 0.5), None), ("b", (0, 0, 0.5), (0, 0, 0.1), "a")])
+    _refused("No legs found in armature 'Rig'")
+
+
+def test_zero_length_bone_in_a_leg(walk):
+    # Blender 4.x deletes bones of exactly zero length on leaving edit mode; 2 µm survives.
+    _armature_with_bones([
+        ("hips", (0, 0, 1), (0, 0, 1.1), None),
+        ("thigh.L", (0.1, 0, 1), (0.1, 0, 0.5), "hips"),
+        ("shin.L", (0.1, 0, 0.5), (0.1, 0, 0.5 - 2e-6), "thigh.L"),
+        ("foot.L", (0.1, 0, 0.5 - 2e-6), (0.1, -0.1, 0.45), "shin.L"),
+    ])
+    _refused("Bone 'shin.L' has zero length")
+
+
+def test_no_terrain(walk):
+    walk.armature.footfall.terrain = None
+    _refused("No terrain set for 'Walker'")
+
+
+def test_terrain_collection_without_faces(walk):
+    walk.armature.footfall.terrain = bpy.data.collections.new("Nothing")
+    _refused("Terrain collection 'Nothing' has no faces")
+
+
+def test_unknown_terrain_collection_override(walk):
+    _refused("No collection named 'Moon'", terrain="Moon")
+
+
+def test_no_steps(walk):
+    walk.armature.animation_data.action.footfall.steps.clear()
+    _refused("Action 'Walk' has no steps")
+
+
+def test_frame_range_outside_the_action(walk):
+    _refused(r"Frames -50-20 are outside action 'Walk'", frame_start=-50, frame_end=20)
+
+
+def test_frame_range_reversed(walk):
+    _refused("Frame range 30-10 is reversed", frame_start=30, frame_end=10)
+
+
+def test_steps_for_a_bone_that_is_not_a_foot(walk):
+    item = walk.armature.animation_data.action.footfall.steps.add()
+    item.foot, item.plant, item.lift = "hand.L", 2, 5
+    _refused("hand.L, which are not feet")
+
+
+def test_overlapping_steps(walk):
+    item = walk.armature.animation_data.action.footfall.steps.add()
+    first = walk.armature.animation_data.action.footfall.steps[0]
+    item.foot, item.plant, item.lift = first.foot, first.plant + 1, first.lift + 1
+    _refused("overlap")
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("", "not valid JSON"),
+        ('{"format": "footfall.steps", "version": 1, "feet": {"foot.L": [{"plant"', "not valid JSON"),
+        (json.dumps({"format": "footfall.steps", "version": 1, "feet": {}}), "has no steps"),
+        (json.dumps({"format": "other", "version": 1}), "format 'other'"),
+    ],
+    ids=["empty", "truncated", "no-feet", "other-format"],
+)
+def test_malformed_steps_json_is_refused_and_steps_kept(walk, tmp_path, content, message):
+    path = tmp_path / "steps.json"
+    path.write_text(content)
+    before = file_state()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.footfall.import_steps(filepath=str(path))
+    assert file_state() == before

@@ -1,0 +1,129 @@
+"""The static-case bake end to end: a flat-ground walk baked over stairs and a 12° slope,
+measured on what Blender evaluates from the written keys."""
+
+import numpy as np
+import pytest
+
+from harness import action_digest, bpy, ground_height, knee_bends, sole_points_local, sole_world, world_matrices
+
+LEGS = (("thigh.L", "shin.L", "foot.L", "toe.L"), ("thigh.R", "shin.R", "foot.R", "toe.R"))
+
+
+def _annotate(footfall, scene):
+    steps = footfall.addon.core.steps.from_pairs(scene.steps)
+    footfall.addon.step_storage.write_steps(scene.armature.animation_data.action, steps)
+    scene.armature.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = scene.armature
+    return steps
+
+
+def _measure(scene, steps):
+    """Per leg: planted mask, sole clearance, sole points, knee bends over the clip."""
+    obj = scene.armature
+    frames = np.arange(bpy.context.scene.frame_start, bpy.context.scene.frame_end + 1)
+    bones = [b for leg in LEGS for b in leg]
+    matrices = world_matrices(obj, bones, frames)
+    terrain_objects = set(scene.terrain.all_objects)
+    out = {}
+    for thigh, shin, foot, toe in LEGS:
+        sole = sole_world(matrices, sole_points_local(obj, foot, toe))
+        ground = ground_height(sole, terrain_objects)
+        planted = np.zeros(len(frames), dtype=bool)
+        for step in steps[foot]:
+            planted |= (frames >= step.plant) & (frames < step.lift)
+        out[foot] = {
+            "frames": frames,
+            "planted": planted,
+            "sole": sole,
+            "clearance": np.nanmin(sole[..., 2] - ground, axis=1),
+            "matrices": {b: matrices[b] for b in (thigh, shin, foot)},
+        }
+    return out
+
+
+def _hinge(measured, thigh, shin, foot):
+    """The FK's own knee hinge: the bend-plane normal where the FK knee bends most."""
+    m = measured["matrices"]
+    hip, knee, ankle = (m[b][:, :3, 3] for b in (thigh, shin, foot))
+    normal = np.cross(knee - hip, ankle - knee)
+    best = np.argmax(np.linalg.norm(normal, axis=1))
+    local = np.linalg.solve(m[thigh][best, :3, :3], normal[best])
+    world = m[thigh][:, :3, :3] @ local
+    return world / np.linalg.norm(world, axis=1, keepdims=True)
+
+
+@pytest.fixture(params=["stairs", "slope"])
+def baked(request, empty_file, footfall, walk_scene_module):
+    scene = walk_scene_module.build_walk_scene(request.param)
+    steps = _annotate(footfall, scene)
+    source = scene.armature.animation_data.action
+    before = _measure(scene, steps)
+    source_state = action_digest(source)
+    result = bpy.ops.footfall.bake()
+    after = _measure(scene, steps)
+    return request.param, scene, steps, source, before, after, result, source_state
+
+
+def test_planted_soles_meet_the_terrain(baked):
+    kind, scene, steps, source, before, after, result, _ = baked
+    assert result == {'FINISHED'}
+    for foot, fk in before.items():
+        planted = fk["planted"]
+        # The FK walk is far off the ground over this terrain (which is why we bake)...
+        assert np.nanmax(np.abs(fk["clearance"][planted])) > (0.5 if kind == "stairs" else 0.2)
+        # ...and the baked feet stand on it within 5 mm, every planted frame.
+        clearance = after[foot]["clearance"][planted]
+        assert np.all(np.isfinite(clearance)), foot
+        assert np.abs(clearance).max() < 0.005, (foot, np.abs(clearance).max())
+
+
+def test_no_sliding_while_planted(baked):
+    after = baked[5]
+    for foot, leg in after.items():
+        planted = leg["planted"]
+        both = planted[1:] & planted[:-1]
+        motion = np.linalg.norm(np.diff(leg["sole"][:, :, :2], axis=0), axis=2).max(axis=1)
+        assert motion[both].max() < 0.001, (foot, motion[both].max())
+
+
+def test_knees_bend_forward_and_do_not_pop(baked):
+    _, _, _, _, before, after, _, _ = baked
+    for thigh, shin, foot, _ in LEGS:
+        hinge = _hinge(before[foot], thigh, shin, foot)
+        fk = knee_bends(before[foot]["matrices"], thigh, shin, foot, hinge)
+        ik = knee_bends(after[foot]["matrices"], thigh, shin, foot, hinge)
+        assert ik.min() >= -1e-6, f"{foot} knee bends backwards by {np.degrees(-ik.min()):.2f}°"
+        fk_change, ik_change = np.abs(np.diff(fk)).max(), np.abs(np.diff(ik)).max()
+        assert ik_change <= 2 * fk_change, (foot, np.degrees(ik_change), np.degrees(fk_change))
+
+
+def test_slope_plants_follow_the_surface_normal(baked):
+    kind, scene, _, _, _, after, _, _ = baked
+    if kind != "slope":
+        pytest.skip("stairs treads are flat")
+    terrain_objects = set(scene.terrain.all_objects)
+    on_slope = 0
+    for foot, leg in after.items():
+        sole = leg["sole"][leg["planted"]]
+        heel_to_tip = sole[:, 2] - sole[:, 0]
+        run = np.linalg.norm(heel_to_tip[:, :2], axis=1)
+        pitch = np.degrees(np.arctan2(heel_to_tip[:, 2], run))
+        # The slope starts after a flat run-up: planted feet there stand flat.
+        ground = ground_height(sole[:, [0, 2]], terrain_objects)
+        surface = np.degrees(np.arctan2(ground[:, 1] - ground[:, 0], run))
+        whole_foot_on_one_plane = np.isclose(surface, 0, atol=0.05) | np.isclose(surface, 12, atol=0.05)
+        assert np.allclose(pitch[whole_foot_on_one_plane], surface[whole_foot_on_one_plane], atol=0.25)
+        on_slope += np.isclose(surface, 12, atol=0.05).sum()
+    assert on_slope > 40
+
+
+def test_result_is_a_new_action_and_the_source_is_kept(baked):
+    _, scene, _, source, _, _, _, source_state = baked
+    obj = scene.armature
+    output = obj.animation_data.action
+    assert output.name == f"{source.name}.footfall"
+    assert output.footfall.source == source
+    assert source.use_fake_user
+    # The source action's keys and steps are byte for byte what they were.
+    assert action_digest(source) == source_state
+    assert [a.name for a in bpy.data.actions].count(output.name) == 1
