@@ -1,0 +1,642 @@
+"""Build a Footfall test/demo scene from nothing: a walking armature and a terrain.
+
+The walk is a flat-ground FK walk (per-bone local rotations, root motion on the ``hips``
+location) generated procedurally with numpy; the terrain (stairs, a slope or flat ground) lives
+in the collection "Terrain". Baking the walk onto the terrain is Footfall's job, not this
+module's: on the stairs the FK feet sink into the treads.
+
+Usage from Python (inside the bpy wheel or Blender; the file is not part of the extension
+package, so load it by path)::
+
+    spec = importlib.util.spec_from_file_location("walk_scene", ".../sample_scenes/walk_scene.py")
+    walk_scene = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(walk_scene)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = walk_scene.build_walk_scene("stairs")
+    scene.steps["foot.L"]        # [(19, 32), (43, 56), ...]: (plant, lift)
+
+From the command line::
+
+    python sample_scenes/walk_scene.py [stairs|slope|flat] OUT.blend
+
+Conventions (see docs/method.md, "Words used here"):
+
+- The character faces -Y, its left side is +X, the rest pose stands on z = 0 (the toe tips).
+- Sole points: heel = the ankle (foot head) projected onto the rest sole plane z = 0, ball = the
+  ball joint (foot tail) projected onto it, toe tip = the toe tail projected onto it. Heel and
+  ball are rigidly attached to ``foot.*``, the toe tip to ``toe.*``.
+- A step is ``plant <= f < lift``: ``plant`` is the first frame the foot stands flat and still,
+  ``lift`` the first frame the heel rises again.
+
+Gait (a 24-frame cycle at 24 fps, 1.2 m/s; see ``plan_walk``): per foot 13 planted frames, a
+3-frame roll about the ball (heel-off, the toes flex so the toe tip stays on the floor), a
+7-frame swing (ankle up to ~0.195 m, i.e. ~11.5 cm of lift), a 2-frame roll about the heel
+(heel strike) and the next plant 24 frames later, 1.2 m further. The two feet plant 12 frames
+and 0.60 m apart. The clip is frames 1 .. 1 + 24 * cycles; frame 1 (and the last frame) is
+the left foot's mid-stance with the right foot mid-swing. Left plants: 19, 43, 67, ...; right
+plants: 7, 31, 55, ...; lift = plant + 13. The hips head moves 0.05 m/frame towards -Y and bobs
+between 0.88 and 0.93 m (the rest pose has it at 0.96 m: a foot that stays flat for 13 frames
+while the body travels 0.60 m needs that much reach), with a 1.5 cm sway and a 3 degree twist.
+"""
+
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+
+if __name__ == "__main__":  # before bpy is imported: keep Blender out of ~/.config
+    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-"))
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+__all__ = [
+    "TERRAIN_KINDS",
+    "WalkScene",
+    "build_walk_scene",
+    "foot_phase",
+    "plan_walk",
+    "stairs_risers",
+]
+
+TERRAIN_KINDS = ("stairs", "slope", "flat")
+
+# --- timing -------------------------------------------------------------------------------------
+FPS = 24
+CYCLE = 24  # frames per gait cycle (two steps)
+SPEED = 1.2  # m/s
+FRAME_START = 1
+DEFAULT_CYCLES = 6
+V = SPEED / FPS  # 0.05 m per frame
+STRIDE = V * CYCLE  # 1.2 m: one foot's advance per cycle
+STEP_LENGTH = STRIDE / 2  # 0.6 m between consecutive plants of the two feet
+PLANTED = 13  # frames flat and still per cycle: lift = plant + 13
+T_HEEL_OFF = PLANTED - 1.0  # the heel starts to rise right after the last planted frame
+T_TOE_OFF = T_HEEL_OFF + 3.0  # 3 frames rolling about the ball
+T_HEEL_STRIKE = CYCLE - 2.0  # 2 frames rolling about the heel
+T_TOE_RELAX = 19.0  # the flexed toes are back at rest by then
+
+# Left foot plants at FIRST_PLANT_L + 24 n (frame 1 is its mid-stance), the right 12 frames later.
+FIRST_PLANT_L = FRAME_START - 6
+
+# --- rig geometry (metres) ----------------------------------------------------------------------
+HIPS_Z = 0.96
+HIP_X = 0.10
+THIGH = 0.45
+SHIN = 0.43
+REST_KNEE_BEND = math.radians(3.0)
+ANKLE_Z = 0.08
+BALL_FWD, BALL_Z = 0.14, 0.02  # ball joint: forward of the ankle, height
+TIP_FWD, TIP_Z = 0.20, 0.0  # toe tip: forward of the ankle, height (the rest floor)
+HIPS_LEN = 0.12
+SPINE_TOP = 1.45
+
+# --- gait shape ---------------------------------------------------------------------------------
+HEEL_OFF_PITCH = math.radians(40.0)  # heel-up pitch when the ball leaves the floor
+HEEL_STRIKE_PITCH = math.radians(25.0)  # toe-up pitch when the heel touches down
+SWING_BUMP = 0.07  # extra ankle lift in the middle of the swing (peak ankle height ~0.20 m)
+PLANT_AHEAD = 0.27  # heel ahead of the hip joints at the plant frame
+HIP_HEIGHT = 0.905  # mean hip-joint height while walking (rest: 0.96)
+HIP_BOB = 0.025  # vertical bob amplitude (highest at mid-stance, twice per cycle)
+HIP_BOB_PEAK = 5.0  # frames after a plant where the bob peaks
+HIP_SWAY = 0.015  # lateral sway towards the stance foot
+HIP_YAW = math.radians(3.0)  # pelvis twist: the swinging leg's hip goes forward
+SPINE_COUNTER_YAW = 0.6  # the spine turns back this fraction of the pelvis twist
+
+FOOT_BONES = ("foot.L", "foot.R")
+_SIDES = {"L": 1.0, "R": -1.0}
+
+
+@dataclass(frozen=True)
+class WalkScene:
+    armature: bpy.types.Object  # the armature object "Walker"
+    terrain: bpy.types.Collection  # collection "Terrain" holding the ground mesh(es)
+    steps: dict[str, list[tuple[int, int]]]  # foot bone name -> [(plant, lift), ...]
+    fps: int
+
+
+# ================================================================================================
+# Rest geometry
+# ================================================================================================
+
+
+def _leg_rest():
+    """Hip joint height and knee position offset for the rest leg (ankle straight below the hip)."""
+    inner = math.pi - REST_KNEE_BEND
+    d = math.sqrt(THIGH**2 + SHIN**2 - 2 * THIGH * SHIN * math.cos(inner))
+    alpha = math.asin(SHIN * math.sin(inner) / d)  # thigh angle off the hip-ankle line
+    hip_z = ANKLE_Z + d
+    knee_fwd = THIGH * math.sin(alpha)
+    knee_z = hip_z - THIGH * math.cos(alpha)
+    return hip_z, knee_fwd, knee_z
+
+
+HIP_JOINT_Z, _KNEE_FWD, _KNEE_Z = _leg_rest()
+
+
+def _rest_heads():
+    """Armature-space head/tail of every bone (character faces -Y)."""
+    b = {
+        "hips": ((0, 0, HIPS_Z), (0, 0, HIPS_Z + HIPS_LEN)),
+        "spine": ((0, 0, HIPS_Z + HIPS_LEN), (0, 0, SPINE_TOP)),
+    }
+    for side, sx in _SIDES.items():
+        x = sx * HIP_X
+        hip = (x, 0.0, HIP_JOINT_Z)
+        knee = (x, -_KNEE_FWD, _KNEE_Z)
+        ankle = (x, 0.0, ANKLE_Z)
+        ball = (x, -BALL_FWD, BALL_Z)
+        tip = (x, -TIP_FWD, TIP_Z)
+        b[f"thigh.{side}"] = (hip, knee)
+        b[f"shin.{side}"] = (knee, ankle)
+        b[f"foot.{side}"] = (ankle, ball)
+        b[f"toe.{side}"] = (ball, tip)
+    return b
+
+
+_PARENTS = {"hips": None, "spine": "hips"}
+for _s in _SIDES:
+    _PARENTS.update(
+        {f"thigh.{_s}": "hips", f"shin.{_s}": f"thigh.{_s}", f"foot.{_s}": f"shin.{_s}",
+         f"toe.{_s}": f"foot.{_s}"}
+    )
+_CONNECTED = {n for n in _PARENTS if n.split(".")[0] in ("spine", "shin", "foot", "toe")}
+BONE_ORDER = ("hips", "spine", "thigh.L", "shin.L", "foot.L", "toe.L",
+              "thigh.R", "shin.R", "foot.R", "toe.R")
+
+
+# ================================================================================================
+# The gait, in the sagittal plane: s = forward distance (-y), z = height
+# ================================================================================================
+
+_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def _rot2(b):
+    c, s = math.cos(b), math.sin(b)
+    return np.array([[c, -s], [s, c]])
+
+
+def _hermite(t0, t1, p0, v0, p1, v1, t):
+    h = t1 - t0
+    u = (t - t0) / h
+    return ((2 * u**3 - 3 * u**2 + 1) * p0 + (u**3 - 2 * u**2 + u) * h * v0
+            + (-2 * u**3 + 3 * u**2) * p1 + (u**3 - u**2) * h * v1)
+
+
+def _ease(u):
+    """0 -> 1 with zero start slope and unit end slope (2u^2 - u^3), and its derivative."""
+    return 2 * u * u - u**3, 4 * u - 3 * u * u
+
+
+_TOE_R = math.hypot(TIP_FWD - BALL_FWD, BALL_Z - TIP_Z)
+_TOE_DELTA = math.atan2(BALL_Z - TIP_Z, TIP_FWD - BALL_FWD)
+
+
+def _heel_off(t):
+    """Roll about the ball sole point: ankle (s, z) from the plant heel, velocity, pitch, rate."""
+    h = T_TOE_OFF - T_HEEL_OFF
+    e, de = _ease((t - T_HEEL_OFF) / h)
+    b, db = -HEEL_OFF_PITCH * e, -HEEL_OFF_PITCH * de / h
+    arm = _rot2(b) @ np.array([-BALL_FWD, ANKLE_Z])
+    return np.array([BALL_FWD, 0.0]) + arm, db * (_J @ arm), b, db
+
+
+def _heel_off_toe(b, db):
+    """Toe flex (relative to the foot) that keeps the toe tip on the floor, and its rate."""
+    jz = BALL_Z * math.cos(b)  # ball joint height while rolling about the ball sole point
+    q = -jz / _TOE_R
+    phi = _TOE_DELTA + math.asin(q)
+    dphi = (BALL_Z * math.sin(b) * db / _TOE_R) / math.sqrt(1 - q * q)
+    return phi - b, dphi - db
+
+
+def _heel_strike(t):
+    """Roll about the heel sole point of the next plant (STRIDE ahead)."""
+    h = CYCLE - T_HEEL_STRIKE
+    e, de = _ease((CYCLE - t) / h)
+    b, db = HEEL_STRIKE_PITCH * e, -HEEL_STRIKE_PITCH * de / h
+    arm = _rot2(b) @ np.array([0.0, ANKLE_Z])
+    return np.array([STRIDE, 0.0]) + arm, db * (_J @ arm), b, db
+
+
+_A1, _VA1, _B1, _DB1 = _heel_off(T_TOE_OFF)
+_A2, _VA2, _B2, _DB2 = _heel_strike(T_HEEL_STRIKE)
+_P1, _DP1 = _heel_off_toe(_B1, _DB1)
+
+
+def foot_phase(t: float):
+    """One foot's pose at ``t`` frames after its plant (0 <= t < 24).
+
+    Returns ``(ds, z, pitch, toe)``: the ankle's forward offset from the plant's heel position and
+    its height, the foot pitch (radians, toe up positive; 0 = rest orientation) and the toe
+    flex relative to the foot (radians, toe up positive).
+    """
+    if t <= T_HEEL_OFF:
+        return 0.0, ANKLE_Z, 0.0, 0.0
+    if t <= T_TOE_OFF:
+        a, _va, b, db = _heel_off(t)
+        return a[0], a[1], b, _heel_off_toe(b, db)[0]
+    if t < T_HEEL_STRIKE:
+        a = _hermite(T_TOE_OFF, T_HEEL_STRIKE, _A1, _VA1, _A2, _VA2, t)
+        u = (t - T_TOE_OFF) / (T_HEEL_STRIKE - T_TOE_OFF)
+        b = _hermite(T_TOE_OFF, T_HEEL_STRIKE, _B1, _DB1, _B2, _DB2, t)
+        toe = _hermite(T_TOE_OFF, T_TOE_RELAX, _P1, _DP1, 0.0, 0.0, t) if t < T_TOE_RELAX else 0.0
+        return a[0], a[1] + SWING_BUMP * 16 * u * u * (1 - u) ** 2, b, toe
+    a, _va, b, _db = _heel_strike(t)
+    return a[0], a[1], b, 0.0
+
+
+def _plant_frames(side: str, frame_end: int):
+    first = FIRST_PLANT_L + (0 if side == "L" else CYCLE // 2)
+    # every plant whose step or swing touches the clip
+    k0 = math.floor((FRAME_START - first) / CYCLE) - 1
+    k1 = math.ceil((frame_end - first) / CYCLE) + 1
+    return [first + CYCLE * k for k in range(k0, k1 + 1)]
+
+
+def _plant_heel_s(plant: int) -> float:
+    """Forward position of the heel (= ankle) for a plant at that frame."""
+    return V * (plant - FRAME_START) + PLANT_AHEAD
+
+
+def plan_walk(cycles: int = DEFAULT_CYCLES) -> dict:
+    """The whole walk as numpy arrays, armature space (= world: the object is at the origin).
+
+    Keys: ``frames`` (n,), ``hips_pos`` (n, 3) hips head, ``hips_yaw`` (n,), ``spine_yaw`` (n,),
+    per side "L"/"R": ``ankle`` (n, 3), ``pitch`` (n,), ``toe`` (n,); ``steps`` {foot bone:
+    [(plant, lift)]} (only steps fully inside the clip), ``plants`` {foot bone: [(plant, lift,
+    heel_y)]} for every plant touching the clip, ``frame_start``, ``frame_end``.
+    """
+    if cycles < 1:
+        raise ValueError("cycles must be >= 1")
+    frame_end = FRAME_START + CYCLE * int(cycles)
+    frames = np.arange(FRAME_START, frame_end + 1)
+    n = len(frames)
+    t = frames.astype(float)
+    out = {"frames": frames, "frame_start": FRAME_START, "frame_end": frame_end}
+
+    # hips: forward at constant speed, bob twice a cycle, sway and twist once a cycle
+    mid_l = FIRST_PLANT_L + 6.0
+    strike_l = FIRST_PLANT_L - 2.0
+    hip_s = V * (t - FRAME_START)
+    hip_z = HIP_HEIGHT + HIP_BOB * np.cos(2 * np.pi * (t - FIRST_PLANT_L - HIP_BOB_PEAK) / 12.0)
+    sway = HIP_SWAY * np.cos(2 * np.pi * (t - mid_l) / CYCLE)
+    yaw = -HIP_YAW * np.cos(2 * np.pi * (t - strike_l) / CYCLE)
+    out["hips_pos"] = np.stack([sway, -hip_s, hip_z + (HIPS_Z - HIP_JOINT_Z)], axis=1)
+    out["hips_yaw"] = yaw
+    out["spine_yaw"] = -SPINE_COUNTER_YAW * yaw
+
+    steps, plants = {}, {}
+    for side, sx in _SIDES.items():
+        pl = _plant_frames(side, frame_end)
+        ankle = np.zeros((n, 3))
+        pitch = np.zeros(n)
+        toe = np.zeros(n)
+        for i, f in enumerate(frames):
+            p = max(q for q in pl if q <= f)
+            ds, z, b, tf = foot_phase(float(f - p))
+            ankle[i] = (sx * HIP_X, -(_plant_heel_s(p) + ds), z)
+            pitch[i], toe[i] = b, tf
+        out[side] = {"ankle": ankle, "pitch": pitch, "toe": toe}
+        name = f"foot.{side}"
+        steps[name] = [(p, p + PLANTED) for p in pl if p >= FRAME_START and p + PLANTED <= frame_end]
+        plants[name] = [(p, p + PLANTED, -_plant_heel_s(p)) for p in pl]
+    out["steps"] = steps
+    out["plants"] = plants
+    return out
+
+
+def stairs_risers(flat_steps: int = 4, count: int = 8) -> list[float]:
+    """World y of each riser (walking towards -Y), so plants after the first riser are centred
+    on a tread: the ``flat_steps + 1``-th listed plant lands on tread 1, then every second one."""
+    # listed plants, in order: right foot at frame 7, left 19, right 31, ... (12 frames apart)
+    first_listed = FIRST_PLANT_L + CYCLE // 2
+    while first_listed - CYCLE // 2 >= FRAME_START:
+        first_listed -= CYCLE // 2
+    plant = first_listed + (CYCLE // 2) * int(flat_steps)
+    run = STEP_LENGTH / 2
+    margin = (run - TIP_FWD) / 2
+    s1 = _plant_heel_s(plant) - margin
+    return [-(s1 + run * k) for k in range(int(count))]
+
+
+# ================================================================================================
+# Leg IK and bone matrices
+# ================================================================================================
+
+_FWD = np.array([0.0, -1.0, 0.0])
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def _pitch(b):
+    """World rotation that pitches a forward (-Y) pointing foot toe-up by ``b``."""
+    return _rx(-b)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def _hinge_frame(direction, axis):
+    return np.column_stack([direction, axis, np.cross(direction, axis)])
+
+
+def _two_bone(hip, target, l1, l2):
+    """Knee position for a knee bending forward in the plane of hip->target and -Y."""
+    d_vec = target - hip
+    d = np.linalg.norm(d_vec)
+    if d >= l1 + l2 - 1e-6 or d <= abs(l1 - l2):
+        raise ValueError(f"ankle target out of reach (distance {d:.4f})")
+    w = d_vec / d
+    perp = _unit(_FWD - np.dot(_FWD, w) * w)
+    a = (l1 * l1 - l2 * l2 + d * d) / (2 * d)
+    h = math.sqrt(max(l1 * l1 - a * a, 0.0))
+    return hip + a * w + h * perp, np.cross(perp, w)
+
+
+def _mat4(rot, pos):
+    m = np.eye(4)
+    m[:3, :3] = rot
+    m[:3, 3] = pos
+    return m
+
+
+def _pose_matrices(plan, rest, lengths):
+    """Armature-space pose matrices and matrix_basis per bone per frame.
+
+    ``rest``: bone -> 4x4 matrix_local; ``lengths``: bone -> length. Returns
+    (world[frame][bone] 4x4, basis[frame][bone] 4x4).
+    """
+    rest_inv = {k: np.linalg.inv(m) for k, m in rest.items()}
+    # rest hinge frames of the legs
+    hinge0 = {}
+    for side in _SIDES:
+        th, sh = rest[f"thigh.{side}"], rest[f"shin.{side}"]
+        u0 = th[:3, 1]
+        v0 = sh[:3, 1]
+        n0 = _unit(np.cross(u0, v0))
+        hinge0[side] = (_hinge_frame(u0, n0), _hinge_frame(v0, n0))
+
+    worlds, bases = [], []
+    for i in range(len(plan["frames"])):
+        world, basis = {}, {}
+
+        def child(name, rot_world):
+            parent = _PARENTS[name]
+            base = world[parent] @ rest_inv[parent] @ rest[name]
+            world[name] = _mat4(rot_world, base[:3, 3])
+            b = np.eye(4)
+            b[:3, :3] = base[:3, :3].T @ rot_world
+            basis[name] = b
+            return base
+
+        hips_rest = rest["hips"]
+        world["hips"] = _mat4(_rz(plan["hips_yaw"][i]) @ hips_rest[:3, :3], plan["hips_pos"][i])
+        basis["hips"] = rest_inv["hips"] @ world["hips"]
+        child("spine", _rz(plan["spine_yaw"][i]) @ rest["spine"][:3, :3])
+        for side in _SIDES:
+            thigh, shin, foot, toe = (f"{b}.{side}" for b in ("thigh", "shin", "foot", "toe"))
+            base = world["hips"] @ rest_inv["hips"] @ rest[thigh]
+            hip = base[:3, 3]
+            target = plan[side]["ankle"][i]
+            knee, n = _two_bone(hip, target, lengths[thigh], lengths[shin])
+            u = (knee - hip) / lengths[thigh]
+            v = (target - knee) / lengths[shin]
+            f0t, f0s = hinge0[side]
+            child(thigh, _hinge_frame(u, n) @ f0t.T @ rest[thigh][:3, :3])
+            child(shin, _hinge_frame(v, n) @ f0s.T @ rest[shin][:3, :3])
+            b = plan[side]["pitch"][i]
+            child(foot, _pitch(b) @ rest[foot][:3, :3])
+            child(toe, _pitch(b + plan[side]["toe"][i]) @ rest[toe][:3, :3])
+        worlds.append(world)
+        bases.append(basis)
+    return worlds, bases
+
+
+# ================================================================================================
+# Blender data
+# ================================================================================================
+
+
+def _np4(m) -> np.ndarray:
+    return np.array([list(row) for row in m], dtype=float)
+
+
+def _build_armature(scene) -> bpy.types.Object:
+    arm = bpy.data.armatures.new("Walker")
+    obj = bpy.data.objects.new("Walker", arm)
+    scene.collection.objects.link(obj)
+    view_layer = bpy.context.view_layer
+    for o in view_layer.objects:
+        o.select_set(False)
+    view_layer.objects.active = obj
+    obj.select_set(True)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        ebs = {}
+        for name, (head, tail) in _rest_heads().items():
+            eb = arm.edit_bones.new(name)
+            eb.head, eb.tail = head, tail
+            # roll 0: every bone lies in a plane x = const, so its local X axis is world +X;
+            # hips, knees, ankles and toes flex about local X
+            eb.roll = 0.0
+            ebs[name] = eb
+        for name, parent in _PARENTS.items():
+            if parent:
+                ebs[name].parent = ebs[parent]
+                ebs[name].use_connect = name in _CONNECTED
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for pb in obj.pose.bones:
+        pb.rotation_mode = "QUATERNION"
+    return obj
+
+
+def _key_walk(obj, scene, plan) -> float:
+    """Key every frame, then check Blender evaluates the designed poses. Returns the max error."""
+    bones = obj.data.bones
+    rest = {n: _np4(bones[n].matrix_local) for n in BONE_ORDER}
+    lengths = {n: bones[n].length for n in BONE_ORDER}
+    worlds, bases = _pose_matrices(plan, rest, lengths)
+
+    pbs = obj.pose.bones
+    prev = {}
+    for frame, basis in zip(plan["frames"], bases):
+        f = int(frame)
+        for name in BONE_ORDER:
+            m = Matrix(basis[name].tolist())
+            q = m.to_quaternion()
+            if name in prev and prev[name].dot(q) < 0:
+                q.negate()
+            prev[name] = q
+            pb = pbs[name]
+            pb.rotation_quaternion = q
+            pb.keyframe_insert("rotation_quaternion", frame=f, group=name)
+            if name == "hips":
+                pb.location = m.to_translation()
+                pb.keyframe_insert("location", frame=f, group=name)
+    obj.animation_data.action.name = "Walk"
+
+    err = 0.0
+    for frame, world in zip(plan["frames"], worlds):
+        scene.frame_set(int(frame))
+        for name in BONE_ORDER:
+            err = max(err, float(np.abs(_np4(pbs[name].matrix) - world[name]).max()))
+    scene.frame_set(int(plan["frames"][0]))
+    return err
+
+
+def _material(name, rgba):
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = rgba
+    return mat
+
+
+def _mesh_object(coll, name, verts, faces, mat, *, solid=False):
+    """A mesh object with world-space vertices. Open surfaces must be wound to face up;
+    a closed ``solid`` gets its normals pointed outwards."""
+    import bmesh
+
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(map(float, v)) for v in verts], [], faces)
+    if solid:
+        bm = bmesh.new()
+        bm.from_mesh(mesh)
+        bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
+        bm.to_mesh(mesh)
+        bm.free()
+    mesh.validate()
+    mesh.update()
+    mesh.materials.append(mat)
+    obj = bpy.data.objects.new(name, mesh)
+    coll.objects.link(obj)
+    return obj
+
+
+def _quad_strip(profile, x0, x1):
+    """A surface swept along X from a (y, z) polyline running towards -Y (faces up)."""
+    verts = [(x0, y, z) for y, z in profile] + [(x1, y, z) for y, z in profile]
+    n = len(profile)
+    faces = [(i, i + 1, n + i + 1, n + i) for i in range(n - 1)]
+    return verts, faces
+
+
+def _clip_extent(plan):
+    ys = [plan["hips_pos"][:, 1].min(), plan["L"]["ankle"][:, 1].min(),
+          plan["R"]["ankle"][:, 1].min()]
+    return float(min(ys))  # most negative y reached
+
+
+def _build_terrain(coll, kind, plan, opts):
+    y_end = _clip_extent(plan) - 2.0  # terrain runs this far ahead (-Y)
+    y_back = 4.0  # and this far behind the start
+    if kind == "flat":
+        half = float(opts.pop("half_width", 5.0))
+        mat = _material("Ground", (0.55, 0.6, 0.5, 1.0))
+        verts, faces = _quad_strip([(y_back + 1.0, 0.0), (y_end - 3.0, 0.0)], -half, half)
+        _mesh_object(coll, "Ground", verts, faces, mat)
+    elif kind == "slope":
+        angle = math.radians(float(opts.pop("angle_deg", 12.0)))
+        start = float(opts.pop("start", 1.0))  # metres of flat ground ahead of the start
+        half = float(opts.pop("half_width", 1.5))
+        mat = _material("Slope", (0.6, 0.55, 0.45, 1.0))
+        y0 = -start
+        profile = [(y_back, 0.0), (y0, 0.0), (y_end, (y0 - y_end) * math.tan(angle))]
+        verts, faces = _quad_strip(profile, -half, half)
+        _mesh_object(coll, "Slope", verts, faces, mat)
+    elif kind == "stairs":
+        rise = float(opts.pop("rise", 0.16))
+        count = int(opts.pop("count", 8))
+        flat_steps = int(opts.pop("flat_steps", 4))
+        half = float(opts.pop("half_width", 1.0))
+        risers = stairs_risers(flat_steps, count)
+        y_land_end = min(y_end, risers[-1] - 1.5)
+        floor_mat = _material("Floor", (0.5, 0.5, 0.5, 1.0))
+        stair_mat = _material("Stairs", (0.7, 0.62, 0.5, 1.0))
+        verts, faces = _quad_strip([(y_back, 0.0), (risers[0], 0.0)], -half, half)
+        _mesh_object(coll, "Floor", verts, faces, floor_mat)
+        # closed solid: the step profile swept along X, with side walls and a bottom
+        prof = [(risers[0], 0.0)]
+        for k, y in enumerate(risers):
+            prof += [(y, rise * (k + 1))]
+            nxt = risers[k + 1] if k + 1 < count else y_land_end
+            prof += [(nxt, rise * (k + 1))]
+        prof += [(y_land_end, 0.0)]
+        n = len(prof)
+        verts = [(-half, y, z) for y, z in prof] + [(half, y, z) for y, z in prof]
+        faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+        faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
+        _mesh_object(coll, "Stairs", verts, faces, stair_mat, solid=True)
+    else:
+        raise ValueError(f"terrain must be one of {TERRAIN_KINDS}, not {kind!r}")
+    if opts:
+        raise TypeError(f"unknown options for terrain {kind!r}: {sorted(opts)}")
+
+
+def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
+                     **terrain_options) -> WalkScene:
+    """Build the walker, its "Walk" action and the terrain into the current (empty) file.
+
+    ``terrain``: one of ``TERRAIN_KINDS``. ``cycles``: gait cycles in the clip (24 frames
+    each; the clip is frames 1 .. 1 + 24 * cycles). Terrain options:
+
+    - stairs: ``rise=0.16``, ``count=8`` (steps; the landing is at ``rise * count``),
+      ``flat_steps=4`` (listed plants on the floor before the first riser), ``half_width=1.0``;
+      the run is fixed at 0.30 m (half the step length) so every plant is centred on a tread.
+    - slope: ``angle_deg=12.0``, ``start=1.0`` (metres of flat ground ahead of the start),
+      ``half_width=1.5``.
+    - flat: ``half_width=5.0``.
+    """
+    if terrain not in TERRAIN_KINDS:
+        raise ValueError(f"terrain must be one of {TERRAIN_KINDS}, not {terrain!r}")
+    scene = bpy.context.scene
+    plan = plan_walk(cycles)
+
+    coll = bpy.data.collections.new("Terrain")
+    scene.collection.children.link(coll)
+    _build_terrain(coll, terrain, plan, dict(terrain_options))
+
+    scene.render.fps = FPS
+    scene.render.fps_base = 1.0
+    scene.frame_start = plan["frame_start"]
+    scene.frame_end = plan["frame_end"]
+
+    obj = _build_armature(scene)
+    err = _key_walk(obj, scene, plan)
+    if err > 1e-4:
+        raise RuntimeError(f"Blender evaluates the walk {err:.2e} m away from the design")
+    return WalkScene(armature=obj, terrain=coll, steps=plan["steps"], fps=FPS)
+
+
+def _main(argv) -> int:
+    args = [a for a in argv if not a.startswith("-")]
+    if len(args) != 2 or args[0] not in TERRAIN_KINDS:
+        print(f"usage: walk_scene.py [{'|'.join(TERRAIN_KINDS)}] OUT.blend", file=sys.stderr)
+        return 2
+    kind, out = args
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    ws = build_walk_scene(kind)
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
+    sc = bpy.context.scene
+    print(f"{kind}: frames {sc.frame_start}-{sc.frame_end} at {ws.fps} fps, saved {out}")
+    for foot, steps in ws.steps.items():
+        print(f"  {foot}: " + ", ".join(f"{p}-{l}" for p, l in steps))
+    if kind == "stairs":
+        print("  risers y: " + ", ".join(f"{y:.3f}" for y in stairs_risers()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
