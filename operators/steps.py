@@ -38,6 +38,12 @@ class FOOTFALL_OT_import_steps(bpy.types.Operator, ImportHelper):
             except (OSError, UnicodeDecodeError) as error:
                 raise FootfallError(f"Cannot read steps file '{path}': {error}") from None
             steps = core_steps.from_json_text(text, source=f"Steps file '{path.name}'")
+            unknown = sorted(set(steps) - set(context.active_object.data.bones.keys()))
+            if unknown:
+                raise FootfallError(
+                    f"Steps file '{path.name}' names {', '.join(unknown)}, not bones of "
+                    f"'{context.active_object.name}'"
+                )
         except FootfallError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

@@ -192,10 +192,6 @@ def _leg_fk(world, leg: LegRig):
     }
 
 
-def _compose(parent_pose: np.ndarray, relative: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    return parent_pose @ relative @ basis
-
-
 def solve_clip(
     samples: PoseSamples,
     rig: RigRest,
@@ -211,7 +207,6 @@ def solve_clip(
         If a leg has no step inside the frames.
     """
     frames = samples.frames
-    count = len(frames)
     world = {
         name: pose.to_world(samples.object_matrix, matrices)
         for name, matrices in samples.pose.items()
@@ -244,113 +239,30 @@ def solve_clip(
     mean_offset = np.mean([targets[leg.foot].offset for leg in rig.legs], axis=0)
     body_offset = pelvis.smooth(mean_offset, settings.body_smoothing * samples.fps)
 
-    # Part 2: lower the pelvis just enough for every leg to reach (never further than the
-    # clip's own longest leg, so a leg the animation stretches is not stretched more).
-    ik_target = {}
-    required = np.zeros(count)
-    for leg in rig.legs:
-        fk, target = legs_fk[leg.foot], targets[leg.foot]
-        ik_target[leg.foot] = fk["ankle"] + target.offset[:, None] * UP + target.correction
-        length = np.median(
-            np.linalg.norm(fk["knee"] - fk["hip"], axis=1)
-            + np.linalg.norm(fk["ankle"] - fk["knee"], axis=1)
-        )
-        reach = max(
-            settings.max_extension * length,
-            float(np.max(np.linalg.norm(fk["ankle"] - fk["hip"], axis=1))),
-        )
-        carried_hip = fk["hip"] + body_offset[:, None] * UP
-        drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
-        required = np.maximum(required, np.where(target.weight > 0, drop, 0.0))
-    pelvis_drop = pelvis.drop_envelope(required, settings.pelvis_smoothing * samples.fps)
-    pelvis_offset = body_offset - pelvis_drop
-    lift = pelvis_offset[:, None] * UP
+    ik_target = {
+        leg.foot: legs_fk[leg.foot]["ankle"]
+        + targets[leg.foot].offset[:, None] * UP
+        + targets[leg.foot].correction
+        for leg in rig.legs
+    }
+    pelvis_drop = _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings)
+    lift = (body_offset - pelvis_drop)[:, None] * UP
+    armature_lift = (np.linalg.inv(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
 
-    # Part 4: CCD per leg, from the FK pose carried with the pelvis.
-    object_rotation = samples.object_matrix[:, :3, :3]
-    to_armature = np.linalg.inv(object_rotation)
-    armature_lift = (to_armature @ lift[..., None])[..., 0]
-    final_pose = {}
-    solved_world = {}
+    # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    new_rotations, solved = {}, {}
+    for leg in rig.legs:
+        leg_rotations, solved[leg.foot] = _solve_leg(
+            leg, rig, samples, world, legs_fk[leg.foot], targets[leg.foot],
+            ik_target[leg.foot], lift, settings,
+        )
+        new_rotations.update(leg_rotations)
+
+    solved_world = _evaluate_legs(rig, samples, new_rotations, armature_lift)
     results = {}
-    new_rotations = {}
-
-    def pose_rotation_of(name, world_rotation):
-        return to_armature @ world_rotation
-
-    def relative(name):
-        parent = rig.parent[name]
-        return pose.rest_relative(rig.rest[name], rig.rest[parent] if parent else None)
-
-    parent_of_thighs = {}
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
-        thigh_rotation = world[leg.thigh][:, :3, :3]
-        hinge = _hinge_local(
-            pose.orthonormalize(thigh_rotation), fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"]
-        )
-        hinge_world = pose.orthonormalize(thigh_rotation) @ hinge
-        solution = ccd.solve_leg(
-            fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target[leg.foot],
-            hinge_world, settings.ccd,
-        )
-        target = targets[leg.foot]
-        ik_world_rotation = {
-            leg.thigh: solution.thigh_rotation @ thigh_rotation,
-            leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
-            leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
-        }
-        # Blend per joint in local space: slerp from FK to IK by the leg's weight (part 5).
-        parent_fk_rotation = None
-        parent_ik_rotation = None
-        parent_name = rig.parent[leg.thigh]
-        if parent_name is not None:
-            parent_fk_rotation = samples.pose[parent_name][:, :3, :3]
-            parent_ik_rotation = parent_fk_rotation
-        for name in (leg.thigh, leg.shin, leg.foot):
-            parent = rig.parent[name]
-            parent_rest = rig.rest[parent] if parent else None
-            fk_local = pose.local_rotation(
-                samples.pose[name][:, :3, :3], parent_fk_rotation, rig.rest[name], parent_rest
-            )
-            ik_pose_rotation = pose_rotation_of(name, ik_world_rotation[name])
-            ik_local = pose.local_rotation(
-                ik_pose_rotation, parent_ik_rotation, rig.rest[name], parent_rest
-            )
-            q_fk = rotations.quat_from_matrix(fk_local)
-            q_ik = rotations.quat_from_matrix(ik_local)
-            new_rotations[name] = rotations.quat_slerp(q_fk, q_ik, target.weight)
-            parent_fk_rotation = samples.pose[name][:, :3, :3]
-            parent_ik_rotation = ik_pose_rotation
-        parent_of_thighs[leg.foot] = parent_name
-        results[leg.foot] = (solution, hinge_world)
-
-    # What Blender will evaluate from the keys: compose the final chain exactly as it does.
-    for leg in rig.legs:
-        parent_name = rig.parent[leg.thigh]
-        if parent_name is None:
-            parent_pose = np.tile(np.eye(4), (count, 1, 1))
-        else:
-            parent_pose = samples.pose[parent_name].copy()
-            if parent_name == rig.pelvis or _is_descendant(rig, parent_name, rig.pelvis):
-                parent_pose[:, :3, 3] += armature_lift
-        for name in leg.bones:
-            fk_parent = samples.pose[rig.parent[name]] if rig.parent[name] else np.eye(4)
-            fk_basis = np.linalg.inv(fk_parent @ relative(name)) @ samples.pose[name]
-            basis = fk_basis.copy()
-            if name in new_rotations:
-                scale = np.linalg.norm(fk_basis[:, :3, :3], axis=1, keepdims=True)
-                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
-            final_pose[name] = _compose(parent_pose, relative(name), basis)
-            parent_pose = final_pose[name]
-        solved_world.update(
-            {name: pose.to_world(samples.object_matrix, final_pose[name]) for name in leg.bones}
-        )
-
-    for leg in rig.legs:
-        fk = legs_fk[leg.foot]
-        solution, hinge_world = results[leg.foot]
-        target = targets[leg.foot]
+        solution, hinge = solved[leg.foot]
         foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
         results[leg.foot] = LegResult(
             planted=planted_mask(foot_steps, frames),
@@ -364,20 +276,104 @@ def solve_clip(
             fk_hip=fk["hip"],
             fk_ankle=fk["ankle"],
             fk_sole=fk["sole"],
-            hinge=hinge_world,
-            weight=target.weight,
+            hinge=hinge,
+            weight=targets[leg.foot].weight,
             reached=solution.reached,
         )
 
-    pelvis_name = rig.pelvis
-    pelvis_parent = rig.parent[pelvis_name]
+    pelvis_parent = rig.parent[rig.pelvis]
     pelvis_delta = pose.local_translation_delta(
         armature_lift,
         samples.pose[pelvis_parent][:, :3, :3] if pelvis_parent else None,
-        rig.rest[pelvis_name],
+        rig.rest[rig.pelvis],
         rig.rest[pelvis_parent] if pelvis_parent else None,
     )
     return ClipSolution(frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, results)
+
+
+def _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings):
+    """Part 2: how far to lower the carried pelvis, each frame, for every leg to reach.
+
+    The reach is never less than the clip's own longest leg, so a leg the animation
+    stretches is not pulled shorter, and never more than ``max_extension`` of the leg
+    otherwise, so the knee keeps a little bend and does not pop straight.
+    """
+    required = np.zeros(len(samples.frames))
+    for leg in rig.legs:
+        fk, target = legs_fk[leg.foot], targets[leg.foot]
+        length = np.median(
+            np.linalg.norm(fk["knee"] - fk["hip"], axis=1)
+            + np.linalg.norm(fk["ankle"] - fk["knee"], axis=1)
+        )
+        reach = max(
+            settings.max_extension * length,
+            float(np.max(np.linalg.norm(fk["ankle"] - fk["hip"], axis=1))),
+        )
+        carried_hip = fk["hip"] + body_offset[:, None] * UP
+        drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
+        required = np.maximum(required, np.where(target.weight > 0, drop, 0.0))
+    return pelvis.drop_envelope(required, settings.pelvis_smoothing * samples.fps)
+
+
+def _relative(rig: RigRest, name: str) -> np.ndarray:
+    parent = rig.parent[name]
+    return pose.rest_relative(rig.rest[name], rig.rest[parent] if parent else None)
+
+
+def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
+    """CCD for one leg, blended with FK: the new local rotations of thigh, shin and foot."""
+    thigh_rotation = world[leg.thigh][:, :3, :3]
+    thigh_frame = pose.orthonormalize(thigh_rotation)
+    hinge = thigh_frame @ _hinge_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
+    solution = ccd.solve_leg(
+        fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd
+    )
+    ik_world_rotation = {
+        leg.thigh: solution.thigh_rotation @ thigh_rotation,
+        leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
+        leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
+    }
+    to_armature = np.linalg.inv(samples.object_matrix[:, :3, :3])
+    parent = rig.parent[leg.thigh]
+    parent_fk = samples.pose[parent][:, :3, :3] if parent else None
+    parent_ik = parent_fk  # the pelvis only moves: the thigh's parent keeps its rotation
+    new_rotations = {}
+    for name in (leg.thigh, leg.shin, leg.foot):
+        parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
+        fk_rotation = samples.pose[name][:, :3, :3]
+        ik_rotation = to_armature @ ik_world_rotation[name]
+        fk_local = pose.local_rotation(fk_rotation, parent_fk, rig.rest[name], parent_rest)
+        ik_local = pose.local_rotation(ik_rotation, parent_ik, rig.rest[name], parent_rest)
+        # Part 5: slerp per joint from FK to IK by the leg's weight.
+        new_rotations[name] = rotations.quat_slerp(
+            rotations.quat_from_matrix(fk_local), rotations.quat_from_matrix(ik_local), target.weight
+        )
+        parent_fk, parent_ik = fk_rotation, ik_rotation
+    return new_rotations, (solution, hinge)
+
+
+def _evaluate_legs(rig, samples, new_rotations, armature_lift):
+    """World matrices of every leg bone as Blender will evaluate the keys: the same
+    composition, ``parent_pose @ rest_relative @ basis``, with the new rotations."""
+    count = len(samples.frames)
+    solved_world = {}
+    for leg in rig.legs:
+        parent = rig.parent[leg.thigh]
+        if parent is None:
+            parent_pose = np.tile(np.eye(4), (count, 1, 1))
+        else:
+            parent_pose = samples.pose[parent].copy()
+            if _is_descendant(rig, parent, rig.pelvis):
+                parent_pose[:, :3, 3] += armature_lift
+        for name in leg.bones:
+            fk_parent = samples.pose[rig.parent[name]] if rig.parent[name] else np.eye(4)
+            basis = np.linalg.inv(fk_parent @ _relative(rig, name)) @ samples.pose[name]
+            if name in new_rotations:
+                scale = np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
+                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
+            parent_pose = parent_pose @ _relative(rig, name) @ basis
+            solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
+    return solved_world
 
 
 def _is_descendant(rig: RigRest, bone: str, ancestor: str) -> bool:

@@ -117,8 +117,10 @@ def test_overlapping_steps(walk):
         ('{"format": "footfall.steps", "version": 1, "feet": {"foot.L": [{"plant"', "not valid JSON"),
         (json.dumps({"format": "footfall.steps", "version": 1, "feet": {}}), "has no steps"),
         (json.dumps({"format": "other", "version": 1}), "format 'other'"),
+        (json.dumps({"format": "footfall.steps", "version": 1, "feet": {"paw.L": [{"plant": 1, "lift": 9}]}}),
+         "names paw.L, not bones of 'Walker'"),
     ],
-    ids=["empty", "truncated", "no-feet", "other-format"],
+    ids=["empty", "truncated", "no-feet", "other-format", "unknown-bone"],
 )
 def test_malformed_steps_json_is_refused_and_steps_kept(walk, tmp_path, content, message):
     path = tmp_path / "steps.json"

@@ -127,3 +127,16 @@ def test_result_is_a_new_action_and_the_source_is_kept(baked):
     # The source action's keys and steps are byte for byte what they were.
     assert action_digest(source) == source_state
     assert [a.name for a in bpy.data.actions].count(output.name) == 1
+
+
+def test_flat_ground_bake_returns_the_fk_animation(empty_file, footfall, walk_scene_module):
+    scene = walk_scene_module.build_walk_scene("flat", cycles=3)
+    steps = _annotate(footfall, scene)
+    before = _measure(scene, steps)
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    after = _measure(scene, steps)
+    for foot in before:
+        for bone, matrices in before[foot]["matrices"].items():
+            moved = np.abs(after[foot]["matrices"][bone][:, :3, 3] - matrices[:, :3, 3]).max()
+            assert moved < 1e-4, (bone, moved)
+        assert np.abs(after[foot]["sole"] - before[foot]["sole"]).max() < 1e-4
