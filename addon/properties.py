@@ -94,6 +94,38 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         description="How far below the foot the ground is looked for (the deepest step down)",
         default=BakeSettings.trace_below, min=0.01, soft_max=5.0, unit='LENGTH',
     )
+    swing_clearance: FloatProperty(
+        name="Swing Clearance",
+        description="Clearance a swinging foot keeps over terrain it would otherwise touch "
+        "(never more than the animation had over its own floor)",
+        default=BakeSettings.swing_clearance, min=0.0, soft_max=0.1, unit='LENGTH',
+    )
+    walk_speed: FloatProperty(
+        name="Walk Speed",
+        description="Up to this speed (m/s) the legs use full IK",
+        default=BakeSettings.walk_speed, min=0.0, soft_max=10.0, unit='VELOCITY',
+    )
+    run_speed: FloatProperty(
+        name="Run Speed",
+        description="From this speed (m/s) the legs use the Run IK Weight",
+        default=BakeSettings.run_speed, min=0.0, soft_max=15.0, unit='VELOCITY',
+    )
+    run_ik_weight: FloatProperty(
+        name="Run IK Weight",
+        description="IK weight at Run Speed: fast legs hide small contact errors, FK keeps "
+        "their snap",
+        default=BakeSettings.run_ik_weight, min=0.0, max=1.0, subtype='FACTOR',
+    )
+    hip_limit: FloatProperty(
+        name="Hip Limit",
+        description="Largest angle the IK may turn a thigh away from its animated direction",
+        default=ccd.JointLimits.hip_max_deviation, min=0.0, max=math.pi, subtype='ANGLE',
+    )
+    knee_limit: FloatProperty(
+        name="Knee Limit",
+        description="Largest knee bend; knees never bend backwards",
+        default=ccd.JointLimits.knee_max_bend, min=math.radians(30), max=math.pi, subtype='ANGLE',
+    )
     tolerance: FloatProperty(
         name="Tolerance",
         description="Distance from its target at which a leg counts as reached",
@@ -118,7 +150,17 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
             max_extension=self.max_extension,
             trace_above=self.trace_above,
             trace_below=self.trace_below,
-            ccd=ccd.CCDSettings(tolerance=self.tolerance, max_iterations=self.max_iterations),
+            swing_clearance=self.swing_clearance,
+            walk_speed=self.walk_speed,
+            run_speed=max(self.run_speed, self.walk_speed),
+            run_ik_weight=self.run_ik_weight,
+            ccd=ccd.CCDSettings(
+                tolerance=self.tolerance,
+                max_iterations=self.max_iterations,
+                limits=ccd.JointLimits(
+                    knee_max_bend=self.knee_limit, hip_max_deviation=self.hip_limit
+                ),
+            ),
         )
 
 

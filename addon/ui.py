@@ -118,7 +118,8 @@ class FOOTFALL_PT_settings(_Panel, bpy.types.Panel):
         layout.use_property_split = True
         for name in (
             "sole_height", "tilt_limit", "blend_time", "body_smoothing", "pelvis_smoothing",
-            "max_extension", "trace_above", "trace_below", "tolerance", "max_iterations",
+            "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
+            "hip_limit", "knee_limit", "trace_above", "trace_below", "tolerance", "max_iterations",
         ):
             layout.prop(settings, name)
 

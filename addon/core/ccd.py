@@ -42,7 +42,7 @@ class JointLimits:
 
     knee_min_bend: float = 0.0
     knee_max_bend: float = math.radians(150.0)
-    hip_max_deviation: float = math.radians(60.0)
+    hip_max_deviation: float = math.radians(90.0)
 
     def __post_init__(self):
         if not -math.pi <= self.knee_min_bend <= self.knee_max_bend <= math.pi:

@@ -124,18 +124,20 @@ class FootTargets:
     weight: np.ndarray
 
 
-def _interpolate_offsets(frames: np.ndarray, anchors: list[Anchor]) -> np.ndarray:
-    """Offset held through each plant and eased (C1) across each swing."""
-    if not anchors:
+def interpolate_across_swings(frames: np.ndarray, steps: list[Step], values) -> np.ndarray:
+    """A per-plant value held through each plant and eased (C1) across each swing, (N,)."""
+    if not steps:
         return np.zeros(frames.shape)
-    offset = np.full(frames.shape, anchors[0].lift)
-    for before, after in zip(anchors, anchors[1:]):
-        start, end = before.step.lift - 1, after.step.plant
-        span = frames[(frames > start) & (frames < end)]
-        t = smoothstep((span - start) / (end - start))
-        offset[(frames > start) & (frames < end)] = before.lift + t * (after.lift - before.lift)
-        offset[frames >= end] = after.lift
-    return offset
+    curve = np.full(frames.shape, float(values[0]))
+    for (before, value_before), (after, value_after) in zip(
+        zip(steps, values), zip(steps[1:], values[1:])
+    ):
+        start, end = before.lift - 1, after.plant
+        inside = (frames > start) & (frames < end)
+        t = smoothstep((frames[inside] - start) / (end - start))
+        curve[inside] = value_before + t * (value_after - value_before)
+        curve[frames >= end] = value_after
+    return curve
 
 
 def _ease_around(frames: np.ndarray, step: Step, blend_frames: float) -> np.ndarray:
@@ -166,7 +168,7 @@ def foot_targets(
     unsupported : plants with no terrain under them: the foot keeps its FK pose there
     """
     count = len(frames)
-    offset = _interpolate_offsets(frames, anchors)
+    offset = interpolate_across_swings(frames, [a.step for a in anchors], [a.lift for a in anchors])
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
     lock = np.zeros(count)

@@ -7,6 +7,10 @@ import numpy as np
 
 from .placement import Terrain
 from .solve import ClipSolution, LegResult
+from .trajectory import densify_sole
+
+# Swing penetration shallower than this is numerical noise, not a foot in the ground.
+PENETRATION_NOISE = 0.0005
 
 
 def sole_clearance(
@@ -59,6 +63,13 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
     bend = knee_bend(leg.hip, leg.knee, leg.ankle, leg.hinge)
     fk_bend = knee_bend(leg.fk_hip, leg.fk_knee, leg.fk_ankle, leg.hinge)
     active = leg.weight > 0
+    swinging = ~planted
+    swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, below)
+    depth = np.clip(-np.nan_to_num(swing_clearance, nan=0.0), 0.0, None)
+    landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
+    landing_error = np.linalg.norm(landed, axis=1)
+    jump = np.linalg.norm(np.diff(leg.ankle, axis=0), axis=1)
+    fk_jump = np.linalg.norm(np.diff(leg.fk_ankle, axis=0), axis=1)
     return {
         "planted_frames": int(planted.sum()),
         "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
@@ -66,6 +77,12 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
         "fk_plant_error_mm": _stats_mm(np.abs(fk_clearance)),
         "slide_mm_per_frame_max": _stats_mm(planted_slide(leg.sole, planted))["max"] or 0.0,
         "unreachable_frames": int(np.sum(active & ~leg.reached)),
+        "swing_penetration_frames": int(np.sum(depth > PENETRATION_NOISE)),
+        "swing_penetration_mm_max": round(float(depth.max(initial=0.0)) * 1000, 3),
+        "swing_lift_mm_max": round(float(leg.swing_lift.max(initial=0.0)) * 1000, 3),
+        "landing_error_mm_max": round(float(landing_error.max(initial=0.0)) * 1000, 3),
+        "foot_motion_mm_per_frame_max": round(float(jump.max(initial=0.0)) * 1000, 2),
+        "fk_foot_motion_mm_per_frame_max": round(float(fk_jump.max(initial=0.0)) * 1000, 2),
         "knee_bend_deg": {
             "min": round(float(np.degrees(bend.min())), 2),
             "max": round(float(np.degrees(bend.max())), 2),

@@ -8,11 +8,12 @@ The Blender side samples the FK pose into :class:`PoseSamples`, describes the ri
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import ccd, pelvis, placement, pose, rotations
+from . import ccd, pelvis, placement, pose, rotations, trajectory
 from .errors import StepsError
 from .placement import UP
 from .steps import Step, StepsByFoot, planted_mask
@@ -30,6 +31,12 @@ class BakeSettings:
     max_extension: float = 0.98
     trace_above: float = 0.6
     trace_below: float = 1.0
+    swing_clearance: float = 0.01
+    swing_substeps: int = 4
+    swing_smoothing: float = 0.2
+    walk_speed: float = 2.0
+    run_speed: float = 4.0
+    run_ik_weight: float = 0.5
     ccd: ccd.CCDSettings = field(default_factory=ccd.CCDSettings)
 
 
@@ -105,6 +112,9 @@ class LegResult:
     hinge: np.ndarray  # (N, 3) knee hinge axis (world)
     weight: np.ndarray  # (N,) IK weight
     reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
+    swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
+    landing_frames: np.ndarray  # (K,) frame index of each supported plant
+    landing_points: np.ndarray  # (K, 3) predicted landing ankle: the FK ankle traced there
 
 
 @dataclass(frozen=True)
@@ -168,7 +178,8 @@ def _place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
     known_lift = 0.0
     for _, foot, step in plants:
         fk = legs_fk[foot]
-        reference = int(np.clip((step.plant + step.lift - 1) // 2, first, last)) - first
+        # Where the FK foot lands is where it plants: the landing the swing is aimed at.
+        reference = int(np.clip(step.plant, first, last)) - first
         anchor = placement.place_plant(
             step, reference, fk["ankle"][reference], fk["sole"][reference], terrain,
             known_lift, settings,
@@ -239,12 +250,21 @@ def solve_clip(
     mean_offset = np.mean([targets[leg.foot].offset for leg in rig.legs], axis=0)
     body_offset = pelvis.smooth(mean_offset, settings.body_smoothing * samples.fps)
 
-    ik_target = {
-        leg.foot: legs_fk[leg.foot]["ankle"]
-        + targets[leg.foot].offset[:, None] * UP
-        + targets[leg.foot].correction
-        for leg in rig.legs
-    }
+    # Part 3: each swing raised over what is in its way; part 6: IK weight by speed.
+    pelvis_path = _translation(world[rig.pelvis])
+    speed_weight = trajectory.speed_weight(
+        pelvis_path, samples.fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
+    )
+    ik_target, swing_lift = {}, {}
+    for leg in rig.legs:
+        fk, target = legs_fk[leg.foot], targets[leg.foot]
+        carried = fk["ankle"] + target.offset[:, None] * UP + target.correction
+        planted = planted_mask(tuple(a.step for a in anchors[leg.foot]), frames)
+        swing_lift[leg.foot] = _swing_lift(
+            frames, fk, target, carried, anchors[leg.foot], planted, terrain, samples.fps, settings
+        )
+        ik_target[leg.foot] = carried + swing_lift[leg.foot][:, None] * UP
+        targets[leg.foot] = dataclasses.replace(target, weight=target.weight * speed_weight)
     pelvis_drop = _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings)
     lift = (body_offset - pelvis_drop)[:, None] * UP
     armature_lift = (np.linalg.inv(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
@@ -279,6 +299,9 @@ def solve_clip(
             hinge=hinge,
             weight=targets[leg.foot].weight,
             reached=solution.reached,
+            swing_lift=swing_lift[leg.foot],
+            landing_frames=np.array([a.reference for a in anchors[leg.foot]], dtype=int),
+            landing_points=np.array([a.ankle for a in anchors[leg.foot]]).reshape(-1, 3),
         )
 
     pelvis_parent = rig.parent[rig.pelvis]
@@ -289,6 +312,30 @@ def solve_clip(
         rig.rest[pelvis_parent] if pelvis_parent else None,
     )
     return ClipSolution(frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, results)
+
+
+def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, settings):
+    """Part 3: the vertical lift of one foot's swing path that clears the terrain."""
+    # The planned sole: the FK sole carried with the ankle and turned with the foot target.
+    relative = fk["sole"] - fk["ankle"][:, None]
+    sole = ankle[:, None] + np.einsum("nij,npj->npi", target.rotation, relative)
+    # The clearance the animation itself had over its own floor (the FK sole's height on the
+    # plants), up to the margin: where the terrain is the floor it was animated on, the
+    # swing stays exactly as animated.
+    fk_floor = placement.interpolate_across_swings(
+        frames, [a.step for a in anchors], [fk["sole"][a.reference, :, 2].min() for a in anchors]
+    )
+    own_clearance = np.clip(fk["sole"][..., 2].min(axis=1) - fk_floor, 0.0, None)
+    distance = trajectory.frames_to_plant(planted)
+    margin = np.minimum(
+        own_clearance,
+        trajectory.clearance_margin(distance, settings.swing_clearance, settings.blend_time * fps),
+    )
+    needed = trajectory.required_raise(
+        trajectory.densify_sole(sole), ~planted, margin, terrain, settings.trace_above,
+        settings.trace_below, settings.swing_substeps,
+    )
+    return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
 
 
 def _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings):

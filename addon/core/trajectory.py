@@ -1,0 +1,131 @@
+"""Swing trajectories (method part 3): the swinging foot clears the terrain on its way.
+
+The foot's path between take-off and landing is the FK path carried from one plant's height
+to the next (:mod:`placement`). Here the whole sole — heel to toe tip, with points in between
+— is traced along that path at sub-frame steps, once per swing; wherever the terrain plus a
+clearance margin is above the sole, the path is raised there, vertically only so that the
+stride keeps its character, by smooth bumps that are zero on the planted frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .placement import Terrain
+from .pelvis import smooth
+
+
+def densify_sole(sole: np.ndarray) -> np.ndarray:
+    """Add the midpoints between consecutive sole points: ``(N, P, 3) -> (N, 2P-1, 3)``."""
+    middle = 0.5 * (sole[:, 1:] + sole[:, :-1])
+    dense = np.empty((sole.shape[0], 2 * sole.shape[1] - 1, 3))
+    dense[:, 0::2] = sole
+    dense[:, 1::2] = middle
+    return dense
+
+
+def _bump(x: np.ndarray) -> np.ndarray:
+    """A C1 bump: 1 at 0, easing to 0 (with zero slope) at |x| = 1."""
+    return np.where(np.abs(x) < 1.0, np.cos(0.5 * np.pi * np.clip(x, -1, 1)) ** 2, 0.0)
+
+
+def frames_to_plant(planted: np.ndarray) -> np.ndarray:
+    """For each frame, the distance in frames to the nearest planted frame (inf if none)."""
+    count = len(planted)
+    index = np.arange(count)
+    planted_index = np.flatnonzero(planted)
+    if planted_index.size == 0:
+        return np.full(count, np.inf)
+    position = np.searchsorted(planted_index, index)
+    before = planted_index[np.clip(position - 1, 0, None)]
+    after = planted_index[np.clip(position, None, planted_index.size - 1)]
+    return np.minimum(np.abs(index - before), np.abs(after - index)).astype(float)
+
+
+def required_raise(
+    sole: np.ndarray,
+    swinging: np.ndarray,
+    margin: np.ndarray,
+    terrain: Terrain,
+    above: float,
+    below: float,
+    substeps: int,
+) -> np.ndarray:
+    """How far each swing frame's sole must go up to clear the terrain, shape (N,).
+
+    Parameters
+    ----------
+    sole : array, shape (N, P, 3)
+        The planned sole points (world) on every frame.
+    swinging : array, shape (N,), bool
+        Frames whose path may be raised.
+    margin : array, shape (N,)
+        Clearance wanted above the terrain on each frame.
+    substeps : int
+        Samples per frame interval: the straight line between two frames' soles is traced
+        too, so a thin step edge between two frames is not missed. What a sub-step needs is
+        asked of both frames around it.
+    """
+    count = len(sole)
+    needed = np.zeros(count)
+    moving = np.flatnonzero(swinging)
+    if moving.size == 0:
+        return needed
+    # Intervals [f, f+1] with at least one swinging end.
+    starts = np.unique(np.clip(np.concatenate([moving - 1, moving]), 0, count - 2))
+    weights = np.arange(substeps + 1) / substeps
+    samples = (
+        sole[starts, None] * (1 - weights)[None, :, None, None]
+        + sole[starts + 1, None] * weights[None, :, None, None]
+    )  # (intervals, substeps + 1, P, 3)
+    hits = terrain.cast_down(samples.reshape(-1, 3), above, below)
+    ground = np.where(hits.hit, hits.location[:, 2], -np.inf).reshape(samples.shape[:3])
+    interval_margin = (
+        margin[starts, None] * (1 - weights)[None, :] + margin[starts + 1, None] * weights[None, :]
+    )
+    deficit = ground + interval_margin[..., None] - samples[..., 2]  # (intervals, substeps + 1, P)
+    interval_need = np.clip(deficit.max(axis=(1, 2)), 0.0, None)
+    np.maximum.at(needed, starts, interval_need)
+    np.maximum.at(needed, starts + 1, interval_need)
+    return np.where(swinging, needed, 0.0)
+
+
+def swing_lift(needed: np.ndarray, distance_to_plant: np.ndarray, radius: float) -> np.ndarray:
+    """A smooth lift curve that covers ``needed`` on every frame and is 0 on planted frames.
+
+    Each frame that needs lifting contributes a bump of its height, as wide as ``radius``
+    frames but never reaching a planted frame; the lift is their upper envelope. So the path
+    rises early and smoothly before an obstacle, comes down after it, and stays on the
+    plants.
+    """
+    lift = np.zeros(len(needed))
+    frames = np.arange(len(needed))
+    for frame in np.flatnonzero(needed > 0):
+        width = min(radius, distance_to_plant[frame])
+        if width <= 0:
+            continue
+        lift = np.maximum(lift, needed[frame] * _bump((frames - frame) / width))
+    return lift
+
+
+def clearance_margin(distance_to_plant: np.ndarray, clearance: float, ramp: float) -> np.ndarray:
+    """The wanted clearance: ``clearance`` in the swing, easing to 0 at take-off and landing,
+    where the sole is meant to touch."""
+    x = np.clip(distance_to_plant / max(ramp, 1e-9), 0.0, 1.0)
+    return clearance * x * x * (3.0 - 2.0 * x)
+
+
+def speed_weight(
+    pelvis: np.ndarray, fps: float, walk_speed: float, run_speed: float, run_weight: float
+) -> np.ndarray:
+    """IK weight from the character's speed (method part 6), shape (N,).
+
+    1 up to ``walk_speed`` (m/s), easing to ``run_weight`` at ``run_speed`` and above: fast
+    legs hide small contact errors, and repeated plan changes look sharper than a hover.
+    """
+    if len(pelvis) < 2:
+        return np.ones(len(pelvis))
+    step = np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps
+    speed = smooth(np.concatenate([step[:1], step]), fps * 0.25)
+    x = np.clip((speed - walk_speed) / max(run_speed - walk_speed, 1e-9), 0.0, 1.0)
+    return 1.0 - (1.0 - run_weight) * x * x * (3.0 - 2.0 * x)
