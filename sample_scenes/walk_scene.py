@@ -1,9 +1,11 @@
 """Build a Footfall test/demo scene from nothing: a walking armature and a terrain.
 
 The walk is a flat-ground FK walk (per-bone local rotations, root motion on the ``hips``
-location) generated procedurally with numpy; the terrain (stairs, a slope or flat ground) lives
-in the collection "Terrain". Baking the walk onto the terrain is Footfall's job, not this
-module's: on the stairs the FK feet sink into the treads.
+location) generated procedurally with numpy; the terrain (stairs, a slope, flat ground, stairs
+up and down again, rubble boxes on a floor or a smooth random heightfield; see
+``TERRAIN_KINDS`` and ``build_walk_scene``) lives in the collection "Terrain". Baking the walk
+onto the terrain is Footfall's job, not this module's: on the stairs the FK feet sink into the
+treads. ``terrain_height`` gives the height of each terrain in numpy, without Blender meshes.
 
 Usage from Python (inside the bpy wheel or Blender; the file is not part of the extension
 package, so load it by path)::
@@ -17,7 +19,7 @@ package, so load it by path)::
 
 From the command line::
 
-    python sample_scenes/walk_scene.py [stairs|slope|flat] OUT.blend
+    python sample_scenes/walk_scene.py [stairs|slope|flat|stairs_updown|rubble|heightfield] OUT.blend
 
 Conventions (see docs/method.md, "Words used here"):
 
@@ -58,10 +60,13 @@ __all__ = [
     "build_walk_scene",
     "foot_phase",
     "plan_walk",
+    "rubble_boxes",
     "stairs_risers",
+    "stairs_updown_risers",
+    "terrain_height",
 ]
 
-TERRAIN_KINDS = ("stairs", "slope", "flat")
+TERRAIN_KINDS = ("stairs", "slope", "flat", "stairs_updown", "rubble", "heightfield")
 
 # --- timing -------------------------------------------------------------------------------------
 FPS = 24

@@ -180,9 +180,10 @@ def _place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
         fk = legs_fk[foot]
         # Where the FK foot lands is where it plants: the landing the swing is aimed at.
         reference = int(np.clip(step.plant, first, last)) - first
+        # Heel, ball, toe tip and the points between: a stone under the arch is found too.
+        sole = trajectory.densify_sole(fk["sole"][reference][None])[0]
         anchor = placement.place_plant(
-            step, reference, fk["ankle"][reference], fk["sole"][reference], terrain,
-            known_lift, settings,
+            step, reference, fk["ankle"][reference], sole, terrain, known_lift, settings
         )
         if anchor is None:
             unsupported[foot].append(step)

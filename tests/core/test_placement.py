@@ -6,23 +6,7 @@ import pytest
 from footfall.addon.core import placement
 from footfall.addon.core.solve import BakeSettings
 from footfall.addon.core.steps import Step
-
-
-class HeightField:
-    """A terrain given by a height function, traced exactly (for core tests)."""
-
-    def __init__(self, height, gradient, defined=lambda x, y: True):
-        self.height, self.gradient, self.defined = height, gradient, defined
-
-    def cast_down(self, points, above, below):
-        z = np.array([self.height(x, y) for x, y, _ in points])
-        hit = np.array([self.defined(x, y) for x, y, _ in points]) & (z <= points[:, 2] + above) & (
-            z >= points[:, 2] - below
-        )
-        gradient = np.array([self.gradient(x, y) for x, y, _ in points])
-        normal = np.column_stack([-gradient[:, 0], -gradient[:, 1], np.ones(len(points))])
-        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-        return placement.TraceHits(hit, np.column_stack([points[:, :2], z]), normal)
+from terrains import HeightField
 
 
 ANKLE = np.array([0.1, 0.0, 0.08])
