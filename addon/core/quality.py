@@ -104,6 +104,9 @@ def clip_report(solution: ClipSolution, terrain: Terrain, above: float, below: f
         "pelvis": {
             "drop_max_m": round(float(solution.pelvis_drop.max()), 4),
             "drop_mean_m": round(float(solution.pelvis_drop.mean()), 4),
+            "drop_beyond_needed_max_m": round(
+                float(np.max(solution.pelvis_drop - solution.pelvis_required)), 4
+            ),
             "body_offset_min_m": round(float(solution.body_offset.min()), 4),
             "body_offset_max_m": round(float(solution.body_offset.max()), 4),
         },

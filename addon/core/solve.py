@@ -27,7 +27,7 @@ class BakeSettings:
     tilt_limit: float = np.radians(30.0)
     blend_time: float = 0.12
     body_smoothing: float = 0.25
-    pelvis_smoothing: float = 0.15
+    pelvis_smoothing: float = 0.25
     max_extension: float = 0.98
     trace_above: float = 0.6
     trace_below: float = 1.0
@@ -125,6 +125,8 @@ class ClipSolution:
     pelvis_location_delta : (N, 3) change of the pelvis bone's location channels
     body_offset : (N,) world-vertical carry of the body over the terrain
     pelvis_drop : (N,) how far the pelvis was lowered below the carried body for reach
+    pelvis_required : (N,) the least drop each frame needed (``pelvis_drop`` is a smooth
+        curve never below it)
     """
 
     frames: np.ndarray
@@ -132,6 +134,7 @@ class ClipSolution:
     pelvis_location_delta: np.ndarray
     body_offset: np.ndarray
     pelvis_drop: np.ndarray
+    pelvis_required: np.ndarray
     legs: dict[str, LegResult]
 
 
@@ -266,7 +269,8 @@ def solve_clip(
         )
         ik_target[leg.foot] = carried + swing_lift[leg.foot][:, None] * UP
         targets[leg.foot] = dataclasses.replace(target, weight=target.weight * speed_weight)
-    pelvis_drop = _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings)
+    pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
+    pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
     armature_lift = (np.linalg.inv(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
 
@@ -312,7 +316,9 @@ def solve_clip(
         rig.rest[rig.pelvis],
         rig.rest[pelvis_parent] if pelvis_parent else None,
     )
-    return ClipSolution(frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, results)
+    return ClipSolution(
+        frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results
+    )
 
 
 def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, settings):
@@ -339,14 +345,14 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
     return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
 
 
-def _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, settings):
-    """Part 2: how far to lower the carried pelvis, each frame, for every leg to reach.
+def _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings):
+    """Part 2: how far the carried pelvis must come down, each frame, for every leg to reach.
 
     The reach is never less than the clip's own longest leg, so a leg the animation
     stretches is not pulled shorter, and never more than ``max_extension`` of the leg
     otherwise, so the knee keeps a little bend and does not pop straight.
     """
-    required = np.zeros(len(samples.frames))
+    required = np.zeros(len(body_offset))
     for leg in rig.legs:
         fk, target = legs_fk[leg.foot], targets[leg.foot]
         length = np.median(
@@ -360,7 +366,7 @@ def _pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, samples, setting
         carried_hip = fk["hip"] + body_offset[:, None] * UP
         drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
         required = np.maximum(required, np.where(target.weight > 0, drop, 0.0))
-    return pelvis.drop_envelope(required, settings.pelvis_smoothing * samples.fps)
+    return required
 
 
 def _relative(rig: RigRest, name: str) -> np.ndarray:
