@@ -264,11 +264,13 @@ def solve_clip(
         fk, target = legs_fk[leg.foot], targets[leg.foot]
         carried = fk["ankle"] + target.offset[:, None] * UP + target.correction
         planted = planted_mask(tuple(a.step for a in anchors[leg.foot]), frames)
-        swing_lift[leg.foot] = _swing_lift(
+        swing_lift[leg.foot], pitch = _swing_lift(
             frames, fk, target, carried, anchors[leg.foot], planted, terrain, samples.fps, settings
         )
         ik_target[leg.foot] = carried + swing_lift[leg.foot][:, None] * UP
-        targets[leg.foot] = dataclasses.replace(target, weight=target.weight * speed_weight)
+        targets[leg.foot] = dataclasses.replace(
+            target, rotation=pitch @ target.rotation, weight=target.weight * speed_weight
+        )
     pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
     pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
@@ -322,10 +324,9 @@ def solve_clip(
 
 
 def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, settings):
-    """Part 3: the vertical lift of one foot's swing path that clears the terrain."""
-    # The planned sole: the FK sole carried with the ankle and turned with the foot target.
+    """Part 3: the vertical lift of one foot's swing path that clears the terrain, and the
+    pitch that turns the foot with the raised path."""
     relative = fk["sole"] - fk["ankle"][:, None]
-    sole = ankle[:, None] + np.einsum("nij,npj->npi", target.rotation, relative)
     # The clearance the animation itself had over its own floor (the FK sole's height on the
     # plants), up to the margin: where the terrain is the floor it was animated on, the
     # swing stays exactly as animated.
@@ -338,11 +339,21 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
         own_clearance,
         trajectory.clearance_margin(distance, settings.swing_clearance, settings.blend_time * fps),
     )
-    needed = trajectory.required_raise(
-        trajectory.densify_sole(sole), ~planted, margin, terrain, settings.trace_above,
-        settings.trace_below, settings.swing_substeps,
-    )
-    return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
+
+    def lift_clearing(rotation, base_lift):
+        # The planned sole: the FK sole carried with the ankle and turned with the foot.
+        sole = (ankle + base_lift[:, None] * UP)[:, None] + np.einsum("nij,npj->npi", rotation, relative)
+        needed = trajectory.required_raise(
+            trajectory.densify_sole(sole), ~planted, margin, terrain, settings.trace_above,
+            settings.trace_below, settings.swing_substeps,
+        )
+        return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
+
+    lift = lift_clearing(target.rotation, np.zeros(len(frames)))
+    pitch = trajectory.path_pitch(ankle, lift, settings.tilt_limit)
+    # Pitching the foot moves its toe or heel: clear the terrain again with the pitched foot.
+    lift = lift + lift_clearing(pitch @ target.rotation, lift)
+    return lift, pitch
 
 
 def _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings):

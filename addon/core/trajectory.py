@@ -4,15 +4,17 @@ The foot's path between take-off and landing is the FK path carried from one pla
 to the next (:mod:`placement`). Here the whole sole — heel to toe tip, with points in between
 — is traced along that path at sub-frame steps, once per swing; wherever the terrain plus a
 clearance margin is above the sole, the path is raised there, vertically only so that the
-stride keeps its character, by smooth bumps that are zero on the planted frames.
+stride keeps its character, by smooth bumps that are zero on the planted frames. The foot
+pitches with the slope the raise adds to its path.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .placement import Terrain
+from . import rotations
 from .pelvis import smooth
+from .placement import Terrain
 
 
 def densify_sole(sole: np.ndarray) -> np.ndarray:
@@ -129,3 +131,20 @@ def speed_weight(
     speed = smooth(np.concatenate([step[:1], step]), fps * 0.25)
     x = np.clip((speed - walk_speed) / max(run_speed - walk_speed, 1e-9), 0.0, 1.0)
     return 1.0 - (1.0 - run_weight) * x * x * (3.0 - 2.0 * x)
+
+
+def path_pitch(ankle: np.ndarray, lift: np.ndarray, limit: float) -> np.ndarray:
+    """Rotations ``(N, 3, 3)`` that pitch the foot with the slope the lift adds to its path.
+
+    Where the raised path climbs, the toe comes up; where it comes down, the toe leads. The
+    axis is horizontal, across the direction of travel; the angle ``atan(d lift / d travel)``
+    is at most ``limit`` radians, and 0 where the foot does not move horizontally or is not
+    lifted (so never on a planted frame).
+    """
+    travel = np.gradient(ankle[:, :2], axis=0) if len(ankle) > 1 else np.zeros((len(ankle), 2))
+    run = np.linalg.norm(travel, axis=1)
+    rise = np.gradient(lift) if len(lift) > 1 else np.zeros(len(lift))
+    angle = np.where((run > 1e-6) & (lift > 0), np.arctan2(rise, np.maximum(run, 1e-6)), 0.0)
+    direction = np.column_stack([travel, np.zeros(len(travel))])
+    axis = np.cross(direction, [0.0, 0.0, 1.0])
+    return rotations.axis_angle_matrix(axis, np.clip(angle, -limit, limit))

@@ -23,7 +23,8 @@ bpy = pytest.importorskip("bpy")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "sample_scenes" / "walk_scene.py"
-KINDS = ("stairs", "slope", "flat")
+KINDS = ("stairs", "slope", "flat", "stairs_updown", "rubble", "heightfield")
+SOLIDS = ("Stairs", "Rubble")  # closed meshes: their bottoms, at z = 0, face down
 FEET = ("foot.L", "foot.R")
 
 
@@ -121,14 +122,24 @@ def measure(kind, cycles=None):
 
     # terrain: faces of the meshes (world space) and the ground under every planted sole point
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    polys = []
+    polys, verts = [], {}
     for o in built.terrain.all_objects:
-        m = _np(o.matrix_world)
-        for p in o.data.polygons:
-            co = np.array([(m @ np.array([*o.data.vertices[v].co, 1.0]))[:3] for v in p.vertices])
-            nrm = m[:3, :3] @ np.array(p.normal)
-            polys.append((o.name, co, nrm / np.linalg.norm(nrm)))
+        m, me = _np(o.matrix_world), o.data
+        co = np.empty(3 * len(me.vertices))
+        me.vertices.foreach_get("co", co)
+        co = verts[o.name] = co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+        start, total = (np.empty(len(me.polygons), dtype=np.int64) for _ in range(2))
+        me.polygons.foreach_get("loop_start", start)
+        me.polygons.foreach_get("loop_total", total)
+        loop_vert = np.empty(len(me.loops), dtype=np.int64)
+        me.loops.foreach_get("vertex_index", loop_vert)
+        nrm = np.empty(3 * len(me.polygons))
+        me.polygons.foreach_get("normal", nrm)
+        nrm = nrm.reshape(-1, 3) @ np.linalg.inv(m[:3, :3])
+        nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+        polys += [(o.name, co[loop_vert[a:a + n]], nv) for a, n, nv in zip(start, total, nrm)]
     info["polygons"] = polys
+    info["terrain_vertices"] = verts
     ground = {}
     for foot in FEET:
         for plant, _lift in built.steps[foot]:
@@ -197,9 +208,10 @@ def test_scene_structure(kind):
     assert not info["armature_in_terrain"]
     assert info["terrain_objects"] and all(t == "MESH" and n > 0
                                            for _name, t, n in info["terrain_objects"])
-    # walkable faces face up (only the underside of the stairs solid faces down)
+    # walkable faces face up (only the undersides of the solids, the stairs and the rubble
+    # boxes, face down)
     for name, co, nrm in info["polygons"]:
-        assert nrm[2] > -0.5 or (name == "Stairs" and np.abs(co[:, 2]).max() < 1e-6), name
+        assert nrm[2] > -0.5 or (name in SOLIDS and np.abs(co[:, 2]).max() < 1e-6), name
     # every bone's local X axis is world +X in the rest pose
     for name, x_axis in info["bone_x_axes"].items():
         assert np.allclose(x_axis, (1, 0, 0), atol=1e-5), name
@@ -397,3 +409,192 @@ def test_command_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert out.exists() and out.stat().st_size > 0
     assert "foot.L: 19-32" in proc.stdout and "foot.R: 7-20" in proc.stdout
+
+
+# --- the terrains added for the bake tests: stairs up and down, rubble, a heightfield ---------
+
+
+def _sole_points(info, foot, plant):
+    return info["soles"][foot][_frame_index(info, plant)]
+
+
+def _listed_plants(info):
+    return sorted((p, foot) for foot in FEET for p, _l in info["steps"][foot])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_ground_under_plants_matches_terrain_height(kind):
+    """Every planted heel, ball and toe tip is over the terrain, where ``terrain_height`` says."""
+    info = measure(kind)
+    tol = 2e-3 if kind == "heightfield" else 1e-5  # the grid's facets vs the smooth design
+    for (foot, plant), ground in info["ground_under_plants"].items():
+        pts = _sole_points(info, foot, plant)
+        want = ws.terrain_height(kind, pts[:, 0], pts[:, 1])
+        for (g, name), w in zip(ground, want):
+            assert g is not None and name is not None, (foot, plant)
+            assert abs(g - w) < tol, (foot, plant, g, w)
+
+
+def test_terrain_height_edges_and_options():
+    assert np.isnan(ws.terrain_height("flat", 5.5, 0.0))
+    assert np.isnan(ws.terrain_height("heightfield", 0.0, 4.5))
+    assert np.isnan(ws.terrain_height("rubble", 1.01, -1.0))
+    assert ws.terrain_height("heightfield", [0.0, 0.5], -1.0).shape == (2,)
+    assert ws.terrain_height("stairs_updown", 0.0, -4.0, rise=0.2) == pytest.approx(0.8)
+    with pytest.raises(TypeError):
+        ws.terrain_height("rubble", 0.0, 0.0, amplitude=0.1)
+    with pytest.raises(ValueError):
+        ws.terrain_height("moon", 0.0, 0.0)
+    for kind, bad in (("stairs_updown", {"count": 3}), ("rubble", {"rise": 0.1}),
+                      ("heightfield", {"count_up": 2})):
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+        with pytest.raises(TypeError):
+            ws.build_walk_scene(kind, **bad)
+    with pytest.raises(ValueError):
+        ws.stairs_updown_risers(count_up=2, count_down=3)
+
+
+def test_stairs_updown_geometry():
+    info = measure("stairs_updown")
+    up, down = ws.stairs_updown_risers()
+    polys = [(co, n) for name, co, n in info["polygons"] if name == "Stairs"]
+    up_risers = sorted((co for co, n in polys if n[1] > 0.99), key=lambda c: -c[:, 1].mean())
+    down_risers = sorted((co for co, n in polys if n[1] < -0.99), key=lambda c: -c[:, 1].mean())
+    assert len(up_risers) == 4 and len(down_risers) == 4
+    assert np.allclose([c[:, 1].mean() for c in up_risers], up, atol=1e-6)
+    assert np.allclose([c[:, 1].mean() for c in down_risers], down, atol=1e-6)
+    assert np.allclose(np.diff(up), -0.30) and np.allclose(np.diff(down), -0.30)
+    assert up[-1] - down[0] == pytest.approx(1.2)  # the top landing
+    assert np.allclose(up, ws.stairs_risers(4, 4))
+    for k, co in enumerate(up_risers):
+        assert np.allclose(sorted(set(np.round(co[:, 2], 6))), [0.16 * k, 0.16 * (k + 1)])
+    for k, co in enumerate(down_risers):
+        assert np.allclose(sorted(set(np.round(co[:, 2], 6))), [0.16 * (3 - k), 0.16 * (4 - k)])
+    for co in up_risers + down_risers:
+        assert co[:, 0].min() <= -1.0 + 1e-6 and co[:, 0].max() >= 1.0 - 1e-6
+    treads = [co for co, n in polys if n[2] > 0.99 and co[:, 2].min() > 1e-3]
+    by_y = sorted(treads, key=lambda c: -c[:, 1].mean())
+    assert np.allclose([c[:, 2].mean() for c in by_y], [0.16, 0.32, 0.48, 0.64, 0.48, 0.32, 0.16])
+    floors = [co for name, co, n in info["polygons"] if name == "Floor"]
+    assert len(floors) == 2 and all(np.abs(co[:, 2]).max() < 1e-9 for co in floors)
+    assert all(n[2] > 0.99 for name, _co, n in info["polygons"] if name == "Floor")
+    assert {round(co[:, 1].min(), 6) for co in floors} >= {round(up[0], 6)}
+    assert {round(co[:, 1].max(), 6) for co in floors} >= {round(down[-1], 6)}
+
+
+def test_stairs_updown_plants_on_one_flat_surface():
+    info = measure("stairs_updown")
+    surfaces = [(name, co) for name, co, n in info["polygons"]
+                if n[2] > 0.99 and (name == "Floor" or co[:, 2].min() > 1e-3)]
+    heights = []
+    for plant, foot in _listed_plants(info):
+        pts = _sole_points(info, foot, plant)
+        inside = [(name, co) for name, co in surfaces
+                  if co[:, 1].min() + 0.04 <= pts[:, 1].min()
+                  and pts[:, 1].max() <= co[:, 1].max() - 0.04
+                  and co[:, 0].min() + 0.5 <= pts[:, 0].min()
+                  and pts[:, 0].max() <= co[:, 0].max() - 0.5]
+        assert len(inside) == 1, (foot, plant, pts)
+        name, co = inside[0]
+        z = co[:, 2].mean()
+        assert all(abs(g - z) < 1e-5 and gn == name
+                   for g, gn in info["ground_under_plants"][(foot, plant)])
+        heights.append(round(z, 3))
+    # 4 plants on the floor, 2 up, 2 on the landing, 1 down, then the floor after the stairs
+    assert heights == [0.0] * 4 + [0.16, 0.48, 0.64, 0.64, 0.32, 0.0, 0.0]
+    top = heights.index(0.64)
+    assert all(a < b for a, b in zip(heights[3:top], heights[4:top + 1]))
+    assert all(a >= b for a, b in zip(heights[top:], heights[top + 1:]))
+
+
+def test_rubble_boxes_mesh():
+    info = measure("rubble")
+    boxes = ws.rubble_boxes()
+    n = len(boxes)
+    assert 25 <= n <= 45
+    faces = [(co, nrm) for name, co, nrm in info["polygons"] if name == "Rubble"]
+    verts = info["terrain_vertices"]["Rubble"]
+    assert len(faces) == 6 * n and len(verts) == 8 * n
+    for k, (x0, x1, y0, y1, z0, z1) in enumerate(boxes):
+        v = verts[8 * k:8 * k + 8]
+        assert np.allclose(v.min(axis=0), (x0, y0, z0), atol=1e-6)
+        assert np.allclose(v.max(axis=0), (x1, y1, z1), atol=1e-6)
+        assert z0 == 0.0 and 0.05 <= z1 <= 0.12
+        assert 0.10 <= x1 - x0 <= 0.25 and 0.10 <= y1 - y0 <= 0.25
+        assert x0 < -0.12 < -0.08 < x1 or x0 < 0.08 < 0.12 < x1  # across a foot's line
+        # closed: six faces, normals pointing out; the top one up
+        box = faces[6 * k:6 * k + 6]
+        centre = v.mean(axis=0)
+        assert all(np.dot(co.mean(axis=0) - centre, nrm) > 0 for co, nrm in box)
+        assert sum(nrm[2] > 0.99 and np.allclose(co[:, 2], z1) for co, nrm in box) == 1
+    for i in range(n):  # no two boxes overlap
+        for j in range(i + 1, n):
+            a, b = boxes[i], boxes[j]
+            assert a[1] <= b[0] or b[1] <= a[0] or a[3] <= b[2] or b[3] <= a[2], (i, j)
+    for sx in (1, -1):  # about one box every 0.3-0.5 m along each foot's line
+        ys = np.sort(boxes[np.sign(boxes[:, 0] + boxes[:, 1]) == sx, 2:4].mean(axis=1))
+        assert 0.3 <= np.diff(ys).mean() <= 0.55
+        assert np.diff(ys).max() < 1.0
+    floor = [co for name, co, _n in info["polygons"] if name == "Floor"]
+    assert len(floor) == 1 and np.abs(floor[0][:, 2]).max() < 1e-9
+    assert floor[0][:, 0].min() <= -1.0 and floor[0][:, 0].max() >= 1.0
+    assert np.array_equal(ws.rubble_boxes(), boxes)  # deterministic
+
+
+def test_rubble_under_plants_and_swings():
+    info = measure("rubble")
+    boxes = ws.rubble_boxes()
+    cases = {}
+    for plant, foot in _listed_plants(info):
+        ground = info["ground_under_plants"][(foot, plant)]
+        names = {name for _g, name in ground}
+        assert names <= {"Floor", "Rubble"}
+        zs = [g for g, _name in ground]
+        if names == {"Floor"}:
+            case = "floor"
+        elif names == {"Rubble"} and np.ptp(zs) < 1e-6:
+            case = "on"
+        else:
+            case = "straddle"
+        cases.setdefault(case, []).append((foot, plant))
+    assert {k: len(v) >= 2 for k, v in cases.items()} == {"floor": True, "on": True,
+                                                          "straddle": True}, cases
+    # boxes under a planted sole (heel..toe tip) and boxes only a swing passes over
+    under, swing_only = 0, 0
+    for x0, x1, y0, y1, _z0, _z1 in boxes:
+        foot = "foot.L" if x0 > 0 else "foot.R"
+        planted = [_sole_points(info, foot, p) for p, _l in info["steps"][foot]]
+        hit = any(x0 <= pts[0, 0] <= x1 and y0 <= pts[0, 1] and pts[2, 1] <= y1
+                  for pts in planted)
+        swing_path = info["soles"][foot][:, :, 1]
+        under += hit
+        swing_only += not hit and swing_path.min() < y0 and y1 < swing_path.max()
+    assert under >= 6 and swing_only >= 10, (under, swing_only)
+
+
+def test_heightfield_surface():
+    info = measure("heightfield")
+    amp = 0.10
+    v = info["terrain_vertices"]["Heightfield"]
+    z = v[:, 2]
+    assert np.abs(z).max() <= amp + 1e-6
+    assert z.max() > 0.6 * amp and z.min() < -0.6 * amp  # about +-10 cm
+    xs, ys = np.unique(np.round(v[:, 0], 6)), np.unique(np.round(v[:, 1], 6))
+    assert len(xs) * len(ys) == len(v)  # a grid
+    for u in (xs, ys):
+        assert 0.02 <= np.diff(u).min() and np.diff(u).max() <= 0.04
+    assert xs[0] <= -1.0 and xs[-1] >= 1.0
+    soles = np.concatenate([info["soles"][f].reshape(-1, 3) for f in FEET])
+    assert ys[0] < soles[:, 1].min() - 1.0 and ys[-1] > soles[:, 1].max() + 1.0
+    nz = np.array([n[2] for _name, _co, n in info["polygons"]])
+    assert len(nz) == (len(xs) - 1) * (len(ys) - 1) and nz.min() > 0.7  # all face up
+    # smooth: no feature under ~0.8 m; a 0.8 m wave of amplitude ``amp`` bounds the curvature
+    grid = z.reshape(len(ys), len(xs))
+    h = np.diff(ys).mean()
+    bound = amp * (2 * math.pi / 0.8) ** 2 * h * h
+    assert np.abs(np.diff(grid, 2, axis=0)).max() <= bound * 1.01
+    assert np.abs(np.diff(grid, 2, axis=1)).max() <= bound * 1.01
+    # not flat either under the feet: the planted soles meet heights a few cm apart
+    ground = [g for gs in info["ground_under_plants"].values() for g, _n in gs]
+    assert np.ptp(ground) > 0.08
+    assert {n for gs in info["ground_under_plants"].values() for _g, n in gs} == {"Heightfield"}

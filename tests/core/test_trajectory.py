@@ -78,3 +78,17 @@ def test_speed_weight_blends_runs_towards_fk():
     assert np.allclose(trajectory.speed_weight(run, fps, 2.0, 4.0, 0.5), 0.5)
     jog = walk * 2.5  # 3 m/s: in between
     assert np.all((trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) > 0.5) & (trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) < 1.0))
+
+
+def test_pitch_follows_the_raised_path_and_is_level_where_not_raised():
+    frames = 11
+    ankle = np.column_stack([np.zeros(frames), -0.05 * np.arange(frames), np.full(frames, 0.1)])
+    lift = np.concatenate([np.zeros(3), np.linspace(0.0, 0.1, 5)[1:], np.zeros(4)])
+    pitch = trajectory.path_pitch(ankle, lift, np.radians(30))
+    toe = np.array([0.0, -0.2, 0.0])  # ahead of the ankle, towards -Y
+    tipped = pitch @ toe
+    assert np.allclose(pitch[lift == 0], np.eye(3))
+    rising = np.flatnonzero(lift > 0)[:3]
+    assert np.all(tipped[rising, 2] > 0.0)  # toe comes up while the path climbs
+    slope = np.degrees(np.arctan2(tipped[rising[1], 2], -tipped[rising[1], 1]))
+    assert np.isclose(slope, np.degrees(np.arctan(0.025 / 0.05)), atol=0.5)
