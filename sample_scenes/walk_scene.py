@@ -19,7 +19,7 @@ package, so load it by path)::
 
 From the command line::
 
-    python sample_scenes/walk_scene.py [stairs|slope|flat|stairs_updown|rubble|heightfield] OUT.blend
+    python sample_scenes/walk_scene.py KIND OUT.blend    # KIND: one of TERRAIN_KINDS
 
 Conventions (see docs/method.md, "Words used here"):
 
@@ -329,6 +329,197 @@ def stairs_risers(flat_steps: int = 4, count: int = 8) -> list[float]:
 
 
 # ================================================================================================
+# Terrain geometry in numpy (shared by the Blender meshes and ``terrain_height``)
+# ================================================================================================
+
+RUN = STEP_LENGTH / 2  # 0.30 m: the stairs' run, so plants land on every second tread
+TERRAIN_BACK = 4.0  # the terrain starts this far behind the start (+Y) ...
+TERRAIN_AHEAD = 2.0  # ... and ends this far ahead (-Y) of the furthest point the walk reaches
+
+# Terrain options and their defaults (documented in ``build_walk_scene``). The builders of
+# "stairs_updown", "rubble" and "heightfield" and ``terrain_height`` read them from here;
+# "stairs", "slope" and "flat" keep their own copies in ``_build_terrain`` (the tests check
+# that ``terrain_height`` agrees with ray casts on every kind).
+_OPTION_DEFAULTS = {
+    "stairs": {"rise": 0.16, "count": 8, "flat_steps": 4, "half_width": 1.0},
+    "slope": {"angle_deg": 12.0, "start": 1.0, "half_width": 1.5},
+    "flat": {"half_width": 5.0},
+    "stairs_updown": {"rise": 0.16, "count_up": 4, "count_down": 4, "landing": 1.2,
+                      "flat_steps": 4, "half_width": 1.0},
+    "rubble": {"seed": 7, "half_width": 1.0},
+    "heightfield": {"amplitude": 0.10, "seed": 3, "resolution": 0.03, "half_width": 1.0},
+}
+
+
+def _options(kind, opts):
+    if kind not in TERRAIN_KINDS:
+        raise ValueError(f"terrain must be one of {TERRAIN_KINDS}, not {kind!r}")
+    unknown = set(opts) - set(_OPTION_DEFAULTS[kind])
+    if unknown:
+        raise TypeError(f"unknown options for terrain {kind!r}: {sorted(unknown)}")
+    return {**_OPTION_DEFAULTS[kind], **opts}
+
+
+def stairs_updown_risers(flat_steps: int = 4, count_up: int = 4, count_down: int = 4,
+                         landing: float = 1.2) -> tuple[list[float], list[float]]:
+    """World y of the risers of the "stairs_updown" terrain, ``(up, down)``, in walking order.
+
+    ``up`` is ``stairs_risers(flat_steps, count_up)``: the ``flat_steps + 1``-th listed plant is
+    centred on tread 1, then every second plant on a tread or the top landing. The landing is
+    ``landing`` metres long, rounded to whole 0.30 m runs (at least one) so that the plants stay
+    centred; the ``count_down`` risers going down follow it, one run apart, and the floor
+    (z = 0) after the last one."""
+    count_up, count_down = int(count_up), int(count_down)
+    if count_up < 1 or not 1 <= count_down <= count_up:
+        raise ValueError("stairs_updown needs 1 <= count_down <= count_up")
+    up = stairs_risers(flat_steps, count_up)
+    runs = max(1, int(round(float(landing) / RUN)))
+    first_down = up[-1] - RUN * runs
+    return up, [first_down - RUN * k for k in range(count_down)]
+
+
+def _updown_steps(rise, count_up, up, down):
+    """Riser y's in walking order and the tread height just past each (the last one is 0)."""
+    heights = [rise * (k + 1) for k in range(len(up))]
+    heights += [rise * (count_up - 1 - k) for k in range(len(down) - 1)] + [0.0]
+    return list(up) + list(down), heights
+
+
+def rubble_boxes(cycles: int = DEFAULT_CYCLES, *, seed: int = 7) -> np.ndarray:
+    """The boxes of the "rubble" terrain: an ``(n, 6)`` array of ``x0, x1, y0, y1, z0, z1``
+    (z0 = 0, the floor), the left foot's line first, each line in walking order.
+
+    Each box is 0.10-0.25 m long (Y) and wide (X), 0.05-0.12 m high, and covers its foot's
+    line (x = +-0.10) with >= 2 cm to spare in X while keeping >= 5 mm off x = 0, so boxes of
+    the two lines never overlap; along a line they are >= 3 cm apart. The layout follows the
+    plants (``plan_walk(cycles)["plants"]``, heel..toe tip = 0.20 m): every plant 0.3 m or
+    more ahead of the start gets one of three cases, in a random order within each run of
+    three plants of a foot:
+
+    - "on": a box 0.24-0.25 m long under the whole sole (heel, ball and toe tip on top);
+    - "straddle": a box edge 3-11 cm ahead of the heel (so >= 3 cm from the heel and the
+      ball), the box behind it (under the heel only) or ahead of it (under the ball);
+    - "floor": no box within 4 cm of the sole.
+
+    Between the plants, boxes only the swings pass over: gaps of 0.10-0.30 m, as many as fit.
+    Boxes run to 0.5 m past the furthest point the walk reaches; the start pose (the left
+    foot planted at frame -5, heel at y = 0.03) stands on the floor. Each line draws from its
+    own ``numpy.random.default_rng([seed, line])``.
+    """
+    plan = plan_walk(cycles)
+    s_end = -_clip_extent(plan) + 0.5
+    boxes = []
+    for line, (side, sx) in enumerate(_SIDES.items()):
+        rng = np.random.default_rng([int(seed), line])
+        spans = []  # (s0, s1) along the walk (s = -y)
+        free = 0.25  # swing boxes may start from here (the start pose ends at s = 0.17)
+        cases = []
+        heels = sorted(-y for _p, _l, y in plan["plants"][f"foot.{side}"])
+        for a in [h for h in heels if 0.3 <= h < s_end] + [None]:
+            if a is None:  # past the last plant: swing boxes up to the end
+                lo, hi, own = s_end, s_end, None
+            else:
+                if not cases:
+                    cases = [str(c) for c in rng.permutation(["on", "straddle", "floor"])]
+                case = cases.pop()
+                if case == "on":
+                    length = rng.uniform(0.24, 0.25)
+                    s0 = a - rng.uniform(0.02, length - 0.22)
+                    own = (s0, s0 + length)
+                elif case == "straddle":
+                    length = rng.uniform(0.10, 0.25)
+                    edge = a + rng.uniform(0.03, 0.11)
+                    own = (edge - length, edge) if rng.random() < 0.5 else (edge, edge + length)
+                else:
+                    own = None
+                lo = min(a - 0.04, own[0] if own else a)  # the plant's zone: no swing boxes
+                hi = max(a + 0.24, own[1] if own else a)
+            s = free
+            while True:  # swing boxes in [free, lo - 0.03]
+                s0 = s + rng.uniform(0.10, 0.30)
+                length = rng.uniform(0.10, 0.25)
+                if s0 + length > lo - 0.03:
+                    break
+                spans.append((s0, s0 + length))
+                s = s0 + length
+            if own:
+                spans.append(own)
+            free = hi + 0.03
+            if a is None:
+                break
+        for s0, s1 in spans:
+            width = rng.uniform(0.10, 0.25)
+            inner = rng.uniform(max(0.005, 0.12 - width), 0.08)  # the edge nearer x = 0
+            height = rng.uniform(0.05, 0.12)
+            xa, xb = sorted((sx * inner, sx * (inner + width)))
+            boxes.append((xa, xb, -s1, -s0, 0.0, height))
+    return np.array(boxes, dtype=float).reshape(-1, 6)
+
+
+def _heightfield(x, y, amplitude, seed):
+    """A sum of five plane waves, wavelengths 0.8-2.5 m, random directions and phases, weights
+    0.5-1; scaled by ``amplitude`` over the sum of the weights, so ``|z| <= amplitude``."""
+    rng = np.random.default_rng(int(seed))
+    n = 5
+    wavelength = rng.uniform(0.8, 2.5, n)
+    direction = rng.uniform(0.0, math.pi, n)
+    phase = rng.uniform(0.0, 2.0 * math.pi, n)
+    weight = rng.uniform(0.5, 1.0, n)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    z = np.zeros(np.broadcast(x, y).shape)
+    for lam, th, ph, w in zip(wavelength, direction, phase, weight):
+        z += w * np.cos(2.0 * math.pi / lam * (math.cos(th) * x + math.sin(th) * y) + ph)
+    return float(amplitude) * z / weight.sum()
+
+
+def _step_height(y, edges, heights):
+    """Height of a step profile: 0 before ``edges[0]`` (walking towards -Y), ``heights[i]``
+    from ``edges[i]`` on."""
+    order = -np.asarray(edges, dtype=float)  # increasing
+    k = np.searchsorted(order, -np.asarray(y, dtype=float), side="right")
+    return np.concatenate([[0.0], np.asarray(heights, dtype=float)])[k]
+
+
+def terrain_height(kind: str, x, y, *, cycles: int = DEFAULT_CYCLES, **options) -> np.ndarray:
+    """Height of the terrain ``build_walk_scene(kind, cycles=cycles, **options)`` builds, at
+    world ``(x, y)`` (numpy arrays, broadcast), straight from the design: what a ray cast down
+    from above hits. NaN where there is no terrain (beyond its ends or its ``half_width``).
+    Exactly on a riser or a box wall the higher side counts."""
+    o = _options(kind, options)
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    y_back, y_end = _terrain_span(plan_walk(cycles))
+    inside_x = np.abs(x) <= o["half_width"] + 1e-9
+    if kind == "flat":
+        z = np.zeros(x.shape)
+        y_lo, y_hi = y_end - 3.0, y_back + 1.0
+    elif kind == "slope":
+        tan = math.tan(math.radians(float(o["angle_deg"])))
+        z = np.maximum(0.0, (-float(o["start"]) - y) * tan)
+        y_lo, y_hi = y_end, y_back
+    elif kind == "stairs":
+        risers = stairs_risers(o["flat_steps"], o["count"])
+        heights = [o["rise"] * (k + 1) for k in range(int(o["count"]))]
+        z = _step_height(y, risers, heights)
+        y_lo, y_hi = min(y_end, risers[-1] - 1.5), y_back
+    elif kind == "stairs_updown":
+        up, down = stairs_updown_risers(o["flat_steps"], o["count_up"], o["count_down"],
+                                        o["landing"])
+        z = _step_height(y, *_updown_steps(float(o["rise"]), int(o["count_up"]), up, down))
+        y_lo, y_hi = min(y_end, down[-1] - 1.5), y_back
+    elif kind == "rubble":
+        z = np.zeros(x.shape)
+        for x0, x1, y0, y1, _z0, z1 in rubble_boxes(cycles, seed=o["seed"]):
+            on = (x >= x0 - 1e-9) & (x <= x1 + 1e-9) & (y >= y0 - 1e-9) & (y <= y1 + 1e-9)
+            z = np.where(on, np.maximum(z, z1), z)
+        y_lo, y_hi = y_end, y_back
+    else:  # heightfield
+        z = _heightfield(x, y, o["amplitude"], o["seed"])
+        y_lo, y_hi = y_end, y_back
+    inside = inside_x & (y >= y_lo - 1e-9) & (y <= y_hi + 1e-9)
+    return np.where(inside, z, np.nan)
+
+
+# ================================================================================================
 # Leg IK and bone matrices
 # ================================================================================================
 
@@ -530,6 +721,23 @@ def _mesh_object(coll, name, verts, faces, mat, *, solid=False):
     return obj
 
 
+def _grid_object(coll, name, verts, quads, mat):
+    """A mesh object from numpy vertices (n, 3) and quads (m, 4), already wound to face up."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(verts))
+    mesh.vertices.foreach_set("co", np.ascontiguousarray(verts, dtype=np.float32).ravel())
+    mesh.loops.add(quads.size)
+    mesh.loops.foreach_set("vertex_index", np.ascontiguousarray(quads, dtype=np.int32).ravel())
+    mesh.polygons.add(len(quads))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, quads.size, 4, dtype=np.int32))
+    mesh.update(calc_edges=True)
+    mesh.validate()
+    mesh.materials.append(mat)
+    obj = bpy.data.objects.new(name, mesh)
+    coll.objects.link(obj)
+    return obj
+
+
 def _quad_strip(profile, x0, x1):
     """A surface swept along X from a (y, z) polyline running towards -Y (faces up)."""
     verts = [(x0, y, z) for y, z in profile] + [(x1, y, z) for y, z in profile]
@@ -544,9 +752,13 @@ def _clip_extent(plan):
     return float(min(ys))  # most negative y reached
 
 
+def _terrain_span(plan):
+    """(y_back, y_end): the terrain runs from y_back (behind the start) to y_end (ahead)."""
+    return TERRAIN_BACK, _clip_extent(plan) - TERRAIN_AHEAD
+
+
 def _build_terrain(coll, kind, plan, opts):
-    y_end = _clip_extent(plan) - 2.0  # terrain runs this far ahead (-Y)
-    y_back = 4.0  # and this far behind the start
+    y_back, y_end = _terrain_span(plan)
     if kind == "flat":
         half = float(opts.pop("half_width", 5.0))
         mat = _material("Ground", (0.55, 0.6, 0.5, 1.0))
@@ -584,6 +796,63 @@ def _build_terrain(coll, kind, plan, opts):
         faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
         faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
         _mesh_object(coll, "Stairs", verts, faces, stair_mat, solid=True)
+    elif kind == "stairs_updown":
+        o = _options(kind, opts)
+        opts.clear()
+        rise, half = float(o["rise"]), float(o["half_width"])
+        up, down = stairs_updown_risers(o["flat_steps"], o["count_up"], o["count_down"],
+                                        o["landing"])
+        edges, heights = _updown_steps(rise, int(o["count_up"]), up, down)
+        y_floor_end = min(y_end, down[-1] - 1.5)
+        floor_mat = _material("Floor", (0.5, 0.5, 0.5, 1.0))
+        stair_mat = _material("Stairs", (0.7, 0.62, 0.5, 1.0))
+        verts, faces = _quad_strip([(y_back, 0.0), (up[0], 0.0)], -half, half)
+        v2, f2 = _quad_strip([(down[-1], 0.0), (y_floor_end, 0.0)], -half, half)
+        faces += [tuple(i + len(verts) for i in f) for f in f2]
+        _mesh_object(coll, "Floor", verts + v2, faces, floor_mat)
+        # one closed solid: up, the landing, down; swept along X, side walls and a bottom
+        prof, z = [(edges[0], 0.0)], 0.0
+        for k, (y, h) in enumerate(zip(edges, heights)):
+            if k:
+                prof.append((y, z))
+            prof.append((y, h))
+            z = h
+        n = len(prof)
+        verts = [(-half, y, z) for y, z in prof] + [(half, y, z) for y, z in prof]
+        faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+        faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
+        _mesh_object(coll, "Stairs", verts, faces, stair_mat, solid=True)
+    elif kind == "rubble":
+        o = _options(kind, opts)
+        opts.clear()
+        half = float(o["half_width"])
+        cycles = (plan["frame_end"] - plan["frame_start"]) // CYCLE
+        floor_mat = _material("Floor", (0.5, 0.5, 0.5, 1.0))
+        rubble_mat = _material("Rubble", (0.62, 0.56, 0.5, 1.0))
+        verts, faces = _quad_strip([(y_back, 0.0), (y_end, 0.0)], -half, half)
+        _mesh_object(coll, "Floor", verts, faces, floor_mat)
+        verts, faces = [], []
+        for x0, x1, y0, y1, z0, z1 in rubble_boxes(cycles, seed=o["seed"]):
+            b = len(verts)
+            verts += [(x, y, z) for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)]
+            # corners: index = 4 * top + 2 * (y == y1) + (x == x1); wound outwards
+            faces += [(b + 0, b + 2, b + 3, b + 1), (b + 4, b + 5, b + 7, b + 6),
+                      (b + 0, b + 1, b + 5, b + 4), (b + 2, b + 6, b + 7, b + 3),
+                      (b + 0, b + 4, b + 6, b + 2), (b + 1, b + 3, b + 7, b + 5)]
+        _mesh_object(coll, "Rubble", verts, faces, rubble_mat, solid=True)
+    elif kind == "heightfield":
+        o = _options(kind, opts)
+        opts.clear()
+        half, res = float(o["half_width"]), float(o["resolution"])
+        nx = max(1, math.ceil(2 * half / res - 1e-9))
+        ny = max(1, math.ceil((y_back - y_end) / res - 1e-9))
+        gx, gy = np.meshgrid(np.linspace(-half, half, nx + 1), np.linspace(y_end, y_back, ny + 1))
+        gz = _heightfield(gx, gy, o["amplitude"], o["seed"])
+        idx = np.arange(gx.size).reshape(gx.shape)  # rows: y increasing, columns: x increasing
+        quads = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1)
+        mat = _material("Heightfield", (0.5, 0.58, 0.45, 1.0))
+        _grid_object(coll, "Heightfield", np.stack([gx, gy, gz], axis=-1).reshape(-1, 3),
+                     quads.reshape(-1, 4), mat)
     else:
         raise ValueError(f"terrain must be one of {TERRAIN_KINDS}, not {kind!r}")
     if opts:
@@ -603,6 +872,28 @@ def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
     - slope: ``angle_deg=12.0``, ``start=1.0`` (metres of flat ground ahead of the start),
       ``half_width=1.5``.
     - flat: ``half_width=5.0``.
+    - stairs_updown: ``rise=0.16``, ``count_up=4`` (risers up; the top landing is at
+      ``rise * count_up``), ``landing=1.2`` (metres of top landing, rounded to whole 0.30 m
+      runs), ``count_down=4`` (risers down, ``<= count_up``; the last one drops to the floor),
+      ``flat_steps=4``, ``half_width=1.0``. Floor (object "Floor", z = 0), the solid "Stairs",
+      floor again; the run is 0.30 m up and down, and every plant lies on one tread, the
+      landing or the floor with 5 cm to spare at heel and toe (see ``stairs_updown_risers``).
+      With the defaults the listed plants from frame 55 on stand at 0.16, 0.48, 0.64, 0.64,
+      0.32, 0 and 0 m; ``cycles=6`` (the default) is enough: its last whole steps, at frames
+      115 and 127, are on the floor after the stairs (``cycles=5`` ends with the one at 103,
+      on the 0.32 m tread going down).
+    - rubble: ``seed=7``, ``half_width=1.0``. A floor ("Floor", z = 0) and, in the object
+      "Rubble", closed axis-aligned boxes (6 faces each) 0.05-0.12 m high and 0.10-0.25 m
+      across, about one every 0.45 m along each foot's line (31 boxes with the defaults); see
+      ``rubble_boxes``. Plants land on a box, on the floor or across a box edge (with the
+      defaults 4, 3 and 4 of the 11 listed plants), and most boxes are only under a swing.
+    - heightfield: ``amplitude=0.10`` (``|z| <= amplitude``), ``seed=3``, ``resolution=0.03``
+      (grid spacing in metres), ``half_width=1.0``. One grid mesh "Heightfield": a sum of
+      five plane waves, wavelengths 0.8-2.5 m, random directions and phases.
+
+    Every terrain is ``2 * half_width`` wide in X, centred on x = 0, and runs from 4 m behind
+    the start to 2 m past the furthest point the walk reaches (flat: 1 m and 3 m further; the
+    stairs end at most 1.5 m past their last riser); ``terrain_height`` gives its height.
     """
     if terrain not in TERRAIN_KINDS:
         raise ValueError(f"terrain must be one of {TERRAIN_KINDS}, not {terrain!r}")
@@ -640,6 +931,10 @@ def _main(argv) -> int:
         print(f"  {foot}: " + ", ".join(f"{p}-{l}" for p, l in steps))
     if kind == "stairs":
         print("  risers y: " + ", ".join(f"{y:.3f}" for y in stairs_risers()))
+    elif kind == "stairs_updown":
+        up, down = stairs_updown_risers()
+        print("  risers y: up " + ", ".join(f"{y:.3f}" for y in up)
+              + "; down " + ", ".join(f"{y:.3f}" for y in down))
     return 0
 
 
