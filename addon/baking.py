@@ -19,7 +19,7 @@ from .core.solve import ClipSolution, solve_clip
 from .core.steps import StepsByFoot, validate
 
 OUTPUT_SUFFIX = ".footfall"
-SUPPORTED_ROTATION_MODES = {'QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX'}
+SUPPORTED_ROTATION_MODES = {'QUATERNION', *rotations.EULER_ORDERS}
 
 
 @dataclass(frozen=True)
@@ -50,11 +50,19 @@ class BakeOutcome:
 
 
 def source_action(obj: bpy.types.Object) -> bpy.types.Action:
-    """The animator's action: the assigned one, or the one a Footfall output was baked from."""
+    """The animator's action: the assigned one, or the one a Footfall output was baked from
+    (re-baking a bake would compound its changes)."""
     action = obj.animation_data.action if obj.animation_data else None
     if action is None:
         raise FootfallError(f"Armature '{obj.name}' has no action to bake: animate it first")
-    return action.footfall.source or action
+    if action.footfall.baked:
+        if action.footfall.source is None:
+            raise FootfallError(
+                f"'{action.name}' is a Footfall bake whose source action is gone: assign the "
+                "original action to bake again"
+            )
+        return action.footfall.source
+    return action
 
 
 def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
@@ -70,16 +78,23 @@ def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
     ]
 
 
+def _keyed_range(action) -> tuple[int, int]:
+    first, last = action.frame_range
+    return int(round(first)), int(round(last))
+
+
 def _frames(scene, action, request: BakeRequest) -> np.ndarray:
     start = scene.frame_start if request.frame_start is None else request.frame_start
     end = scene.frame_end if request.frame_end is None else request.frame_end
     if end < start:
-        raise FrameRangeError(f"Frame range {start}-{end} is reversed: the end comes before the start")
-    first, last = (int(round(f)) for f in action.frame_range)
+        raise FrameRangeError(
+            f"Frame range {start} to {end} is reversed: the end comes before the start"
+        )
+    first, last = _keyed_range(action)
     if start < first or end > last:
         raise FrameRangeError(
-            f"Frames {start}-{end} are outside action '{action.name}' (keyed {first}-{last}): "
-            "bake a range the action covers"
+            f"Frames {start} to {end} are outside action '{action.name}' (keyed {first} to "
+            f"{last}): bake a range the action covers"
         )
     return np.arange(start, end + 1)
 
@@ -98,7 +113,7 @@ def _terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
     return obj.footfall.terrain
 
 
-def _steps(action, request: BakeRequest, legs, frames) -> StepsByFoot:
+def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
     steps = request.steps if request.steps is not None else step_storage.read_steps(action)
     if not any(steps.values()):
         raise StepsError(
@@ -112,7 +127,8 @@ def _steps(action, request: BakeRequest, legs, frames) -> StepsByFoot:
             f"Steps name {', '.join(unknown)}, which are not feet of this armature's legs "
             f"({', '.join(sorted(feet))})"
         )
-    validate(steps, (int(frames[0]), int(frames[-1])) if request.steps is None else None)
+    # Steps may reach past the baked frames (a part of the clip), not past the animation.
+    validate(steps, _keyed_range(action))
     return steps
 
 
@@ -134,7 +150,7 @@ def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, 
         flip = np.einsum("ij,ij->i", quaternion, reference) < 0
         return np.where(flip[:, None], -quaternion, quaternion), "rotation_quaternion"
     euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
-    return rotations.euler_make_compatible(euler, reference), "rotation_euler"
+    return rotations.euler_make_compatible(euler, reference, mode), "rotation_euler"
 
 
 def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.types.Action:
@@ -142,6 +158,7 @@ def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.type
     output = source.copy()
     try:
         output.use_fake_user = False
+        output.footfall.baked = True
         output.footfall.source = source
         step_storage.write_steps(output, steps)
         output_slot = compat.matching_slot(output, slot)
@@ -178,18 +195,22 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
     rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
     frames = _frames(scene, source, request)
     collection = _terrain_collection(obj, request)
-    steps = _steps(source, request, legs, frames)
+    steps = _steps(source, request, legs)
     settings = obj.footfall.bake_settings()
-    keyed = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)] + [rig.pelvis]
-    _check_rotation_modes(obj, keyed)
+    rotated = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
+    _check_rotation_modes(obj, rotated)
 
-    animation = obj.animation_data
-    assigned, slot = animation.action, compat.assigned_slot(obj)
-    source_slot = compat.matching_slot(source, slot) if slot is not None else None
+    assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
+    if compat.SLOTTED_ACTIONS and slot is None:
+        raise FootfallError(
+            f"Action '{assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "
+            "in the Action editor"
+        )
+    source_slot = compat.matching_slot(source, slot)
     compat.assign_action(obj, source, source_slot)
     try:
         samples, channels = sampling.sample_pose(
-            scene, obj, rig_module.bones_to_sample(rig), keyed, frames
+            scene, obj, rig_module.bones_to_sample(rig), rotated, [rig.pelvis], frames
         )
         timings["sample_fk"] = time.perf_counter() - clock
         clock = time.perf_counter()
@@ -208,7 +229,7 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
 
     name = source.name + OUTPUT_SUFFIX
     previous = bpy.data.actions.get(name)
-    if previous is not None and previous != source:
+    if previous is not None:
         previous.user_remap(output)
         bpy.data.actions.remove(previous)
     output.name = name

@@ -7,6 +7,7 @@ import math
 
 import bpy
 from bpy.props import (
+    BoolProperty,
     CollectionProperty,
     FloatProperty,
     IntProperty,
@@ -29,6 +30,9 @@ class FOOTFALL_PG_step(bpy.types.PropertyGroup):
 class FOOTFALL_PG_action(bpy.types.PropertyGroup):
     steps: CollectionProperty(type=FOOTFALL_PG_step, name="Steps")
     active_step: IntProperty(name="Active Step")
+    baked: BoolProperty(
+        name="Baked", description="This action is a Footfall bake (its source is kept apart)"
+    )
     source: PointerProperty(
         type=bpy.types.Action,
         name="Source",

@@ -66,7 +66,8 @@ class LegBones:
 
 
 def find_legs(armature: bpy.types.Armature) -> list[LegBones]:
-    """Legs found by name and hierarchy: a foot whose parent is a shin whose parent is a thigh.
+    """Legs found by name and hierarchy: a bone named as a foot, with the shin its parent and
+    the thigh the shin's parent (their own names are not required to match).
 
     Raises RigError when a side has no leg or more than one candidate, naming them.
     """
@@ -84,8 +85,9 @@ def find_legs(armature: bpy.types.Armature) -> list[LegBones]:
             candidates.append(
                 LegBones(side, thigh.name, shin.name, bone.name, toes[0].name if toes else None)
             )
+        # Rigs that keep control and mechanism copies of a leg deform only with the real one.
         deform = [c for c in candidates if armature.bones[c.foot].use_deform]
-        if len(deform) == 1 or (deform and len(candidates) > 1):
+        if deform:
             candidates = deform
         if len(candidates) > 1:
             names = ", ".join(c.foot for c in candidates)
@@ -172,7 +174,8 @@ def rig_rest(obj: bpy.types.Object, legs: list[LegBones], sole_height: float) ->
     for leg in legs:
         check_leg(armature, leg)
     pelvis = pelvis_of(armature, legs)
-    scale = float(np.cbrt(abs(np.linalg.det(np.array(obj.matrix_world)[:3, :3])))) or 1.0
+    # Uniform scale (the core refuses any other): the sole height is given in world units.
+    scale = float(np.linalg.norm(np.array(obj.matrix_world)[:3, 0])) or 1.0
     leg_rigs = tuple(
         LegRig(leg.thigh, leg.shin, leg.foot, leg.toe, _sole(armature, leg, sole_height / scale))
         for leg in legs
@@ -194,9 +197,5 @@ def bones_to_sample(rig: RigRest) -> list[str]:
             while bone is not None and bone not in names:
                 names.append(bone)
                 bone = rig.parent[bone]
-    bone = rig.pelvis
-    while bone is not None:
-        if bone not in names:
-            names.append(bone)
-        bone = rig.parent[bone]
+    # The pelvis is an ancestor of every thigh: it and its parents are in already.
     return names

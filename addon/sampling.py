@@ -26,25 +26,26 @@ def sample_pose(
     scene: bpy.types.Scene,
     obj: bpy.types.Object,
     bones: list[str],
-    keyed: list[str],
+    rotated: list[str],
+    moved: list[str],
     frames: np.ndarray,
 ) -> tuple[PoseSamples, ChannelSamples]:
     """Evaluate ``obj`` at each frame (constraints and drivers included) and read its pose
-    (of ``bones``) and channels (of ``keyed``). The scene's current frame is restored."""
+    (of ``bones``), the rotation channels of ``rotated`` and the location channels of
+    ``moved``. The scene's current frame is restored."""
     count = len(frames)
     object_matrix = np.empty((count, 4, 4))
     pose = {name: np.empty((count, 4, 4)) for name in bones}
     rotation = {
         name: np.empty((count, 4 if obj.pose.bones[name].rotation_mode == 'QUATERNION' else 3))
-        for name in keyed
+        for name in rotated
     }
-    location = {name: np.empty((count, 3)) for name in keyed}
-    matrices = [(pose[name], obj.pose.bones[name]) for name in bones]
+    location = {name: np.empty((count, 3)) for name in moved}
     channels = [
-        (rotation[name], location[name], obj.pose.bones[name],
-         "rotation_quaternion" if rotation[name].shape[1] == 4 else "rotation_euler")
-        for name in keyed
-    ]
+        (out, obj.pose.bones[name], "rotation_quaternion" if out.shape[1] == 4 else "rotation_euler")
+        for name, out in rotation.items()
+    ] + [(out, obj.pose.bones[name], "location") for name, out in location.items()]
+    matrices = [(pose[name], obj.pose.bones[name]) for name in bones]
     current = scene.frame_current, scene.frame_subframe
     try:
         for index, frame in enumerate(frames):
@@ -52,9 +53,8 @@ def sample_pose(
             object_matrix[index] = obj.matrix_world
             for out, pose_bone in matrices:
                 out[index] = pose_bone.matrix
-            for rotation_out, location_out, pose_bone, attribute in channels:
-                rotation_out[index] = getattr(pose_bone, attribute)
-                location_out[index] = pose_bone.location
+            for out, pose_bone, attribute in channels:
+                out[index] = getattr(pose_bone, attribute)
     finally:
         scene.frame_set(current[0], subframe=current[1])
     fps = scene.render.fps / scene.render.fps_base

@@ -1,6 +1,7 @@
 """``bpy.ops.footfall.bake``: one click, one undo step."""
 
 import json
+import traceback
 
 import bpy
 from bpy.props import IntProperty, StringProperty
@@ -37,6 +38,10 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
             outcome = baking.bake(context.scene, obj, request)
         except FootfallError as error:
             self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        except Exception as error:  # a bug: say so, keep the traceback for the report
+            traceback.print_exc()
+            self.report({'ERROR'}, f"Footfall failed, nothing was changed: {error!r}")
             return {'CANCELLED'}
         obj.footfall.last_report = json.dumps(outcome.report)
         self.report({'INFO'}, outcome.summary())

@@ -14,6 +14,7 @@ import os
 import pathlib
 import sys
 import tempfile
+import traceback
 
 import bpy
 
@@ -59,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     bake.add_argument("--terrain", metavar="COLLECTION",
                       help="collection of ground meshes (default: the armature's Terrain setting)")
     bake.add_argument("--frames", metavar="START:END", type=_frame_range,
-                      help="frame range (default: the scene's)")
+                      help="frame range (default: the scene's); write --frames=-10:50 for a "
+                      "negative start")
     bake.add_argument("--steps", metavar="STEPS.json", type=pathlib.Path,
                       help="footfall.steps JSON to use instead of the steps stored in the file")
     bake.add_argument("--report", metavar="REPORT.json", type=pathlib.Path,
@@ -101,11 +103,39 @@ def _write_atomically(path: pathlib.Path, write) -> None:
         raise
 
 
-def _bake(args) -> int:
+def _check_paths(args) -> None:
+    """Refuse paths that would overwrite the input or each other, before any work."""
     if not args.input.is_file():
         raise FootfallError(f"Input file '{args.input}' does not exist")
-    if args.output.resolve() == args.input.resolve():
-        raise FootfallError("--output must not be the input file: the input is never overwritten")
+    written = {"--output": args.output, "--report": args.report}
+    for option, path in written.items():
+        if path is None:
+            continue
+        if path.is_dir():
+            raise FootfallError(f"{option} '{path}' is a folder: give a file name")
+        if path.resolve() == args.input.resolve():
+            raise FootfallError(f"{option} must not be the input file: the input is never overwritten")
+    if args.report is not None and args.report.resolve() == args.output.resolve():
+        raise FootfallError("--report and --output must be different files")
+
+
+def _open(path: pathlib.Path) -> None:
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(path.resolve()), load_ui=False)
+    except RuntimeError as error:
+        reason = str(error).strip().splitlines()[0].removeprefix("Error: ")
+        raise FootfallError(f"Cannot open '{path}' as a .blend file: {reason}") from None
+
+
+def _write(path: pathlib.Path, write) -> None:
+    try:
+        _write_atomically(path, write)
+    except (OSError, RuntimeError) as error:
+        raise FootfallError(f"Cannot write '{path}': {error}") from None
+
+
+def _bake(args) -> int:
+    _check_paths(args)
     steps = None
     if args.steps is not None:
         try:
@@ -113,18 +143,20 @@ def _bake(args) -> int:
         except (OSError, UnicodeDecodeError) as error:
             raise FootfallError(f"Cannot read steps file '{args.steps}': {error}") from None
         steps = core_steps.from_json_text(text, source=f"Steps file '{args.steps}'")
-    bpy.ops.wm.open_mainfile(filepath=str(args.input.resolve()), load_ui=False)
+    _open(args.input)
     obj = _find_armature(args.armature)
+    if obj.type != 'ARMATURE':
+        raise FootfallError(f"'{obj.name}' is not an armature: choose one with --armature")
     start, end = args.frames if args.frames else (None, None)
     request = baking.BakeRequest(frame_start=start, frame_end=end, terrain=args.terrain, steps=steps)
     outcome = baking.bake(bpy.context.scene, obj, request)
-    _write_atomically(
+    report_text = json.dumps(outcome.report, indent=2) + "\n"
+    _write(
         args.output,
         lambda path: bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, compress=False),
     )
     if args.report is not None:
-        text = json.dumps(outcome.report, indent=2) + "\n"
-        _write_atomically(args.report, lambda path: pathlib.Path(path).write_text(text))
+        _write(args.report, lambda path: pathlib.Path(path).write_text(report_text))
     print(f"footfall: {outcome.summary()} -> {args.output}")
     return EXIT_OK
 
@@ -142,6 +174,14 @@ def execute(argv: list[str]) -> int:
         return _bake(args)
     except FootfallError as error:
         print(f"footfall: error: {error}", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as error:  # a bug: one line, the traceback on request
+        if os.environ.get("FOOTFALL_DEBUG"):
+            traceback.print_exc()
+        print(
+            f"footfall: error: internal error {error!r} (set FOOTFALL_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
 
 

@@ -66,6 +66,8 @@ class FOOTFALL_OT_export_steps(bpy.types.Operator, ExportHelper):
         try:
             action = _active_action(context)
             steps = step_storage.read_steps(action)
+            if not steps:
+                raise FootfallError(f"Action '{action.name}' has no steps to export")
             path = pathlib.Path(bpy.path.abspath(self.filepath))
             try:
                 path.write_text(json.dumps(core_steps.to_json_dict(steps), indent=2) + "\n")
@@ -91,6 +93,11 @@ class FOOTFALL_OT_add_step(bpy.types.Operator):
     def execute(self, context):
         try:
             action = _active_action(context)
+            feet = [leg.foot for leg in baking.leg_bones(context.active_object)]
+            if self.foot not in feet:
+                raise FootfallError(
+                    f"'{self.foot}' is not a foot of this armature's legs ({', '.join(feet)})"
+                )
             steps = dict(step_storage.read_steps(action))
             plant = context.scene.frame_current
             new = core_steps.Step(plant, plant + self.length)

@@ -106,8 +106,9 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
         planted = footfall.addon.core.steps.planted_mask(steps[foot], frames)
         side.plot(-ik_point[planted, 1], ik_point[planted, 2], "o", ms=3, color=colours[foot])
         clearance = footfall.addon.core.quality.sole_clearance
-        fk_error = clearance(fk[foot], terrain, 0.6, 2.0, trace_from=ik[foot])
-        ik_error = clearance(ik[foot], terrain, 0.6, 2.0)
+        above, below = obj.footfall.trace_above, obj.footfall.trace_below
+        fk_error = clearance(fk[foot], terrain, above, below, trace_from=ik[foot])
+        ik_error = clearance(ik[foot], terrain, above, below)
         error.plot(frames, fk_error * 100, "--", color=colours[foot], alpha=0.5, lw=1)
         error.plot(frames, ik_error * 100, "-", color=colours[foot], lw=1.6, label=f"{foot} baked")
         error.fill_between(frames, -2, 2, where=planted, color=colours[foot], alpha=0.12, step="mid")
@@ -117,8 +118,8 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
     side.set_aspect("equal")
     side.legend(loc="upper left", fontsize=8)
     legs = report["legs"]
-    worst = max(leg["plant_error_mm"]["max"] for leg in legs.values())
-    fk_worst = max(leg["fk_plant_error_mm"]["max"] for leg in legs.values())
+    worst = max(leg["plant_error_mm"]["max"] or 0.0 for leg in legs.values())
+    fk_worst = max(leg["fk_plant_error_mm"]["max"] or 0.0 for leg in legs.values())
     error.set_title(
         f"sole height above the terrain under it (dashed: FK, max {fk_worst / 10:.0f} cm while "
         f"planted; solid: baked, max {worst:.2f} mm while planted; shaded: planted)"

@@ -131,7 +131,7 @@ def _across_hinge(bone, hinge):
     return bone - along[:, None] * hinge, along
 
 
-def _signed_bend(thigh, shin, hinge):
+def signed_bend(thigh, shin, hinge):
     """Angle from the thigh to the shin about the hinge (right-hand rule), shape (N,).
 
     Measured between the bones' projections on the plane normal to the hinge, so it is the
@@ -182,7 +182,7 @@ def _knee_step(thigh, shin, hinge, reach, side, limits):
     better = np.abs(np.abs(other) - wanted) < np.abs(np.abs(preferred) - wanted)
     bend = np.where(better, other, preferred)
     # Where a bone lies along the hinge (span 0) the bend moves nothing: leave the knee be.
-    return np.where(span > 0.0, bend - _signed_bend(thigh, shin, hinge), 0.0)
+    return np.where(span > 0.0, bend - signed_bend(thigh, shin, hinge), 0.0)
 
 
 def _clamp_hip(swing, thigh, thigh_dir_fk, max_deviation):
@@ -268,7 +268,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
     shin_rotation = thigh_rotation.copy()
     thigh, shin, hinge = thigh_fk, shin_fk, hinge_fk
 
-    bend_fk = _signed_bend(thigh_fk, shin_fk, hinge_fk)
+    bend_fk = signed_bend(thigh_fk, shin_fk, hinge_fk)
     side = np.where(bend_fk < 0.0, -1.0, 1.0)
     error = np.linalg.norm(thigh + shin - to_target, axis=-1)
     # An FK pose outside the knee limits is solved even where it reaches its target.
@@ -280,6 +280,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
     sweeps = 0
     while sweeps < settings.max_iterations and active.any():
         sweeps += 1
+        kept_thigh, kept_shin = thigh_rotation, shin_rotation
         step = np.where(active, _knee_step(thigh, shin, hinge, reach, side, limits), 0.0)
         shin_rotation = rotations.axis_angle_matrix(hinge, step) @ shin_rotation
         shin = _apply(shin_rotation, shin_fk)
@@ -296,6 +297,16 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         hinge = _apply(thigh_rotation, hinge_fk)
 
         previous, error = error, np.linalg.norm(thigh + shin - to_target, axis=-1)
+        # A sweep that took a frame further away (a limit pushing back) is undone there; not
+        # the first, which may be bringing an FK pose back inside the limits.
+        worse = (error > previous) & (sweeps > 1)
+        if worse.any():
+            thigh_rotation = np.where(worse[:, None, None], kept_thigh, thigh_rotation)
+            shin_rotation = np.where(worse[:, None, None], kept_shin, shin_rotation)
+            thigh = _apply(thigh_rotation, thigh_fk)
+            shin = _apply(shin_rotation, shin_fk)
+            hinge = _apply(thigh_rotation, hinge_fk)
+            error = np.where(worse, previous, error)
         # A frame stops when it is reached or a sweep no longer brings it closer: the limits
         # or the leg's length hold it where it is.
         active &= (error > settings.tolerance) & (error < previous - 0.01 * settings.tolerance)
@@ -307,6 +318,6 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         ankle=hip + thigh + shin,
         error=error,
         reached=error <= settings.tolerance,
-        knee_bend=_signed_bend(thigh, shin, hinge),
+        knee_bend=signed_bend(thigh, shin, hinge),
         iterations=sweeps,
     )

@@ -113,14 +113,12 @@ class FootTargets:
     offset : vertical offset of the foot's path from its FK path (the terrain under it)
     correction : (N, 3) extra translation of the ankle (sliding removed, eased)
     rotation : (N, 3, 3) world rotation applied to the FK foot about its ankle
-    lock : (N,) 1 while planted on an anchor, easing to 0 away from it
     weight : (N,) IK weight; 0 where the foot has no terrain under it
     """
 
     offset: np.ndarray
     correction: np.ndarray
     rotation: np.ndarray
-    lock: np.ndarray
     weight: np.ndarray
 
 
@@ -171,7 +169,6 @@ def foot_targets(
     offset = interpolate_across_swings(frames, [a.step for a in anchors], [a.lift for a in anchors])
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
-    lock = np.zeros(count)
     identity = np.array([1.0, 0.0, 0.0, 0.0])
     for anchor in anchors:
         ease = _ease_around(frames, anchor.step, blend_frames)
@@ -190,8 +187,7 @@ def foot_targets(
         correction[active] += influence[active, None] * slide[active]
         eased_q = rotations.quat_slerp(identity, relative_q[active], influence[active])
         quaternion[active] = rotations.quat_multiply(eased_q, quaternion[active])
-        lock = np.maximum(lock, influence)
     weight = np.ones(count)
     for step in unsupported:
         weight = np.minimum(weight, 1.0 - _ease_around(frames, step, blend_frames))
-    return FootTargets(offset, correction, rotations.matrix_from_quat(quaternion), lock, weight)
+    return FootTargets(offset, correction, rotations.matrix_from_quat(quaternion), weight)

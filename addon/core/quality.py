@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .ccd import signed_bend
 from .placement import Terrain
 from .solve import ClipSolution, LegResult
 from .trajectory import densify_sole
@@ -38,15 +39,6 @@ def planted_slide(sole: np.ndarray, planted: np.ndarray) -> np.ndarray:
     return np.where(planted[1:] & planted[:-1], motion, 0.0)
 
 
-def knee_bend(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, hinge: np.ndarray) -> np.ndarray:
-    """Signed knee bend about the hinge axis, radians, shape (N,); negative bends backwards."""
-    thigh = knee - hip
-    shin = ankle - knee
-    sine = np.einsum("ij,ij->i", np.cross(thigh, shin), hinge)
-    cosine = np.einsum("ij,ij->i", thigh, shin)
-    return np.arctan2(sine, cosine)
-
-
 def _stats_mm(values: np.ndarray) -> dict:
     values = values[np.isfinite(values)]
     if values.size == 0:
@@ -60,8 +52,8 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
         leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted]
     )
     clearance = sole_clearance(leg.sole[planted], terrain, above, below)
-    bend = knee_bend(leg.hip, leg.knee, leg.ankle, leg.hinge)
-    fk_bend = knee_bend(leg.fk_hip, leg.fk_knee, leg.fk_ankle, leg.hinge)
+    bend = signed_bend(leg.knee - leg.hip, leg.ankle - leg.knee, leg.hinge)
+    fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)
     active = leg.weight > 0
     swinging = ~planted
     swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, below)

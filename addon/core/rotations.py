@@ -370,21 +370,34 @@ def matrix_to_euler(m, order="XYZ"):
     return e
 
 
-def euler_make_compatible(e, reference):
-    """Add whole turns to each angle so it is as close as possible to a reference.
+def euler_make_compatible(e, reference, order="XYZ"):
+    """The Euler angles for the same rotation as ``e`` that are nearest a reference.
+
+    Every rotation has two Euler triples: the other one has the angle of the order's middle
+    axis mirrored (``pi - b``) and the other two turned by ``pi``, each up to whole turns. Both are unwrapped towards the
+    reference and the nearer is kept, as ``mathutils.Euler.make_compatible`` does, so an
+    animated channel never flips between the two near a middle angle of +-90 degrees.
 
     Parameters
     ----------
     e : array-like, shape (..., 3)
         Euler angles in radians.
     reference : array-like, shape broadcastable to (..., 3)
-        For an F-curve, the previous frame's (already compatible) angles.
+        For an F-curve, the animator's angles on the same frames.
+    order : str
+        Blender rotation mode of the angles.
 
     Returns
     -------
     compatible : array, shape (..., 3)
-        ``e + 2 pi n`` with integer ``n`` per component, within ``pi`` of ``reference``.
     """
     e = np.asarray(e, dtype=float)
-    turns = np.round((np.asarray(reference, dtype=float) - e) / (2.0 * np.pi))
-    return e + 2.0 * np.pi * turns
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), e.shape)
+    middle = "XYZ".index(order[1])
+    flipped = e + np.pi
+    flipped[..., middle] = np.pi - e[..., middle]
+    candidates = [
+        c + 2.0 * np.pi * np.round((reference - c) / (2.0 * np.pi)) for c in (e, flipped)
+    ]
+    distance = [np.abs(c - reference).sum(axis=-1) for c in candidates]
+    return np.where((distance[1] < distance[0])[..., None], candidates[1], candidates[0])

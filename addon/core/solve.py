@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import ccd, pelvis, placement, pose, rotations, trajectory
-from .errors import StepsError
+from .errors import RigError, StepsError
 from .placement import UP
 from .steps import Step, StepsByFoot, planted_mask
 
@@ -109,7 +109,8 @@ class LegResult:
     fk_hip: np.ndarray
     fk_ankle: np.ndarray
     fk_sole: np.ndarray  # (N, P, 3)
-    hinge: np.ndarray  # (N, 3) knee hinge axis (world)
+    fk_hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the FK pose
+    hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the baked pose
     weight: np.ndarray  # (N,) IK weight
     reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
     swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
@@ -222,6 +223,7 @@ def solve_clip(
         If a leg has no step inside the frames.
     """
     frames = samples.frames
+    _check_uniform_scale(samples.object_matrix)
     world = {
         name: pose.to_world(samples.object_matrix, matrices)
         for name, matrices in samples.pose.items()
@@ -289,7 +291,7 @@ def solve_clip(
     results = {}
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
-        solution, hinge = solved[leg.foot]
+        solution, hinge_local = solved[leg.foot]
         foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
         results[leg.foot] = LegResult(
             planted=planted_mask(foot_steps, frames),
@@ -303,7 +305,8 @@ def solve_clip(
             fk_hip=fk["hip"],
             fk_ankle=fk["ankle"],
             fk_sole=fk["sole"],
-            hinge=hinge,
+            fk_hinge=pose.orthonormalize(world[leg.thigh][:, :3, :3]) @ hinge_local,
+            hinge=pose.orthonormalize(solved_world[leg.thigh][:, :3, :3]) @ hinge_local,
             weight=targets[leg.foot].weight,
             reached=solution.reached,
             swing_lift=swing_lift[leg.foot],
@@ -389,7 +392,8 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
     """CCD for one leg, blended with FK: the new local rotations of thigh, shin and foot."""
     thigh_rotation = world[leg.thigh][:, :3, :3]
     thigh_frame = pose.orthonormalize(thigh_rotation)
-    hinge = thigh_frame @ _hinge_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
+    hinge_local = _hinge_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
+    hinge = thigh_frame @ hinge_local
     solution = ccd.solve_leg(
         fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd
     )
@@ -414,7 +418,7 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
             rotations.quat_from_matrix(fk_local), rotations.quat_from_matrix(ik_local), target.weight
         )
         parent_fk, parent_ik = fk_rotation, ik_rotation
-    return new_rotations, (solution, hinge)
+    return new_rotations, (solution, hinge_local)
 
 
 def _evaluate_legs(rig, samples, new_rotations, armature_lift):
@@ -439,6 +443,16 @@ def _evaluate_legs(rig, samples, new_rotations, armature_lift):
             parent_pose = parent_pose @ _relative(rig, name) @ basis
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
+
+
+def _check_uniform_scale(object_matrix: np.ndarray) -> None:
+    """Refuse a stretched armature object: its bones' angles are not what they look like, and
+    the leg solve in world space would not map back onto rotations."""
+    scales = np.linalg.svd(object_matrix[:, :3, :3], compute_uv=False)
+    if np.any(scales.max(axis=1) > scales.min(axis=1) * (1 + 1e-4)):
+        raise RigError(
+            "The armature object is scaled unevenly: apply the scale (Ctrl A) or make it uniform"
+        )
 
 
 def _is_descendant(rig: RigRest, bone: str, ancestor: str) -> bool:

@@ -28,10 +28,6 @@ class Step:
     plant: int
     lift: int
 
-    @property
-    def length(self) -> int:
-        return self.lift - self.plant
-
 
 StepsByFoot = dict[str, tuple[Step, ...]]
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import rotations
 from .pelvis import smooth
-from .placement import Terrain
+from .placement import Terrain, smoothstep
 
 
 def densify_sole(sole: np.ndarray) -> np.ndarray:
@@ -113,8 +113,7 @@ def swing_lift(needed: np.ndarray, distance_to_plant: np.ndarray, radius: float)
 def clearance_margin(distance_to_plant: np.ndarray, clearance: float, ramp: float) -> np.ndarray:
     """The wanted clearance: ``clearance`` in the swing, easing to 0 at take-off and landing,
     where the sole is meant to touch."""
-    x = np.clip(distance_to_plant / max(ramp, 1e-9), 0.0, 1.0)
-    return clearance * x * x * (3.0 - 2.0 * x)
+    return clearance * smoothstep(distance_to_plant / max(ramp, 1e-9))
 
 
 def speed_weight(
@@ -129,8 +128,9 @@ def speed_weight(
         return np.ones(len(pelvis))
     step = np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps
     speed = smooth(np.concatenate([step[:1], step]), fps * 0.25)
-    x = np.clip((speed - walk_speed) / max(run_speed - walk_speed, 1e-9), 0.0, 1.0)
-    return 1.0 - (1.0 - run_weight) * x * x * (3.0 - 2.0 * x)
+    return 1.0 - (1.0 - run_weight) * smoothstep(
+        (speed - walk_speed) / max(run_speed - walk_speed, 1e-9)
+    )
 
 
 def path_pitch(ankle: np.ndarray, lift: np.ndarray, limit: float) -> np.ndarray:

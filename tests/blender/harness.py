@@ -123,4 +123,8 @@ def file_state():
         digest.update(f"{obj.name}:{assigned}:{slot.identifier if slot else None}".encode())
         if obj.type == 'ARMATURE':
             digest.update(obj.footfall.last_report.encode())
+    scene = bpy.context.scene
+    digest.update(f"frame {scene.frame_current}".encode())
+    digest.update(" ".join(f"{a.name}:{a.use_fake_user}" for a in bpy.data.actions).encode())
+    digest.update(f"{len(bpy.data.objects)} {len(bpy.data.collections)}".encode())
     return digest.hexdigest()

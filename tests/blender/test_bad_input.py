@@ -90,11 +90,11 @@ def test_no_steps(walk):
 
 
 def test_frame_range_outside_the_action(walk):
-    _refused(r"Frames -50-20 are outside action 'Walk'", frame_start=-50, frame_end=20)
+    _refused(r"Frames -50 to 20 are outside action 'Walk' \(keyed 1 to 73\)", frame_start=-50, frame_end=20)
 
 
 def test_frame_range_reversed(walk):
-    _refused("Frame range 30-10 is reversed", frame_start=30, frame_end=10)
+    _refused("Frame range 30 to 10 is reversed", frame_start=30, frame_end=10)
 
 
 def test_steps_for_a_bone_that_is_not_a_foot(walk):
@@ -129,3 +129,40 @@ def test_malformed_steps_json_is_refused_and_steps_kept(walk, tmp_path, content,
     with pytest.raises(RuntimeError, match=message):
         bpy.ops.footfall.import_steps(filepath=str(path))
     assert file_state() == before
+
+
+def test_failure_while_writing_keys_leaves_the_file_as_it_was(walk, footfall, monkeypatch):
+    calls = []
+    real = footfall.addon.keys.write_channel
+
+    def fail_on_the_fifth_channel(*args):
+        calls.append(args[2])
+        if len(calls) == 5:
+            raise OSError("disk full")
+        real(*args)
+
+    monkeypatch.setattr(footfall.addon.keys, "write_channel", fail_on_the_fifth_channel)
+    bpy.context.scene.frame_set(17)
+    _refused("Footfall failed, nothing was changed: OSError")
+    assert len(calls) == 5
+    assert "Walk.footfall" not in bpy.data.actions
+
+
+def test_rebake_after_a_failure_still_works(walk, footfall, monkeypatch):
+    monkeypatch.setattr(footfall.addon.keys, "write_channel", lambda *a: (_ for _ in ()).throw(OSError("x")))
+    with pytest.raises(RuntimeError):
+        bpy.ops.footfall.bake()
+    monkeypatch.undo()
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    assert walk.armature.animation_data.action.name == "Walk.footfall"
+
+
+def test_stretched_armature_is_refused(walk):
+    walk.armature.scale = (1.0, 1.0, 1.3)
+    _refused("scaled unevenly")
+
+
+def test_rebaking_a_bake_whose_source_is_gone_is_refused(walk):
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    walk.armature.animation_data.action.footfall.source = None  # as after deleting it
+    _refused("'Walk.footfall' is a Footfall bake whose source action is gone")

@@ -140,3 +140,37 @@ def test_flat_ground_bake_returns_the_fk_animation(empty_file, footfall, walk_sc
             moved = np.abs(after[foot]["matrices"][bone][:, :3, 3] - matrices[:, :3, 3]).max()
             assert moved < 1e-4, (bone, moved)
         assert np.abs(after[foot]["sole"] - before[foot]["sole"]).max() < 1e-4
+
+
+def test_part_of_the_clip_bakes_and_keeps_the_keys_outside_it(empty_file, footfall, walk_scene_module):
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    scene = walk_scene_module.build_walk_scene("stairs")
+    _annotate(footfall, scene)
+    obj = scene.armature
+    source = obj.animation_data.action
+    slot = compat.assigned_slot(obj)
+
+    def keys(action, path):
+        curves = {(c.data_path, c.array_index): c for c in compat.action_fcurves(action, compat.matching_slot(action, slot))}
+        points = curves[path].keyframe_points
+        data = np.empty(len(points) * 6)
+        for offset, name in ((0, "co"), (2, "handle_left"), (4, "handle_right")):
+            values = np.empty(len(points) * 2)
+            points.foreach_get(name, values)
+            data[offset::6], data[offset + 1::6] = values[0::2], values[1::2]
+        return data.reshape(-1, 6)
+
+    path = ('pose.bones["shin.L"].rotation_quaternion', 1)
+    before = keys(source, path)
+    assert bpy.ops.footfall.bake(frame_start=50, frame_end=90) == {'FINISHED'}
+    after = keys(obj.animation_data.action, path)
+    outside = (before[:, 0] < 50) | (before[:, 0] > 90)
+    kept = after[(after[:, 0] < 50) | (after[:, 0] > 90)]
+    assert np.array_equal(kept[:, :2], before[outside, :2])
+    # Auto handles next to the baked range follow their new neighbours; the rest are as they were.
+    away = (kept[:, 0] < 49) | (kept[:, 0] > 91)
+    assert np.array_equal(kept[away], before[outside][away])
+    inside = after[(after[:, 0] >= 50) & (after[:, 0] <= 90)]
+    assert inside[:, 0].tolist() == list(range(50, 91))
+    assert not np.allclose(inside[:, 1], before[(before[:, 0] >= 50) & (before[:, 0] <= 90), 1])

@@ -25,7 +25,7 @@ def test_slope_sole_lies_on_the_plane_tilted_to_its_normal():
     anchor = placement.place_plant(Step(1, 10), 0, ANKLE, SOLE, terrain, 0.0, SETTINGS)
     sole = _placed_sole(anchor)
     heights = sole[:, 2] - (0.3 - slope * sole[:, 1])
-    assert np.abs(heights).max() < 1e-3  # x/y move a little with the tilt; the plane is exact
+    assert np.abs(heights).max() < 1e-9  # every sole point on the plane
     assert heights.min() > -1e-9
     pitch = np.degrees(np.arctan2(sole[2, 2] - sole[0, 2], -(sole[2, 1] - sole[0, 1])))
     assert pitch == pytest.approx(12.0, abs=0.01)
@@ -70,7 +70,7 @@ def test_targets_ease_in_and_out_and_hold_still_while_planted():
     target = ankle + targets.offset[:, None] * placement.UP + targets.correction
     planted = (frames >= 10) & (frames < 20)
     assert np.allclose(target[planted], anchor.ankle)
-    assert np.allclose(targets.lock[planted], 1.0)
+    assert np.allclose(targets.rotation[planted], np.eye(3))
     # Far from the plant the foot is back on its own (carried) path.
     assert np.allclose(targets.correction[:5], 0.0) and np.allclose(targets.correction[-10:], 0.0)
     # No jumps: the 10 mm slide correction at each end of the plant is spread over the blend

@@ -374,14 +374,29 @@ def test_euler_gimbal_lock_regression(order):
     np.testing.assert_allclose(rotations.euler_to_matrix(back, order), m, atol=1e-13)
 
 
-def test_euler_make_compatible_removes_whole_turns():
+def test_euler_make_compatible_keeps_the_rotation_and_comes_nearest():
     rng = np.random.default_rng(33)
     reference = rng.uniform(-10.0, 10.0, (N, 3))
     near = reference + rng.uniform(-3.0, 3.0, (N, 3))
     wrapped = near + 2 * np.pi * rng.integers(-3, 4, (N, 3))
-    compatible = rotations.euler_make_compatible(wrapped, reference)
-    np.testing.assert_allclose(compatible, near, atol=1e-12)
-    assert np.all(np.abs(compatible - reference) <= np.pi + 1e-12)
+    for order in rotations.EULER_ORDERS:
+        compatible = rotations.euler_make_compatible(wrapped, reference, order)
+        np.testing.assert_allclose(
+            rotations.euler_to_matrix(compatible, order), rotations.euler_to_matrix(near, order),
+            atol=1e-9,
+        )
+    # Never further than plain whole-turn unwrapping.
+    assert np.all(np.abs(compatible - reference).sum(axis=1) <= np.abs(near - reference).sum(axis=1) + 1e-9)
+
+
+def test_euler_make_compatible_does_not_flip_near_a_middle_angle_of_90_degrees():
+    # A channel passing Y = 90 degrees: the decomposition of each frame's matrix may return
+    # the other triple; the compatible angles follow the animator's curve instead.
+    angles = np.column_stack([np.full(21, 0.3), np.radians(np.linspace(80, 100, 21)), np.full(21, -0.2)])
+    matrices = rotations.euler_to_matrix(angles, "XYZ")
+    decomposed = rotations.matrix_to_euler(matrices, "XYZ")
+    compatible = rotations.euler_make_compatible(decomposed, angles, "XYZ")
+    np.testing.assert_allclose(compatible, angles, atol=1e-6)
 
 
 def test_unknown_euler_order_raises():
