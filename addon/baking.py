@@ -209,9 +209,10 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
     source_slot = compat.matching_slot(source, slot)
     compat.assign_action(obj, source, source_slot)
     try:
-        samples, channels = sampling.sample_pose(
-            scene, obj, rig_module.bones_to_sample(rig), rotated, [rig.pelvis], frames
-        )
+        bones = rig_module.bones_to_sample(rig)
+        blockers = sampling.fast_path_blockers(obj, bones)
+        sample = sampling.sample_pose if blockers else sampling.sample_pose_from_curves
+        samples, channels = sample(scene, obj, bones, rotated, [rig.pelvis], frames)
         timings["sample_fk"] = time.perf_counter() - clock
         clock = time.perf_counter()
         terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
@@ -245,6 +246,7 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
         terrain_triangles=terrain.triangle_count,
         fps=samples.fps,
         pelvis_bone=rig.pelvis,
+        fk_sampling="depsgraph (" + "; ".join(blockers) + ")" if blockers else "f-curves",
         timings_s={k: round(v, 4) for k, v in timings.items()},
         blender=bpy.app.version_string,
     )

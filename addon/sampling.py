@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from . import compat
+from .core import curves, rotations
 from .core.solve import PoseSamples
 
 
@@ -61,4 +63,163 @@ def sample_pose(
     return (
         PoseSamples(np.asarray(frames), fps, object_matrix, pose),
         ChannelSamples(rotation, location),
+    )
+
+
+# --- The fast path: FK from the F-curves, without stepping the depsgraph -------------------
+
+_SUPPORTED_INTERPOLATION = (curves.CONSTANT, curves.LINEAR, curves.BEZIER)
+_OBJECT_CHANNELS = {"location", "rotation_euler", "rotation_quaternion", "scale"}
+
+
+def _relevant_curves(obj, bones):
+    """``{data_path: {index: fcurve}}`` of the assigned action for the object and ``bones``."""
+    slot = compat.assigned_slot(obj)
+    wanted = {f'pose.bones["{name}"]' for name in bones}
+    curves = {}
+    for fcurve in compat.action_fcurves(obj.animation_data.action, slot):
+        path = fcurve.data_path
+        owner, _, channel = path.rpartition(".")
+        if (owner in wanted or not owner) and fcurve.array_index >= 0:
+            curves.setdefault(path, {})[fcurve.array_index] = fcurve
+    return curves
+
+
+def fast_path_blockers(obj: bpy.types.Object, bones: list[str]) -> list[str]:
+    """Why the FK of ``bones`` cannot be computed from the F-curves alone (empty: it can)."""
+    reasons = []
+    animation = obj.animation_data
+    if any(not track.mute for track in animation.nla_tracks):
+        reasons.append("NLA tracks")
+    if getattr(animation, "action_influence", 1.0) < 1.0 or animation.action_blend_type != 'REPLACE':
+        reasons.append("action blending")
+    if len(animation.drivers):
+        reasons.append("drivers")
+    if obj.parent is not None or len(obj.constraints):
+        reasons.append("object parent or constraints")
+    if obj.rotation_mode == 'AXIS_ANGLE':
+        reasons.append("axis-angle object rotation")
+    if (
+        any(obj.delta_location) or any(obj.delta_rotation_euler)
+        or tuple(obj.delta_rotation_quaternion) != (1, 0, 0, 0) or tuple(obj.delta_scale) != (1, 1, 1)
+    ):
+        reasons.append("object delta transforms")
+    for name in bones:
+        pose_bone, bone = obj.pose.bones[name], obj.data.bones[name]
+        if len(pose_bone.constraints):
+            reasons.append(f"constraints on '{name}'")
+        if pose_bone.rotation_mode == 'AXIS_ANGLE':
+            reasons.append(f"axis-angle rotation on '{name}'")
+        if not bone.use_inherit_rotation or bone.inherit_scale != 'FULL' or not bone.use_local_location:
+            reasons.append(f"inheritance options of '{name}'")
+    for path, by_index in _relevant_curves(obj, bones).items():
+        owner, _, channel = path.rpartition(".")
+        if not owner and channel not in _OBJECT_CHANNELS:
+            reasons.append(f"object animation of '{channel}'")
+        for fcurve in by_index.values():
+            if len(fcurve.modifiers):
+                reasons.append(f"F-curve modifiers on {path}")
+            if fcurve.mute:
+                reasons.append(f"muted F-curve {path}")
+            if not np.isin(_interpolations(fcurve), _SUPPORTED_INTERPOLATION).all():
+                reasons.append(f"easing interpolation on {path}")
+    return sorted(set(reasons))
+
+
+def _interpolations(fcurve) -> np.ndarray:
+    values = np.empty(len(fcurve.keyframe_points), dtype=np.int32)
+    fcurve.keyframe_points.foreach_get("interpolation", values)
+    return values
+
+
+def _curve_keys(fcurve) -> curves.Keys:
+    points = fcurve.keyframe_points
+    count = len(points)
+    arrays = {}
+    for name in ("co", "handle_left", "handle_right"):
+        data = np.empty(count * 2)
+        points.foreach_get(name, data)
+        arrays[name] = data.reshape(count, 2)
+    interpolation = _interpolations(fcurve)
+    order = np.argsort(arrays["co"][:, 0], kind="stable")
+    return curves.Keys(
+        arrays["co"][order], arrays["handle_left"][order], arrays["handle_right"][order],
+        interpolation[order], fcurve.extrapolation == 'LINEAR',
+    )
+
+
+def _channel(curves_by_path, path, static, frames) -> np.ndarray:
+    """One vector channel over the frames: its F-curves where animated, else its value."""
+    static = np.array(static, dtype=float)
+    out = np.tile(static, (len(frames), 1))
+    for index, fcurve in curves_by_path.get(path, {}).items():
+        if index < len(static) and len(fcurve.keyframe_points):
+            out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
+    return out
+
+
+def _transform(location, rotation, mode, scale) -> np.ndarray:
+    """``T @ R @ S`` matrices ``(N, 4, 4)`` from channel values, as Blender composes them."""
+    count = len(location)
+    if mode == 'QUATERNION':
+        matrix3 = rotations.matrix_from_quat(rotation)
+    else:
+        matrix3 = rotations.euler_to_matrix(rotation, mode)
+    out = np.tile(np.eye(4), (count, 1, 1))
+    out[:, :3, :3] = matrix3 * scale[:, None, :]
+    out[:, :3, 3] = location
+    return out
+
+
+def _rotation_path(mode):
+    return "rotation_quaternion" if mode == 'QUATERNION' else "rotation_euler"
+
+
+def sample_pose_from_curves(
+    scene: bpy.types.Scene,
+    obj: bpy.types.Object,
+    bones: list[str],
+    rotated: list[str],
+    moved: list[str],
+    frames: np.ndarray,
+) -> tuple[PoseSamples, ChannelSamples]:
+    """The same as :func:`sample_pose`, computed from the F-curves with numpy forward
+    kinematics. Only valid where :func:`fast_path_blockers` finds nothing."""
+    frames = np.asarray(frames)
+    by_path = _relevant_curves(obj, bones)
+    pose = {}
+    rotation_channels, location_channels = {}, {}
+    order = sorted(bones, key=lambda name: len(obj.data.bones[name].parent_recursive))
+    for name in order:
+        pose_bone, bone = obj.pose.bones[name], obj.data.bones[name]
+        prefix = f'pose.bones["{name}"].'
+        mode = pose_bone.rotation_mode
+        rotation_path = _rotation_path(mode)
+        location = _channel(by_path, prefix + "location", pose_bone.location, frames)
+        rotation = _channel(by_path, prefix + rotation_path, getattr(pose_bone, rotation_path), frames)
+        scale = _channel(by_path, prefix + "scale", pose_bone.scale, frames)
+        if name in rotated:
+            rotation_channels[name] = rotation
+        if name in moved:
+            location_channels[name] = location
+        if bone.use_connect:
+            location = np.zeros_like(location)  # Blender ignores a connected bone's location
+        basis = _transform(location, rotation, mode, scale)
+        rest = np.array(bone.matrix_local)
+        if bone.parent is None:
+            pose[name] = rest @ basis
+        else:
+            relative = np.linalg.inv(np.array(bone.parent.matrix_local)) @ rest
+            pose[name] = pose[bone.parent.name] @ relative @ basis
+    mode = obj.rotation_mode
+    object_matrix = _transform(
+        _channel(by_path, "location", obj.location, frames),
+        _channel(by_path, _rotation_path(mode), getattr(obj, _rotation_path(mode)), frames),
+        mode,
+        _channel(by_path, "scale", obj.scale, frames),
+    )
+    fps = scene.render.fps / scene.render.fps_base
+    return (
+        PoseSamples(frames, fps, object_matrix, pose),
+        ChannelSamples(rotation_channels, location_channels),
     )

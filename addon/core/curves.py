@@ -1,0 +1,110 @@
+"""F-curve evaluation over many frames at once (constant, linear and Bezier keys).
+
+Blender evaluates one channel at one frame per call. A bake reads every frame of a clip, so
+this module evaluates whole curves with numpy, exactly as Blender does for these
+interpolations: a Bezier handle that reaches past the segment's other key is first shortened
+to it (``BKE_fcurve_correct_bezpart``), then the segment's cubic is solved for the frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Blender's Keyframe.interpolation enum values.
+CONSTANT, LINEAR, BEZIER = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Keys:
+    """One F-curve's keys, sorted by frame.
+
+    co, left, right : arrays, shape (K, 2): key and its handles, (frame, value)
+    interpolation : array of int, shape (K,): how the segment *after* each key goes
+        (CONSTANT, LINEAR or BEZIER)
+    extrapolate_linear : bool
+    """
+
+    co: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    interpolation: np.ndarray
+    extrapolate_linear: bool = False
+
+
+def _bezier(p0, p1, p2, p3, t):
+    s = 1.0 - t
+    return s * s * s * p0 + 3 * s * s * t * p1 + 3 * s * t * t * p2 + t * t * t * p3
+
+
+def _solve_t(x0, x1, x2, x3, x, guess):
+    """The parameter t in [0, 1] where the monotonic cubic x(t) equals x, vectorised:
+    Newton from ``guess``, with bisection for the few frames where Newton does not settle."""
+    t = guess.copy()
+    for _ in range(8):
+        s = 1.0 - t
+        derivative = 3 * (s * s * (x1 - x0) + 2 * s * t * (x2 - x1) + t * t * (x3 - x2))
+        step = np.where(np.abs(derivative) > 1e-12, (_bezier(x0, x1, x2, x3, t) - x) / derivative, 0.0)
+        t = np.clip(t - step, 0.0, 1.0)
+    unsettled = np.abs(_bezier(x0, x1, x2, x3, t) - x) > 1e-9
+    if unsettled.any():
+        lo, hi = np.zeros(unsettled.sum()), np.ones(unsettled.sum())
+        a, b, c, d, target = x0[unsettled], x1[unsettled], x2[unsettled], x3[unsettled], x[unsettled]
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            below = _bezier(a, b, c, d, mid) < target
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        t[unsettled] = 0.5 * (lo + hi)
+    return t
+
+
+def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
+    """The curve's value on each frame, shape ``frames.shape``."""
+    co = keys.co
+    frames = np.asarray(frames, dtype=float)
+    if len(co) == 1:
+        return np.full(frames.shape, co[0, 1])
+    segment = np.clip(np.searchsorted(co[:, 0], frames, side="right") - 1, 0, len(co) - 2)
+    start, end = co[segment], co[segment + 1]
+    width = end[:, 0] - start[:, 0]
+    t_linear = np.clip((frames - start[:, 0]) / np.where(width > 0, width, 1.0), 0.0, 1.0)
+    value = start[:, 1] + t_linear * (end[:, 1] - start[:, 1])
+    kind = keys.interpolation[segment]
+    value = np.where(kind == CONSTANT, start[:, 1], value)
+    bezier = kind == BEZIER
+    if bezier.any():
+        s = segment[bezier]
+        p0, p3 = co[s], co[s + 1]
+        h1 = keys.right[s] - p0
+        h2 = keys.left[s + 1] - p3
+        # A handle reaching (in time) past the other key is shortened to it, as Blender does.
+        span = (p3[:, 0] - p0[:, 0])[:, None]
+        p1 = p0 + h1 * np.minimum(1.0, span / np.maximum(np.abs(h1[:, :1]), 1e-12))
+        p2 = p3 + h2 * np.minimum(1.0, span / np.maximum(np.abs(h2[:, :1]), 1e-12))
+        t = _solve_t(p0[:, 0], p1[:, 0], p2[:, 0], p3[:, 0], frames[bezier], t_linear[bezier])
+        value[bezier] = _bezier(p0[:, 1], p1[:, 1], p2[:, 1], p3[:, 1], t)
+    # Outside the keys: held, or continued along the end keys' slope.
+    before, after = frames < co[0, 0], frames > co[-1, 0]
+    value = np.where(before, co[0, 1], value)
+    value = np.where(after, co[-1, 1], value)
+    if keys.extrapolate_linear:
+        value = np.where(before, co[0, 1] + (frames - co[0, 0]) * _end_slope(keys, first=True), value)
+        value = np.where(after, co[-1, 1] + (frames - co[-1, 0]) * _end_slope(keys, first=False), value)
+    return value
+
+
+def _end_slope(keys: Keys, first: bool) -> float:
+    """Blender's linear extrapolation: along the end handle for Bezier ends, else the end
+    segment."""
+    index, neighbour = (0, 1) if first else (-1, -2)
+    key = keys.co[index]
+    end_kind = keys.interpolation[index if first else neighbour]
+    if end_kind == BEZIER:
+        handle = keys.left[index] if first else keys.right[index]
+        dx = key[0] - handle[0] if first else handle[0] - key[0]
+        dy = key[1] - handle[1] if first else handle[1] - key[1]
+        return dy / dx if dx != 0 else 0.0
+    other = keys.co[neighbour]
+    dx = other[0] - key[0]
+    return (other[1] - key[1]) / dx if dx != 0 else 0.0
