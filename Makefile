@@ -17,6 +17,7 @@ help:
 	@echo "make demo   - build the stairs sample, bake it headless, write $(OUT)/ (baked .blend, report, picture)"
 	@echo "make test   - run the test suite on bpy $(BLENDER_VERSIONS)"
 	@echo "make build  - validate and build dist/footfall-<version>.zip"
+	@echo "make bench  - time Footfall against Blender's constraint bake (prints medians)"
 	@echo "make clean  - remove $(VENV)/, dist/ and $(OUT)/"
 
 # One environment per Blender version; the marker file records a complete install.
@@ -37,6 +38,9 @@ test: $(foreach v,$(BLENDER_VERSIONS),$(VENV)/bpy-$(v)/.installed)
 
 demo: $(VENV)/bpy-$(DEMO_VERSION)/.installed-demo
 	$(call venv_python,$(DEMO_VERSION)) tools/demo.py --output-dir $(OUT)
+
+bench: $(VENV)/bpy-$(DEMO_VERSION)/.installed
+	cd tools && ../$(call venv_python,$(DEMO_VERSION)) bench.py
 
 build: $(VENV)/bpy-$(DEMO_VERSION)/.installed
 	$(call venv_python,$(DEMO_VERSION)) tools/extension.py build --output-dir dist

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
 from .core.errors import TerrainError
@@ -73,14 +72,14 @@ class BVHTerrain:
         hit = np.zeros(count, dtype=bool)
         location = np.zeros((count, 3))
         normal = np.tile([0.0, 0.0, 1.0], (count, 1))
-        down = Vector((0.0, 0.0, -1.0))
-        distance = above + below
-        for index, point in enumerate(points):
-            origin = Vector((point[0], point[1], point[2] + above))
-            found, face_normal, _, _ = self._tree.ray_cast(origin, down, distance)
-            if found is not None:
-                hit[index] = True
-                location[index] = found
-                # Faces wound either way: the ground's normal is the one facing the ray.
-                normal[index] = face_normal if face_normal.z >= 0 else -face_normal
+        cast, down, distance = self._tree.ray_cast, (0.0, 0.0, -1.0), above + below
+        # One call per ray is the BVH's only interface: keep the Python around it minimal.
+        results = [cast((x, y, z + above), down, distance) for x, y, z in points.tolist()]
+        found = [i for i, result in enumerate(results) if result[0] is not None]
+        if found:
+            hit[found] = True
+            location[found] = [results[i][0] for i in found]
+            faces = np.array([results[i][1] for i in found])
+            # Faces wound either way: the ground's normal is the one facing the ray.
+            normal[found] = faces * np.where(faces[:, 2:3] < 0, -1.0, 1.0)
         return TraceHits(hit, location, normal)

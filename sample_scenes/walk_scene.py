@@ -660,37 +660,55 @@ def _build_armature(scene) -> bpy.types.Object:
     return obj
 
 
-def _key_walk(obj, scene, plan) -> float:
-    """Key every frame, then check Blender evaluates the designed poses. Returns the max error."""
+def _action_fcurves(action):
+    """The action's F-curves on every supported Blender (slotted from 4.4, legacy before)."""
+    if hasattr(action, "layers") and action.layers:
+        return [fc for strip in action.layers[0].strips for bag in strip.channelbags for fc in bag.fcurves]
+    return list(action.fcurves)
+
+
+def _key_walk(obj, scene, plan, verify: bool = True) -> float:
+    """Key every frame, then (``verify``) check Blender evaluates the designed poses.
+
+    The first frame is keyed with ``keyframe_insert`` (which creates the F-curves the same way
+    on every Blender version); the rest is filled in bulk with ``foreach_set``. Returns the
+    max error (0 when not verified).
+    """
     bones = obj.data.bones
     rest = {n: _np4(bones[n].matrix_local) for n in BONE_ORDER}
     lengths = {n: bones[n].length for n in BONE_ORDER}
     worlds, bases = _pose_matrices(plan, rest, lengths)
 
     pbs = obj.pose.bones
-    prev = {}
-    for frame, basis in zip(plan["frames"], bases):
-        f = int(frame)
-        for name in BONE_ORDER:
-            m = Matrix(basis[name].tolist())
-            q = m.to_quaternion()
-            if name in prev and prev[name].dot(q) < 0:
-                q.negate()
-            prev[name] = q
-            pb = pbs[name]
-            pb.rotation_quaternion = q
-            pb.keyframe_insert("rotation_quaternion", frame=f, group=name)
-            if name == "hips":
-                pb.location = m.to_translation()
-                pb.keyframe_insert("location", frame=f, group=name)
+    frames = np.asarray(plan["frames"], dtype=float)
+    values = {}
+    for name in BONE_ORDER:
+        quats = np.array([Matrix(b[name].tolist()).to_quaternion() for b in bases])
+        flips = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0
+        quats[1:] *= np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)[:, None]
+        values[(f'pose.bones["{name}"].rotation_quaternion', name)] = quats
+        pbs[name].rotation_quaternion = quats[0]
+        pbs[name].keyframe_insert("rotation_quaternion", frame=int(frames[0]), group=name)
+    hips = np.array([b["hips"][:3, 3] for b in bases])
+    values[('pose.bones["hips"].location', "hips")] = hips
+    pbs["hips"].location = hips[0]
+    pbs["hips"].keyframe_insert("location", frame=int(frames[0]), group="hips")
     obj.animation_data.action.name = "Walk"
+    curves = {(fc.data_path, fc.array_index): fc for fc in _action_fcurves(obj.animation_data.action)}
+    for (path, _), channel in values.items():
+        for index in range(channel.shape[1]):
+            points = curves[(path, index)].keyframe_points
+            points.add(len(frames) - len(points))
+            points.foreach_set("co", np.column_stack([frames, channel[:, index]]).ravel())
+            curves[(path, index)].update()
 
     err = 0.0
-    for frame, world in zip(plan["frames"], worlds):
-        scene.frame_set(int(frame))
-        for name in BONE_ORDER:
-            err = max(err, float(np.abs(_np4(pbs[name].matrix) - world[name]).max()))
-    scene.frame_set(int(plan["frames"][0]))
+    if verify:
+        for frame, world in zip(plan["frames"], worlds):
+            scene.frame_set(int(frame))
+            for name in BONE_ORDER:
+                err = max(err, float(np.abs(_np4(pbs[name].matrix) - world[name]).max()))
+        scene.frame_set(int(plan["frames"][0]))
     return err
 
 
@@ -860,11 +878,13 @@ def _build_terrain(coll, kind, plan, opts):
 
 
 def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
-                     **terrain_options) -> WalkScene:
+                     verify: bool = True, **terrain_options) -> WalkScene:
     """Build the walker, its "Walk" action and the terrain into the current (empty) file.
 
     ``terrain``: one of ``TERRAIN_KINDS``. ``cycles``: gait cycles in the clip (24 frames
-    each; the clip is frames 1 .. 1 + 24 * cycles). Terrain options:
+    each; the clip is frames 1 .. 1 + 24 * cycles). ``verify``: check, frame by frame, that
+    Blender evaluates the designed walk (skip it for very long benchmark clips). Terrain
+    options:
 
     - stairs: ``rise=0.16``, ``count=8`` (steps; the landing is at ``rise * count``),
       ``flat_steps=4`` (listed plants on the floor before the first riser), ``half_width=1.0``;
@@ -910,7 +930,7 @@ def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
     scene.frame_end = plan["frame_end"]
 
     obj = _build_armature(scene)
-    err = _key_walk(obj, scene, plan)
+    err = _key_walk(obj, scene, plan, verify)
     if err > 1e-4:
         raise RuntimeError(f"Blender evaluates the walk {err:.2e} m away from the design")
     return WalkScene(armature=obj, terrain=coll, steps=plan["steps"], fps=FPS)

@@ -171,22 +171,25 @@ def foot_targets(
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
     identity = np.array([1.0, 0.0, 0.0, 0.0])
     for anchor in anchors:
-        ease = _ease_around(frames, anchor.step, blend_frames)
-        planted = (frames >= anchor.step.plant) & (frames < anchor.step.lift)
+        # Only the frames the anchor reaches: the plant and its ease on either side.
+        reach = int(np.ceil(blend_frames)) + 1
+        window = np.flatnonzero(
+            (frames >= anchor.step.plant - reach) & (frames < anchor.step.lift + reach)
+        )
+        if window.size == 0:
+            continue
+        span = frames[window]
+        planted = (span >= anchor.step.plant) & (span < anchor.step.lift)
+        influence = np.where(planted, 1.0, _ease_around(span, anchor.step, blend_frames))
         # The anchor's pose relative to the FK foot on each planted frame; outside the plant,
         # the relation at the nearest planted frame, scaled down by the ease.
-        nearest = np.clip(
-            np.clip(frames, anchor.step.plant, anchor.step.lift - 1) - frames[0], 0, count - 1
-        )
+        nearest = np.clip(np.clip(span, anchor.step.plant, anchor.step.lift - 1) - frames[0], 0, count - 1)
         anchor_rotation = anchor.rotation @ fk_foot_rotation[anchor.reference]
         relative = anchor_rotation @ np.linalg.inv(fk_foot_rotation[nearest])
-        relative_q = rotations.quat_from_matrix(relative)
         slide = anchor.ankle - (fk_ankle[nearest] + anchor.lift * UP)
-        influence = np.where(planted, 1.0, ease)
-        active = influence > 0
-        correction[active] += influence[active, None] * slide[active]
-        eased_q = rotations.quat_slerp(identity, relative_q[active], influence[active])
-        quaternion[active] = rotations.quat_multiply(eased_q, quaternion[active])
+        correction[window] += influence[:, None] * slide
+        eased_q = rotations.quat_slerp(identity, rotations.quat_from_matrix(relative), influence)
+        quaternion[window] = rotations.quat_multiply(eased_q, quaternion[window])
     weight = np.ones(count)
     for step in unsupported:
         weight = np.minimum(weight, 1.0 - _ease_around(frames, step, blend_frames))

@@ -343,19 +343,22 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
         trajectory.clearance_margin(distance, settings.swing_clearance, settings.blend_time * fps),
     )
 
-    def lift_clearing(rotation, base_lift):
+    def lift_clearing(rotation, base_lift, frames_to_check):
         # The planned sole: the FK sole carried with the ankle and turned with the foot.
         sole = (ankle + base_lift[:, None] * UP)[:, None] + np.einsum("nij,npj->npi", rotation, relative)
         needed = trajectory.required_raise(
-            trajectory.densify_sole(sole), ~planted, margin, terrain, settings.trace_above,
+            trajectory.densify_sole(sole), frames_to_check, margin, terrain, settings.trace_above,
             settings.trace_below, settings.swing_substeps,
         )
         return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
 
-    lift = lift_clearing(target.rotation, np.zeros(len(frames)))
+    lift = lift_clearing(target.rotation, np.zeros(len(frames)), ~planted)
     pitch = trajectory.path_pitch(ankle, lift, settings.tilt_limit)
-    # Pitching the foot moves its toe or heel: clear the terrain again with the pitched foot.
-    lift = lift + lift_clearing(pitch @ target.rotation, lift)
+    # Pitching the foot moves its toe or heel: clear the terrain again where it pitched.
+    pitched = lift > 0
+    pitched[1:] |= pitched[:-1]
+    pitched[:-1] |= pitched[1:]
+    lift = lift + lift_clearing(pitch @ target.rotation, lift, pitched & ~planted)
     return lift, pitch
 
 

@@ -1,0 +1,289 @@
+"""``make bench``: Footfall's bake against Blender's own constraint bake, same scene, same run.
+
+The constraint workflow is what an animator does without Footfall: an empty per foot copies
+the FK foot and is shrink-wrapped down onto the terrain, an IK constraint (chain 2) on each
+shin reaches for it, and Bake Action (visual keying) keys every bone on every frame.
+
+    python tools/bench.py [--repeat 3] [--quick]
+
+Prints per-frame times (medians of the repetitions), the ratio, Footfall's phases and peak
+memory, with the bpy version and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+import blender_env
+
+ROOT = blender_env.ROOT
+
+
+def _walk_scene():
+    spec = importlib.util.spec_from_file_location("walk_scene", ROOT / "sample_scenes" / "walk_scene.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _annotated_walk(footfall, frames: int, terrain: str = "stairs"):
+    bpy = blender_env.import_bpy()
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = _walk_scene().build_walk_scene(terrain, cycles=max(1, frames // 24), verify=False)
+    obj = scene.armature
+    footfall.addon.step_storage.write_steps(
+        obj.animation_data.action, footfall.addon.core.steps.from_pairs(scene.steps)
+    )
+    obj.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = obj
+    return obj, scene.terrain
+
+
+def _dense_terrain(collection, triangles: int, cycles: int):
+    """Replace the terrain by one grid mesh of about ``triangles`` triangles over the stairs."""
+    import numpy as np
+
+    bpy = blender_env.import_bpy()
+    walk_scene = sys.modules["walk_scene"]
+    for obj in list(collection.objects):
+        bpy.data.objects.remove(obj)
+    y0, y1 = 4.0, -(cycles * 1.2 + 6.0)
+    columns = 24
+    rows = max(2, triangles // (2 * columns))
+    xs, ys = np.linspace(-1.0, 1.0, columns + 1), np.linspace(y0, y1, rows + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    gz = walk_scene.terrain_height("stairs", gx, gy, cycles=cycles)
+    gz = np.nan_to_num(gz, nan=0.0)
+    vertices = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
+    index = np.arange((rows + 1) * (columns + 1)).reshape(rows + 1, columns + 1)
+    quads = np.stack([index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]], axis=-1).reshape(-1, 4)
+    mesh = bpy.data.meshes.new("DenseStairs")
+    mesh.vertices.add(len(vertices))
+    mesh.vertices.foreach_set("co", vertices.ravel())
+    mesh.loops.add(quads.size)
+    mesh.loops.foreach_set("vertex_index", quads.ravel())
+    mesh.polygons.add(len(quads))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, quads.size, 4))
+    mesh.polygons.foreach_set("loop_total", np.full(len(quads), 4))
+    mesh.update()
+    collection.objects.link(bpy.data.objects.new("DenseStairs", mesh))
+    return 2 * len(quads)
+
+
+def _metarig_walk(footfall, frames: int):
+    """The Rigify human metarig (159 bones) walking over the stairs: its legs and hips keyed
+    from the sample walker's world poses (the rest of the rig keyed at rest, as Bake Action
+    will key it anyway)."""
+    import addon_utils
+    import numpy as np
+
+    bpy = blender_env.import_bpy()
+    walker, terrain = _annotated_walk(footfall, frames)
+    steps = footfall.addon.step_storage.read_steps(walker.animation_data.action)
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    bpy.ops.object.armature_human_metarig_add()
+    metarig = bpy.context.active_object
+    frame_range = np.arange(bpy.context.scene.frame_start, bpy.context.scene.frame_end + 1)
+    names = {"hips": "spine"}
+    for side in "LR":
+        for part in ("thigh", "shin", "foot", "toe"):
+            names[f"{part}.{side}"] = f"{part}.{side}"
+    walk = footfall.addon.sampling.sample_pose_from_curves(
+        bpy.context.scene, walker, list(names), [], [], frame_range
+    )[0]
+    rest_walker = {n: np.array(walker.data.bones[n].matrix_local) for n in names}
+    bones = metarig.data.bones
+    pose = {}
+    for source, target in names.items():
+        # The metarig bone turns, from its rest, as the walker's bone turns from its rest.
+        delta = walk.pose[source][:, :3, :3] @ np.linalg.inv(rest_walker[source][:3, :3])
+        rest = np.array(bones[target].matrix_local)
+        pose[target] = np.tile(rest, (len(frame_range), 1, 1))
+        pose[target][:, :3, :3] = delta @ rest[:3, :3]
+    pose["spine"][:, :3, 3] = walk.pose["hips"][:, :3, 3] + (
+        np.array(bones["spine"].head_local) - rest_walker["hips"][:3, 3]
+    )
+    metarig.animation_data_create()
+    action = bpy.data.actions.new("MetarigWalk")
+    metarig.animation_data.action = action
+    pb = metarig.pose.bones
+    for name in pose:
+        pb[name].keyframe_insert("rotation_quaternion", frame=int(frame_range[0]), group=name)
+    pb["spine"].keyframe_insert("location", frame=int(frame_range[0]), group="spine")
+    compat, keys, pose_math, rotations = (
+        footfall.addon.compat, footfall.addon.keys, footfall.addon.core.pose, footfall.addon.core.rotations
+    )
+    slot = compat.assigned_slot(metarig)
+    for name in pose:
+        parent = bones[name].parent
+        local = pose_math.local_rotation(
+            pose[name][:, :3, :3],
+            pose[parent.name][:, :3, :3] if parent is not None and parent.name in pose else (
+                np.tile(np.array(parent.matrix_local)[:3, :3], (len(frame_range), 1, 1)) if parent else None
+            ),
+            np.array(bones[name].matrix_local),
+            np.array(parent.matrix_local) if parent else None,
+        )
+        quats = rotations.quat_from_matrix(local)
+        for index in range(4):
+            keys.write_channel(action, slot, f'pose.bones["{name}"].rotation_quaternion', index, name,
+                               frame_range, quats[:, index])
+    location = np.linalg.solve(np.array(bones["spine"].matrix_local)[:3, :3],
+                               (pose["spine"][:, :3, 3] - np.array(bones["spine"].head_local)).T).T
+    for index in range(3):
+        keys.write_channel(action, slot, 'pose.bones["spine"].location', index, "spine", frame_range,
+                           location[:, index])
+    footfall.addon.step_storage.write_steps(action, steps)
+    metarig.footfall.terrain = terrain
+    bpy.data.objects.remove(walker)
+    bpy.context.view_layer.objects.active = metarig
+    return metarig, terrain
+
+
+def _footfall_bake(obj):
+    bpy = blender_env.import_bpy()
+    bpy.context.view_layer.objects.active = obj
+    start = time.perf_counter()
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    elapsed = time.perf_counter() - start
+    return elapsed, json.loads(obj.footfall.last_report)
+
+
+def _constraint_bake(obj, terrain) -> float:
+    """Blender today: shrink-wrapped IK targets and Bake Action. Returns the bake's seconds."""
+    bpy = blender_env.import_bpy()
+    scene = bpy.context.scene
+    fk = obj.copy()  # plays the FK walk for the targets to follow
+    scene.collection.objects.link(fk)
+    ground = max((o for o in terrain.all_objects if o.type == 'MESH'), key=lambda o: len(o.data.polygons))
+    legs = footfall_module().addon.rig.find_legs(obj.data)
+    for leg in legs:
+        target = bpy.data.objects.new(f"IK {leg.foot}", None)
+        scene.collection.objects.link(target)
+        follow = target.constraints.new('COPY_TRANSFORMS')
+        follow.target, follow.subtarget = fk, leg.foot
+        wrap = target.constraints.new('SHRINKWRAP')
+        wrap.target, wrap.shrinkwrap_type = ground, 'PROJECT'
+        wrap.project_axis, wrap.use_project_opposite = 'NEG_Z', True
+        ik = obj.pose.bones[leg.shin].constraints.new('IK')
+        ik.target, ik.chain_count = target, 2
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    bpy.ops.object.mode_set(mode='POSE')
+    bpy.ops.pose.select_all(action='SELECT')
+    start = time.perf_counter()
+    bpy.ops.nla.bake(
+        frame_start=scene.frame_start, frame_end=scene.frame_end, only_selected=False,
+        visual_keying=True, clear_constraints=True, use_current_action=False, bake_types={'POSE'},
+    )
+    elapsed = time.perf_counter() - start
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return elapsed
+
+
+def footfall_module():
+    return sys.modules[blender_env.MODULE]
+
+
+def _run(case: str, frames: int, repeat: int) -> dict:
+    """Medians of ``repeat`` Footfall and constraint bakes of one scene, rebuilt each time."""
+    footfall = footfall_module()
+    ours, theirs, reports = [], [], []
+    for _ in range(repeat):
+        obj, terrain = (_metarig_walk if case.startswith("metarig") else _annotated_walk)(footfall, frames)
+        triangles = None
+        if case.endswith("1M"):
+            triangles = _dense_terrain(terrain, 1_000_000, max(1, frames // 24))
+        elapsed, report = _footfall_bake(obj)
+        ours.append(elapsed)
+        reports.append(report)
+        if not case.endswith("1M"):
+            theirs.append(_constraint_bake(obj, terrain))
+    report = reports[len(reports) // 2]
+    baked = report["frames"][1] - report["frames"][0] + 1
+    result = {
+        "case": case, "frames": baked, "bones": len(obj.data.bones),
+        "triangles": triangles or report["terrain_triangles"],
+        "footfall_ms_per_frame": statistics.median(ours) / baked * 1000,
+        "phases_ms": {k: round(v * 1000, 1) for k, v in report["timings_s"].items()},
+        "fk_sampling": report["fk_sampling"],
+    }
+    if theirs:
+        result["constraint_ms_per_frame"] = statistics.median(theirs) / baked * 1000
+        result["ratio"] = result["constraint_ms_per_frame"] / result["footfall_ms_per_frame"]
+    return result
+
+
+def _peak_memory(frames: int) -> dict:
+    """A bake of a ``frames``-long clip in a fresh process: its peak resident memory."""
+    code = (
+        "import sys, json, resource; sys.path.insert(0, 'tools'); import bench;"
+        "bench.blender_env.enable_footfall();"
+        f"obj, _ = bench._annotated_walk(bench.footfall_module(), {frames});"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "seconds, report = bench._footfall_bake(obj);"
+        "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "print('RESULT', json.dumps({'seconds': seconds, 'peak_mb': after / 1024,"
+        " 'peak_before_bake_mb': before / 1024, 'phases_s': report['timings_s']}));"
+        "bench.blender_env.disable_footfall()"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    line = next((l for l in done.stdout.splitlines() if l.startswith("RESULT ")), None)
+    if line is None:
+        return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
+    return json.loads(line[len("RESULT "):])
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="240 and 2400 frames only, 1 repeat")
+    parser.add_argument("--memory-frames", type=int, default=100_000)
+    args = parser.parse_args(argv)
+    bpy = blender_env.import_bpy()
+    blender_env.enable_footfall()
+    repeat = 1 if args.quick else args.repeat
+    print(f"Footfall bench: bpy {bpy.app.version_string}, Python {platform.python_version()}, "
+          f"{platform.machine()} {os.cpu_count()} cores, {platform.processor() or platform.platform()}")
+    print(f"{'case':<16}{'frames':>7}{'bones':>7}{'tris':>9}{'footfall ms/f':>15}"
+          f"{'constraint ms/f':>17}{'ratio':>8}  phases (ms) / fk sampling")
+    results = []
+    try:
+        cases = [("stairs", 240), ("stairs", 2400), ("stairs-1M", 2400), ("metarig", 240), ("metarig", 2400)]
+        for case, frames in cases:
+            result = _run(case, frames, repeat)
+            result["requested"] = frames
+            results.append(result)
+            constraint = f"{result['constraint_ms_per_frame']:.3f}" if "ratio" in result else "-"
+            ratio = f"{result['ratio']:.1f}x" if "ratio" in result else "-"
+            print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
+                  f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>8}  "
+                  f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
+    finally:
+        blender_env.disable_footfall()
+    by_case = {(r["case"], r["requested"]): r for r in results}
+    linear = by_case[("stairs", 2400)]["footfall_ms_per_frame"] / by_case[("stairs", 240)]["footfall_ms_per_frame"]
+    dense = by_case[("stairs-1M", 2400)]
+    flat = by_case[("stairs", 2400)]
+    bvh = dense["phases_ms"].get("build_bvh", 0.0)
+    dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - bvh) / dense["frames"]
+    print(f"scaling: 2400 vs 240 frames per-frame time x{linear:.2f}; 1M-triangle terrain "
+          f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its BVH build "
+          f"({bvh:.0f} ms)")
+    memory = _peak_memory(args.memory_frames)
+    print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
