@@ -10,7 +10,7 @@ OUT := out
 venv_python = $(VENV)/bpy-$(1)/bin/python
 SRC := $(shell git ls-files '*.py' blender_manifest.toml 2>/dev/null)
 
-.PHONY: demo test test-core build validate bench clean help
+.PHONY: demo test build bench clean help
 .DEFAULT_GOAL := help
 
 help:
