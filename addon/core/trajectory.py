@@ -44,6 +44,11 @@ def frames_to_plant(planted: np.ndarray) -> np.ndarray:
     return np.minimum(np.abs(index - before), np.abs(after - index)).astype(float)
 
 
+# Sub-steps between two frames are this far apart (at most ``substeps`` of them): the sole is
+# traced every couple of centimetres along its path, and only once where it barely moves.
+SUBSTEP_SPACING = 0.02
+
+
 def required_raise(
     sole: np.ndarray,
     swinging: np.ndarray,
@@ -64,29 +69,44 @@ def required_raise(
     margin : array, shape (N,)
         Clearance wanted above the terrain on each frame.
     substeps : int
-        Samples per frame interval: the straight line between two frames' soles is traced
-        too, so a thin step edge between two frames is not missed. What a sub-step needs is
-        asked of both frames around it.
+        Most samples per frame interval: the straight line between two frames' soles is
+        traced too, every ``SUBSTEP_SPACING``, so a thin step edge between two frames is not
+        missed. What a sub-step needs is asked of both frames around it.
     """
     count = len(sole)
     needed = np.zeros(count)
     moving = np.flatnonzero(swinging)
     if moving.size == 0:
         return needed
-    # Intervals [f, f+1] with at least one swinging end.
+    # Intervals [f, f+1] with at least one swinging end, and the frames at their ends.
     starts = np.unique(np.clip(np.concatenate([moving - 1, moving]), 0, count - 2))
-    weights = np.arange(substeps + 1) / substeps
-    samples = (
-        sole[starts, None] * (1 - weights)[None, :, None, None]
-        + sole[starts + 1, None] * weights[None, :, None, None]
-    )  # (intervals, substeps + 1, P, 3)
-    hits = terrain.cast_down(samples.reshape(-1, 3), above, below)
-    ground = np.where(hits.hit, hits.location[:, 2], -np.inf).reshape(samples.shape[:3])
-    interval_margin = (
-        margin[starts, None] * (1 - weights)[None, :] + margin[starts + 1, None] * weights[None, :]
-    )
-    deficit = ground + interval_margin[..., None] - samples[..., 2]  # (intervals, substeps + 1, P)
-    interval_need = np.clip(deficit.max(axis=(1, 2)), 0.0, None)
+    ends = np.unique(np.concatenate([starts, starts + 1]))
+
+    def deficit(points, wanted):
+        hits = terrain.cast_down(points.reshape(-1, 3), above, below)
+        ground = np.where(hits.hit, hits.location[:, 2], -np.inf).reshape(points.shape[:-1])
+        return ground + wanted[..., None] - points[..., 2]
+
+    frame_need = np.zeros(count)
+    frame_need[ends] = np.clip(deficit(sole[ends], margin[ends]).max(axis=1), 0.0, None)
+    interval_need = np.maximum(frame_need[starts], frame_need[starts + 1])
+
+    motion = np.linalg.norm(sole[starts + 1, :, :2] - sole[starts, :, :2], axis=2).max(axis=1)
+    pieces = np.clip(np.ceil(motion / SUBSTEP_SPACING), 1, max(substeps, 1)).astype(int)
+    inner = np.flatnonzero(pieces > 1)
+    if inner.size:
+        # Up to substeps - 1 points inside each interval; unused ones repeat the start.
+        k = np.arange(1, max(substeps, 1))
+        weights = np.where(k[None, :] < pieces[inner, None], k[None, :] / pieces[inner, None], 0.0)
+        first, second = sole[starts[inner]], sole[starts[inner] + 1]
+        samples = first[:, None] * (1 - weights)[..., None, None] + second[:, None] * weights[..., None, None]
+        wanted = margin[starts[inner], None] * (1 - weights) + margin[starts[inner] + 1, None] * weights
+        used = weights > 0
+        inner_deficit = deficit(samples[used], wanted[used]).max(axis=1)
+        per_interval = np.full(used.shape, -np.inf)
+        per_interval[used] = inner_deficit
+        interval_need[inner] = np.maximum(interval_need[inner], per_interval.max(axis=1))
+    interval_need = np.clip(interval_need, 0.0, None)
     np.maximum.at(needed, starts, interval_need)
     np.maximum.at(needed, starts + 1, interval_need)
     return np.where(swinging, needed, 0.0)
