@@ -182,10 +182,15 @@ def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.type
     return output
 
 
-def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeOutcome:
-    """Bake ``obj`` onto its terrain. Raises FootfallError, with the file unchanged."""
+def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):
+    """The bake as a generator: yields ``(fraction done, what it is doing)`` between phases
+    and returns the :class:`BakeOutcome`.
+
+    Closing it early (a cancelled modal bake) or an error on the way leaves the file as it
+    was: nothing is kept until the last step, and every change on the way is undone.
+    Validation runs (and raises FootfallError) before anything changes.
+    """
     timings = {}
-    clock = time.perf_counter()
     if obj is None:
         raise FootfallError("No active object: select the armature to bake")
     if obj.type != 'ARMATURE':
@@ -199,7 +204,6 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
     settings = obj.footfall.bake_settings()
     rotated = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
     _check_rotation_modes(obj, rotated)
-
     assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
     if compat.SLOTTED_ACTIONS and slot is None:
         raise FootfallError(
@@ -207,6 +211,11 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
             "in the Action editor"
         )
     source_slot = compat.matching_slot(source, slot)
+
+    yield 0.0, "Sampling the animation"
+    clock = time.perf_counter()
+    output = None
+    done = False
     compat.assign_action(obj, source, source_slot)
     try:
         bones = rig_module.bones_to_sample(rig)
@@ -214,29 +223,36 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
         sample = sampling.sample_pose if blockers else sampling.sample_pose_from_curves
         samples, channels = sample(scene, obj, bones, rotated, [rig.pelvis], frames)
         timings["sample_fk"] = time.perf_counter() - clock
+        yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()
         terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
         timings["build_bvh"] = time.perf_counter() - clock
+        yield 0.4, "Solving the legs"
         clock = time.perf_counter()
         solution = solve_clip(samples, rig, steps, terrain, settings)
         report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
-        timings["trace_solve_blend"] = time.perf_counter() - clock
+        timings["trace"] = terrain.seconds
+        timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
+        yield 0.8, "Writing keys"
         clock = time.perf_counter()
         output = _write_output(obj, source, source_slot, solution, channels, rig, steps)
-    except Exception:
-        compat.assign_action(obj, assigned, slot)
-        raise
-    timings["write_keys"] = time.perf_counter() - clock
+        timings["write_keys"] = time.perf_counter() - clock
 
-    name = source.name + OUTPUT_SUFFIX
-    previous = bpy.data.actions.get(name)
-    if previous is not None:
-        previous.user_remap(output)
-        bpy.data.actions.remove(previous)
-    output.name = name
-    source.use_fake_user = True
-    compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
-    scene.frame_set(scene.frame_current)
+        name = source.name + OUTPUT_SUFFIX
+        previous = bpy.data.actions.get(name)
+        if previous is not None:
+            previous.user_remap(output)
+            bpy.data.actions.remove(previous)
+        output.name = name
+        source.use_fake_user = True
+        compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
+        scene.frame_set(scene.frame_current)
+        done = True
+    finally:
+        if not done:
+            if output is not None:
+                bpy.data.actions.remove(output)
+            compat.assign_action(obj, assigned, slot)
 
     report.update(
         armature=obj.name,
@@ -244,6 +260,7 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
         action=output.name,
         terrain=collection.name,
         terrain_triangles=terrain.triangle_count,
+        rays=terrain.rays,
         fps=samples.fps,
         pelvis_bone=rig.pelvis,
         fk_sampling="depsgraph (" + "; ".join(blockers) + ")" if blockers else "f-curves",
@@ -251,3 +268,13 @@ def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequ
         blender=bpy.app.version_string,
     )
     return BakeOutcome(output, report)
+
+
+def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeOutcome:
+    """Bake ``obj`` onto its terrain in one go. Raises FootfallError, with the file unchanged."""
+    steps = bake_steps(scene, obj, request)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as finished:
+            return finished.value

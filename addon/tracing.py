@@ -6,6 +6,8 @@ once per bake; only the collection the user chose is traced, never the character
 
 from __future__ import annotations
 
+import time
+
 import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
@@ -63,11 +65,14 @@ class BVHTerrain:
                 "ground meshes to it"
             )
         self.triangle_count = int(sum(len(t) for t in triangles))
+        self.rays = 0  # traced so far, and the time they took: for the report's phases
+        self.seconds = 0.0
         self._tree = BVHTree.FromPolygons(
             np.concatenate(vertices).tolist(), np.concatenate(triangles).tolist()
         )
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
+        clock = time.perf_counter()
         count = len(points)
         hit = np.zeros(count, dtype=bool)
         location = np.zeros((count, 3))
@@ -82,4 +87,6 @@ class BVHTerrain:
             faces = np.array([results[i][1] for i in found])
             # Faces wound either way: the ground's normal is the one facing the ray.
             normal[found] = faces * np.where(faces[:, 2:3] < 0, -1.0, 1.0)
+        self.rays += count
+        self.seconds += time.perf_counter() - clock
         return TraceHits(hit, location, normal)

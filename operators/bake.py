@@ -1,4 +1,9 @@
-"""``bpy.ops.footfall.bake``: one click, one undo step."""
+"""``bpy.ops.footfall.bake``: one click, one undo step.
+
+In the UI the bake runs as a modal operator with progress in the status bar, and Esc cancels
+it with the file left as it was. Headless (and from scripts calling ``execute``), the same
+bake runs synchronously.
+"""
 
 import json
 import traceback
@@ -27,25 +32,72 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
     def poll(cls, context):
         return context.mode in {'OBJECT', 'POSE'}
 
-    def execute(self, context):
-        request = baking.BakeRequest(
+    def _request(self):
+        return baking.BakeRequest(
             frame_start=self.frame_start if self.properties.is_property_set("frame_start") else None,
             frame_end=self.frame_end if self.properties.is_property_set("frame_end") else None,
             terrain=self.terrain or None,
         )
-        obj = context.active_object
-        try:
-            outcome = baking.bake(context.scene, obj, request)
-        except FootfallError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        except Exception as error:  # a bug: say so, keep the traceback for the report
-            traceback.print_exc()
-            self.report({'ERROR'}, f"Footfall failed, nothing was changed: {error!r}")
-            return {'CANCELLED'}
+
+    def _finished(self, context, obj, outcome):
         obj.footfall.last_report = json.dumps(outcome.report)
         self.report({'INFO'}, outcome.summary())
         return {'FINISHED'}
+
+    def _failed(self, error):
+        if isinstance(error, FootfallError):
+            self.report({'ERROR'}, str(error))
+        else:  # a bug: say so, keep the traceback for the report
+            traceback.print_exception(error)
+            self.report({'ERROR'}, f"Footfall failed, nothing was changed: {error!r}")
+        return {'CANCELLED'}
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            outcome = baking.bake(context.scene, obj, self._request())
+        except Exception as error:
+            return self._failed(error)
+        return self._finished(context, obj, outcome)
+
+    def invoke(self, context, event):
+        self._object = context.active_object
+        self._steps = baking.bake_steps(context.scene, self._object, self._request())
+        try:
+            next(self._steps)  # validation: a refused bake says why at once
+        except Exception as error:
+            return self._failed(error)
+        window_manager = context.window_manager
+        self._timer = window_manager.event_timer_add(0.01, window=context.window)
+        window_manager.progress_begin(0.0, 1.0)
+        window_manager.modal_handler_add(self)
+        context.workspace.status_text_set("Footfall: baking… (Esc to cancel)")
+        return {'RUNNING_MODAL'}
+
+    def _end(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._steps.close()  # undoes whatever the bake had changed
+            self._end(context)
+            self.report({'WARNING'}, "Footfall bake cancelled: nothing was changed")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}
+        try:
+            fraction, phase = next(self._steps)
+        except StopIteration as finished:
+            self._end(context)
+            return self._finished(context, self._object, finished.value)
+        except Exception as error:
+            self._end(context)
+            return self._failed(error)
+        context.window_manager.progress_update(fraction)
+        context.workspace.status_text_set(f"Footfall: {phase}… (Esc to cancel)")
+        return {'RUNNING_MODAL'}
 
 
 classes = (FOOTFALL_OT_bake,)

@@ -343,12 +343,16 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
         trajectory.clearance_margin(distance, settings.swing_clearance, settings.blend_time * fps),
     )
 
+    # Sub-steps every tenth of a foot along the path: the same sampling at any scale.
+    foot_length = np.linalg.norm(fk["sole"][:, -1] - fk["sole"][:, 0], axis=1).max()
+    spacing = max(foot_length, 1e-6) / 10
+
     def lift_clearing(rotation, base_lift, frames_to_check):
         # The planned sole: the FK sole carried with the ankle and turned with the foot.
         sole = (ankle + base_lift[:, None] * UP)[:, None] + np.einsum("nij,npj->npi", rotation, relative)
         needed = trajectory.required_raise(
             trajectory.densify_sole(sole), frames_to_check, margin, terrain, settings.trace_above,
-            settings.trace_below, settings.swing_substeps,
+            settings.trace_below, settings.swing_substeps, spacing,
         )
         return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
 

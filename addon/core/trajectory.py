@@ -44,11 +44,6 @@ def frames_to_plant(planted: np.ndarray) -> np.ndarray:
     return np.minimum(np.abs(index - before), np.abs(after - index)).astype(float)
 
 
-# Sub-steps between two frames are this far apart (at most ``substeps`` of them): the sole is
-# traced every couple of centimetres along its path, and only once where it barely moves.
-SUBSTEP_SPACING = 0.02
-
-
 def required_raise(
     sole: np.ndarray,
     swinging: np.ndarray,
@@ -57,6 +52,7 @@ def required_raise(
     above: float,
     below: float,
     substeps: int,
+    spacing: float,
 ) -> np.ndarray:
     """How far each swing frame's sole must go up to clear the terrain, shape (N,).
 
@@ -70,8 +66,11 @@ def required_raise(
         Clearance wanted above the terrain on each frame.
     substeps : int
         Most samples per frame interval: the straight line between two frames' soles is
-        traced too, every ``SUBSTEP_SPACING``, so a thin step edge between two frames is not
-        missed. What a sub-step needs is asked of both frames around it.
+        traced too, so a thin step edge between two frames is not missed. What a sub-step
+        needs is asked of both frames around it.
+    spacing : float
+        Distance between samples along the sole's path: where the sole barely moves between
+        two frames, the frames alone are traced.
     """
     count = len(sole)
     needed = np.zeros(count)
@@ -92,7 +91,7 @@ def required_raise(
     interval_need = np.maximum(frame_need[starts], frame_need[starts + 1])
 
     motion = np.linalg.norm(sole[starts + 1, :, :2] - sole[starts, :, :2], axis=2).max(axis=1)
-    pieces = np.clip(np.ceil(motion / SUBSTEP_SPACING), 1, max(substeps, 1)).astype(int)
+    pieces = np.clip(np.ceil(motion / spacing), 1, max(substeps, 1)).astype(int)
     inner = np.flatnonzero(pieces > 1)
     if inner.size:
         # Up to substeps - 1 points inside each interval; unused ones repeat the start.

@@ -166,3 +166,22 @@ def test_rebaking_a_bake_whose_source_is_gone_is_refused(walk):
     assert bpy.ops.footfall.bake() == {'FINISHED'}
     walk.armature.animation_data.action.footfall.source = None  # as after deleting it
     _refused("'Walk.footfall' is a Footfall bake whose source action is gone")
+
+
+@pytest.mark.parametrize("phase", [1, 2, 3, 4])
+def test_cancelling_at_any_phase_leaves_the_file_as_it_was(walk, footfall, phase):
+    """What Esc does to the modal bake: close its steps part-way."""
+    bpy.context.scene.frame_set(11)
+    before = file_state()
+    steps = footfall.addon.baking.bake_steps(bpy.context.scene, walk.armature, footfall.addon.baking.BakeRequest())
+    for _ in range(phase):
+        next(steps)
+    steps.close()
+    assert file_state() == before
+    assert "Walk.footfall" not in bpy.data.actions
+
+
+def test_bake_operator_is_one_undo_step(footfall):
+    # No undo stack exists without a window (bpy.ops.ed.undo.poll() is False headless): the
+    # operator registers as one undoable step, which Blender's UI pushes after it finishes.
+    assert {'REGISTER', 'UNDO'} <= set(bpy.types.FOOTFALL_OT_bake.bl_options)

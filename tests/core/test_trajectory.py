@@ -18,9 +18,11 @@ def _swing(frames=13, start_y=0.0, end_y=-0.6, start_z=0.0, end_z=0.32):
     return np.stack([heel, toe], axis=1), planted
 
 
-def _lift(sole, planted, terrain, margin=0.0, substeps=4, radius=5.0):
+def _lift(sole, planted, terrain, margin=0.0, substeps=4, radius=5.0, spacing=0.02):
     distance = trajectory.frames_to_plant(planted)
-    needed = trajectory.required_raise(sole, ~planted, np.full(len(sole), margin), terrain, 1.0, 1.0, substeps)
+    needed = trajectory.required_raise(
+        sole, ~planted, np.full(len(sole), margin), terrain, 1.0, 1.0, substeps, spacing
+    )
     return needed, trajectory.swing_lift(needed, distance, radius)
 
 
