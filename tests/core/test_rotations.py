@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from footfall.addon.core import rotations
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 N = 2000
 
@@ -402,3 +404,24 @@ def test_euler_make_compatible_does_not_flip_near_a_middle_angle_of_90_degrees()
 def test_unknown_euler_order_raises():
     with pytest.raises(ValueError, match="rotation mode"):
         rotations.euler_to_matrix(np.zeros(3), "XXY")
+
+
+_quaternions = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(
+    lambda q: np.linalg.norm(q) > 1e-3
+)
+
+
+@settings(max_examples=200, derandomize=True, deadline=None)
+@given(q0=_quaternions, q1=_quaternions, weight=st.floats(0, 1))
+def test_slerp_property_unit_endpoints_and_continuity(q0, q1, weight):
+    q0 = np.array(q0) / np.linalg.norm(q0)
+    q1 = np.array(q1) / np.linalg.norm(q1)
+    out = rotations.quat_slerp(q0, q1, weight)
+    assert np.isclose(np.linalg.norm(out), 1.0)
+    # Same rotation as the endpoints at weights 0 and 1 (a quaternion and its negation agree).
+    assert np.isclose(abs(np.dot(rotations.quat_slerp(q0, q1, 0.0), q0)), 1.0)
+    assert np.isclose(abs(np.dot(rotations.quat_slerp(q0, q1, 1.0), q1)), 1.0)
+    # Continuous: a small change of weight moves the result by at most the arc it spans.
+    angle = np.arccos(np.clip(abs(np.dot(q0, q1)), -1, 1))
+    nearby = rotations.quat_slerp(q0, q1, min(weight + 1e-3, 1.0))
+    assert np.linalg.norm(nearby - out) <= angle * 1e-3 * 1.01 + 1e-9
