@@ -83,7 +83,7 @@ def _keyed_range(action) -> tuple[int, int]:
     return int(round(first)), int(round(last))
 
 
-def _frames(scene, action, request: BakeRequest) -> np.ndarray:
+def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
     start = scene.frame_start if request.frame_start is None else request.frame_start
     end = scene.frame_end if request.frame_end is None else request.frame_end
     if end < start:
@@ -99,7 +99,7 @@ def _frames(scene, action, request: BakeRequest) -> np.ndarray:
     return np.arange(start, end + 1)
 
 
-def _terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
+def terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
     if request.terrain is not None:
         collection = bpy.data.collections.get(request.terrain)
         if collection is None:
@@ -198,8 +198,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     source = source_action(obj)
     legs = leg_bones(obj)
     rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
-    frames = _frames(scene, source, request)
-    collection = _terrain_collection(obj, request)
+    frames = frame_range(scene, source, request)
+    collection = terrain_collection(obj, request)
     steps = _steps(source, request, legs)
     settings = obj.footfall.bake_settings()
     rotated = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]

@@ -6,8 +6,10 @@ exactly as it would a user's install. Used by the tests, the demo and the benchm
 
 from __future__ import annotations
 
+import atexit
 import os
 import pathlib
+import shutil
 import sys
 import tempfile
 
@@ -18,7 +20,10 @@ MODULE = f"bl_ext.{REPOSITORY}.footfall"
 
 def import_bpy():
     """Import bpy with a private user folder, so nothing is written to ~/.config/blender."""
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-user-"))
+    if "BLENDER_USER_RESOURCES" not in os.environ:
+        folder = tempfile.mkdtemp(prefix="footfall-user-")
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+        os.environ["BLENDER_USER_RESOURCES"] = folder
     import bpy
 
     return bpy
@@ -32,6 +37,7 @@ def enable_footfall():
     if MODULE in sys.modules and MODULE in bpy.context.preferences.addons:
         return sys.modules[MODULE]
     folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-repo-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)  # the link, not the tree
     (folder / "footfall").symlink_to(ROOT, target_is_directory=True)
     bpy.context.preferences.extensions.repos.new(
         name=REPOSITORY, module=REPOSITORY, custom_directory=str(folder), source='USER'

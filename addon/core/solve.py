@@ -148,7 +148,7 @@ def _sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
     return np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
 
 
-def _hinge_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir: np.ndarray) -> np.ndarray:
+def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir: np.ndarray) -> np.ndarray:
     """The knee hinge axis in the thigh's frame, from the FK pose (where it bends most).
 
     Fixed in the thigh, the axis keeps the animation's bend plane: the knee cannot flip.
@@ -399,7 +399,7 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
     """CCD for one leg, blended with FK: the new local rotations of thigh, shin and foot."""
     thigh_rotation = world[leg.thigh][:, :3, :3]
     thigh_frame = pose.orthonormalize(thigh_rotation)
-    hinge_local = _hinge_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
+    hinge_local = hinge_axis_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
     hinge = thigh_frame @ hinge_local
     solution = ccd.solve_leg(
         fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd

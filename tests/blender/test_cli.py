@@ -1,7 +1,9 @@
 """``blender --background --command footfall``: the same execute(argv) the demo calls."""
 
 import hashlib
+import importlib.util
 import json
+import math
 
 import pytest
 
@@ -103,3 +105,101 @@ def test_wrong_arguments_fail_with_one_line_and_write_nothing(
 def test_help_exits_zero(footfall, capsys):
     assert footfall.operators.cli.execute(["bake", "--help"]) == 0
     assert "--output" in capsys.readouterr().out
+
+
+# --- The other commands and the bake settings ---------------------------------------------
+
+@pytest.mark.parametrize("command", ["bake", "batch", "validate", "detect-steps", "report"])
+def test_every_command_has_help(footfall, capsys, command):
+    assert footfall.operators.cli.execute([command, "--help"]) == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_bake_settings_are_options_set_on_the_output_only(footfall, input_blend, tmp_path, capsys):
+    before = _digest(input_blend)
+    out = tmp_path / "out.blend"
+    code = footfall.operators.cli.execute([
+        "bake", str(input_blend), "--output", str(out),
+        "--tilt-limit", "12.5", "--max-iterations", "5", "--swing-clearance", "0.02",
+    ])
+    assert code == 0, capsys.readouterr().err
+    assert _digest(input_blend) == before
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    settings = bpy.data.objects["Walker"].footfall
+    assert settings.tilt_limit == pytest.approx(math.radians(12.5))
+    assert settings.max_iterations == 5 and settings.swing_clearance == pytest.approx(0.02)
+    assert settings.blend_time == pytest.approx(0.12), "a setting not given keeps its value"
+
+
+@pytest.mark.parametrize("command", ["bake", "batch", "validate"])
+def test_every_panel_setting_is_an_option(footfall, capsys, command):
+    """The options follow the settings: one added to the panel is an option too."""
+    assert footfall.operators.cli.execute([command, "--help"]) == 0
+    shown = capsys.readouterr().out
+    settings = footfall.addon.properties.FOOTFALL_PG_settings.bl_rna.properties
+    names = {p.identifier for p in settings if p.type in {'FLOAT', 'INT'}}
+    assert len(names) >= 16 and all(f"--{n.replace('_', '-')} " in shown for n in names), shown
+    assert "--show-overlay" not in shown and "--last-report" not in shown
+
+
+def test_validate_says_which_files_would_bake_and_saves_nothing(
+    footfall, input_blend, tmp_path, capsys
+):
+    bpy.ops.wm.open_mainfile(filepath=str(input_blend))
+    bpy.data.objects["Walker"].footfall.terrain = None
+    no_terrain = tmp_path / "no_terrain.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(no_terrain))
+    before = {p: _digest(p) for p in (input_blend, no_terrain)}
+    report = tmp_path / "validate.json"
+    code = footfall.operators.cli.execute(
+        ["validate", str(input_blend), str(no_terrain), "--report", str(report)]
+    )
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert f"footfall: ok: {input_blend}: armature 'Walker', legs foot.L, foot.R, terrain 'Terrain'" in out
+    assert err.splitlines() == [f"footfall: error: {no_terrain}: No terrain set for 'Walker': pick "
+                                "the collection of ground meshes in the Footfall panel"]
+    files = json.loads(report.read_text())["files"]
+    assert [f["status"] for f in files] == ["ok", "failed"] and files[0]["report"]["legs"]
+    assert {p: _digest(p) for p in before} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["no_terrain.blend", "shot.blend", "validate.json"]
+
+
+def test_report_measures_a_baked_file_as_the_bake_did(footfall, input_blend, tmp_path, capsys):
+    baked, bake_report, measured = tmp_path / "baked.blend", tmp_path / "bake.json", tmp_path / "m.json"
+    assert footfall.operators.cli.execute(
+        ["bake", str(input_blend), "--output", str(baked), "--report", str(bake_report)]
+    ) == 0
+    before = _digest(baked)
+    code = footfall.operators.cli.execute(["report", str(baked), "--report", str(measured)])
+    assert code == 0, capsys.readouterr().err
+    assert _digest(baked) == before
+    expected, data = json.loads(bake_report.read_text()), json.loads(measured.read_text())
+    assert data["action"] == "Walk.footfall" and data["source_action"] == "Walk"
+    assert data["frames"] == expected["frames"] and set(data["legs"]) == set(expected["legs"])
+    for foot, leg in data["legs"].items():
+        assert set(leg) == set(expected["legs"][foot]) - set(data["not_measured"])
+        for key, value in leg.items():
+            assert value == pytest.approx(expected["legs"][foot][key], abs=0.02), (foot, key)
+    assert data["pelvis"]["lift_max_m"] == pytest.approx(expected["pelvis"]["body_offset_max_m"], abs=0.02)
+
+
+def test_report_of_a_file_that_is_not_baked_says_so(footfall, input_blend, capsys):
+    assert footfall.operators.cli.execute(["report", str(input_blend)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["footfall: error: Action 'Walk' of 'Walker' is not a Footfall bake: bake it "
+                   "first, or assign its '.footfall' action"]
+
+
+def test_detect_steps_writes_steps_that_bake(footfall, input_blend, tmp_path, capsys):
+    if importlib.util.find_spec(footfall.__name__ + ".addon.detection") is None:
+        pytest.skip("addon/detection.py (suggest_steps) is not in this tree yet")
+    steps = tmp_path / "steps.json"
+    code = footfall.operators.cli.execute(["detect-steps", str(input_blend), "--output", str(steps)])
+    assert code == 0, capsys.readouterr().err
+    suggested = footfall.addon.core.steps.from_json_text(steps.read_text())
+    assert set(suggested) == {"foot.L", "foot.R"} and all(suggested.values())
+    code = footfall.operators.cli.execute(
+        ["bake", str(input_blend), "--output", str(tmp_path / "out.blend"), "--steps", str(steps)]
+    )
+    assert code == 0, capsys.readouterr().err

@@ -1,0 +1,288 @@
+"""Many bakes at once: one child process per file, a few at a time, with a result per file.
+
+The runner knows nothing about Blender: it is given the command line that starts a child
+running ``footfall bake`` (a Blender binary, or the bpy wheel's ``tools/footfall_cli.py``) and
+the files to bake. What it guarantees:
+
+- one file that fails (bad input, a crash, a timeout) fails alone, with its reason;
+- an output appears under its final name only once complete: the child writes a partial
+  file next to it, renamed when the child succeeded;
+- Ctrl-C (KeyboardInterrupt; the command line turns SIGTERM into one too) stops the
+  children, removes every partial file and returns what was done, with ``interrupted`` set.
+
+Progress is one flushed line per event, ``footfall: [3/6] ...``, which a terminal and a farm
+log both show well.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import queue
+import secrets
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+# A child's progress lines are passed on; its last error line is the file's reason; its last
+# other "footfall: " line is the file's summary.
+PROGRESS_PREFIX = "footfall: progress: "
+ERROR_PREFIX = "footfall: error: "
+SUMMARY_PREFIX = "footfall: "
+# How long stopped children get to clean up after SIGINT before they are killed.
+STOP_GRACE_S = 5.0
+# Lines of a failed child's output kept in its result, for crashes with no error line.
+OUTPUT_TAIL_LINES = 20
+
+
+@dataclass(frozen=True)
+class FileJob:
+    """One file to bake. ``argv`` is the ``bake`` command line without ``--output`` and
+    ``--report``, which the runner adds."""
+
+    input: pathlib.Path
+    output: pathlib.Path
+    argv: tuple[str, ...]
+
+
+@dataclass
+class FileResult:
+    """What happened to one file; ``status`` is ok, failed, interrupted or not_run."""
+
+    input: pathlib.Path
+    output: pathlib.Path
+    status: str = "not_run"
+    reason: str | None = None
+    exit_code: int | None = None
+    wall_s: float | None = None
+    summary: str | None = None
+    report: dict | None = None
+    output_tail: list[str] = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        entry = {
+            "input": str(self.input),
+            "output": str(self.output) if self.status == "ok" else None,
+            "status": self.status,
+            "reason": self.reason,
+            "exit_code": self.exit_code,
+            "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
+            "summary": self.summary,
+            "report": self.report,
+        }
+        if self.status == "failed" and self.output_tail:
+            entry["output_tail"] = self.output_tail
+        return entry
+
+
+@dataclass(frozen=True)
+class BatchOutcome:
+    results: list[FileResult]
+    interrupted: bool
+    wall_s: float
+
+
+class _Running:
+    """A child baking one file, and its output reader."""
+
+    def __init__(self, index, job, result, command, workdir, events, env):
+        self.index, self.job, self.result = index, job, result
+        token = secrets.token_hex(4)
+        # Next to the output, so the final rename stays on one file system. Every temporary
+        # the child writes for it (its own temporary, Blender's "@" file) contains the token.
+        self.partial = job.output.parent / f".{job.output.stem}.footfall-partial-{token}.blend"
+        self.pattern = f"*footfall-partial-{token}*"
+        self.report_path = workdir / f"{token}.json"
+        self.started = time.perf_counter()
+        argv = [*command, *job.argv, "--output", str(self.partial),
+                "--report", str(self.report_path)]
+        job.output.parent.mkdir(parents=True, exist_ok=True)
+        self.process = subprocess.Popen(
+            argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            errors="replace",
+            bufsize=1,
+            env=env,
+        )
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, args=(events,), daemon=True)
+        self.reader.start()
+
+    def _read(self, events):
+        with self.process.stdout:
+            for line in self.process.stdout:
+                events.put((self.index, line.rstrip("\n")))
+        events.put((self.index, None))
+
+    def remove_partials(self) -> None:
+        for path in self.job.output.parent.glob(self.pattern):
+            path.unlink(missing_ok=True)
+
+
+def _reason(lines: list[str], code: int) -> str:
+    errors = [line[len(ERROR_PREFIX):] for line in lines if line.startswith(ERROR_PREFIX)]
+    if errors:
+        return errors[-1]
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = str(-code)
+        return f"the bake process stopped on signal {name} (see output_tail)"
+    last = next((line for line in reversed(lines) if line.strip()), "no output")
+    return f"exit code {code}: {last}"
+
+
+def run(
+    jobs: list[FileJob],
+    command: list[str],
+    parallel: int = 1,
+    timeout_s: float | None = None,
+    child_env: Callable[[pathlib.Path], dict] | None = None,
+    log: Callable[[str], None] = lambda line: print(line, flush=True),
+) -> BatchOutcome:
+    """Bake every job in a child process, ``parallel`` at a time.
+
+    Parameters
+    ----------
+    jobs : the files, in order
+    command : argv that starts ``footfall`` in a child; the ``bake`` arguments follow it
+    parallel : how many children run at once (>= 1)
+    timeout_s : a child running longer is killed and its file fails
+    child_env : given a private folder for the child, returns its environment (None: ours)
+    log : where the progress lines go
+    """
+    started = time.perf_counter()
+    results = [FileResult(job.input, job.output) for job in jobs]
+    count = len(jobs)
+    width = len(str(count))
+    pending = list(enumerate(jobs))
+    running: dict[int, _Running] = {}
+    events: queue.SimpleQueue = queue.SimpleQueue()
+    workdir = pathlib.Path(tempfile.mkdtemp(prefix="footfall-batch-"))
+
+    def tag(index):
+        return f"footfall: [{index + 1:>{width}}/{count}]"
+
+    def start(index, job):
+        private = workdir / f"child-{index}"
+        private.mkdir()
+        env = child_env(private) if child_env else None
+        log(f"{tag(index)} start {job.input}")
+        try:
+            running[index] = _Running(index, job, results[index], command, workdir, events, env)
+        except OSError as error:
+            result = results[index]
+            result.status, result.reason = "failed", f"cannot start {command[0]}: {error}"
+            log(f"{tag(index)} FAILED {job.input}: {result.reason}")
+
+    def finish(child: _Running, timed_out: bool = False):
+        code = child.process.wait()
+        child.reader.join()
+        result = child.result
+        result.exit_code, result.wall_s = code, time.perf_counter() - child.started
+        if code == 0 and not timed_out and child.partial.is_file():
+            os.replace(child.partial, child.job.output)
+            result.status = "ok"
+            try:
+                result.report = json.loads(child.report_path.read_text())
+            except (OSError, ValueError):
+                result.report = None
+            summaries = [
+                line[len(SUMMARY_PREFIX):] for line in child.lines
+                if line.startswith(SUMMARY_PREFIX) and not line.startswith(PROGRESS_PREFIX)
+            ]
+            # The child names the partial file it wrote: name the output instead.
+            summary = summaries[-1].rsplit(" -> ", 1)[0] if summaries else "baked"
+            result.summary = f"{summary} -> {child.job.output}"
+            took = f"in {result.wall_s:.1f} s"
+            log(f"{tag(child.index)} ok {child.job.input} {took}: {result.summary}")
+        else:
+            child.remove_partials()
+            result.status = "failed"
+            if timed_out:
+                result.reason = f"timed out after {timeout_s:g} s"
+            elif code == 0:
+                result.reason = "the bake wrote no output file"
+            else:
+                result.reason = _reason(child.lines, code)
+            result.output_tail = child.lines[-OUTPUT_TAIL_LINES:]
+            took = f"in {result.wall_s:.1f} s"
+            log(f"{tag(child.index)} FAILED {child.job.input} {took}: {result.reason}")
+        child.report_path.unlink(missing_ok=True)
+        del running[child.index]
+
+    interrupted = False
+    try:
+        while pending or running:
+            while pending and len(running) < parallel:
+                start(*pending.pop(0))
+            if not running:
+                continue
+            try:
+                index, line = events.get(timeout=0.2)
+            except queue.Empty:
+                index, line = None, None
+            child = running.get(index)  # None: nothing came, or a child already finished
+            if child is not None:
+                if line is None:
+                    finish(child)
+                else:
+                    child.lines.append(line)
+                    if line.startswith(PROGRESS_PREFIX):
+                        log(f"{tag(index)} {child.job.input.name}: {line[len(PROGRESS_PREFIX):]}")
+            if timeout_s is not None:
+                now = time.perf_counter()
+                for child in [c for c in running.values() if now - c.started > timeout_s]:
+                    child.process.kill()
+                    finish(child, timed_out=True)
+    except KeyboardInterrupt:
+        interrupted = True
+        _stop(list(running.values()))
+        for child in running.values():
+            child.result.status = "interrupted"
+            child.result.reason = "the batch was interrupted"
+            child.result.wall_s = time.perf_counter() - child.started
+        running.clear()
+    finally:
+        for child in list(running.values()):  # only after an unexpected error
+            _stop([child])
+        shutil.rmtree(workdir, ignore_errors=True)
+    return BatchOutcome(results, interrupted, time.perf_counter() - started)
+
+
+def _stop(children: list[_Running]) -> None:
+    """Ask the children to stop (SIGINT: they clean up after themselves), kill those that do
+    not in time, and remove whatever partial files are left. A second Ctrl-C meanwhile is
+    ignored, so that the clean-up finishes."""
+    ignoring = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignoring else None
+    try:
+        _stop_children(children)
+    finally:
+        if ignoring:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _stop_children(children: list[_Running]) -> None:
+    for child in children:
+        if child.process.poll() is None:
+            child.process.send_signal(signal.SIGINT)
+    deadline = time.perf_counter() + STOP_GRACE_S
+    for child in children:
+        try:
+            child.process.wait(timeout=max(0.0, deadline - time.perf_counter()))
+        except subprocess.TimeoutExpired:
+            child.process.kill()
+            child.process.wait()
+        child.reader.join(timeout=1.0)
+        child.remove_partials()

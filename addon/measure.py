@@ -1,0 +1,135 @@
+"""Measuring a file that is already baked: the baked action against its source, as Blender
+plays them, with the numbers of the bake report (``core.quality``).
+
+The bake measures its own solution; this measures what is in the file, so it also checks a
+bake made by another version, edited by hand afterwards, or baked on another machine.
+Numbers that only the solve knows (its IK targets, how far it raised a swing, where it
+predicted a landing) are not in this report; ``not_measured`` names them.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
+from .core import pose, quality
+from .core.errors import FootfallError
+from .core.solve import LegResult, LegRig, hinge_axis_local
+from .core.steps import planted_mask
+
+# Keys of the bake report's legs that need the solve's internals.
+NOT_MEASURED = (
+    "unsupported_steps", "unreachable_frames", "swing_lift_mm_max", "landing_error_mm_max"
+)
+
+
+def baked_action(obj: bpy.types.Object) -> bpy.types.Action:
+    """The Footfall output ``obj`` plays; raises FootfallError if it plays none."""
+    if obj.type != 'ARMATURE':
+        raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()})")
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None:
+        raise FootfallError(f"Armature '{obj.name}' has no action: nothing to measure")
+    if not action.footfall.baked:
+        raise FootfallError(
+            f"Action '{action.name}' of '{obj.name}' is not a Footfall bake: bake it first, or "
+            "assign its '.footfall' action"
+        )
+    if action.footfall.source is None:
+        raise FootfallError(
+            f"'{action.name}' is a Footfall bake whose source action is gone: there is nothing "
+            "to compare it with"
+        )
+    return action
+
+
+def _sample_world(scene, obj, action, slot, bones, frames) -> tuple[dict, float]:
+    """World matrices ``{bone: (N, 4, 4)}`` of ``obj`` playing ``action``, and the fps."""
+    compat.assign_action(obj, action, compat.matching_slot(action, slot))
+    samples, _ = sampling.sample_pose(scene, obj, bones, [], [], frames)
+    world = {name: pose.to_world(samples.object_matrix, m) for name, m in samples.pose.items()}
+    return world, samples.fps
+
+
+def _sole(world: dict, leg: LegRig) -> np.ndarray:
+    return np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+
+
+def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegResult:
+    """What the bake did to one leg, as far as the file shows it."""
+    count = len(planted)
+    hip, knee, ankle = (baked[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
+    fk_hip, fk_knee, fk_ankle = (fk[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
+    # The knee's hinge, fixed in the thigh, found from the FK pose as the bake finds it.
+    hinge_local = hinge_axis_local(pose.orthonormalize(fk[leg.thigh][:, :3, :3]), fk_knee - fk_hip,
+                               fk_ankle - fk_knee)
+    return LegResult(
+        planted=planted,
+        unsupported=(),
+        target=ankle,
+        hip=hip,
+        knee=knee,
+        ankle=ankle,
+        sole=_sole(baked, leg),
+        fk_knee=fk_knee,
+        fk_hip=fk_hip,
+        fk_ankle=fk_ankle,
+        fk_sole=_sole(fk, leg),
+        fk_hinge=pose.orthonormalize(fk[leg.thigh][:, :3, :3]) @ hinge_local,
+        hinge=pose.orthonormalize(baked[leg.thigh][:, :3, :3]) @ hinge_local,
+        # Not known from the file; the report leaves out what depends on them.
+        weight=np.zeros(count),
+        reached=np.ones(count, dtype=bool),
+        swing_lift=np.zeros(count),
+        landing_frames=np.zeros(0, dtype=int),
+        landing_points=np.zeros((0, 3)),
+    )
+
+
+def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeRequest) -> dict:
+    """The quality numbers of the bake ``obj`` plays, over the request's frames (default: the
+    scene's) on the request's terrain (default: the armature's). The file is left as it was."""
+    action = baked_action(obj)
+    source = action.footfall.source
+    legs = baking.leg_bones(obj)
+    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    frames = baking.frame_range(scene, source, request)
+    collection = baking.terrain_collection(obj, request)
+    steps = step_storage.read_steps(action)
+    bones = rig_module.bones_to_sample(rig)
+    slot = compat.assigned_slot(obj)
+    try:
+        fk, fps = _sample_world(scene, obj, source, slot, bones, frames)
+        baked, _ = _sample_world(scene, obj, action, slot, bones, frames)
+    finally:
+        compat.assign_action(obj, action, slot)
+        scene.frame_set(scene.frame_current)
+    terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
+    settings = obj.footfall
+    legs_report = {}
+    for leg in rig.legs:
+        planted = planted_mask(steps.get(leg.foot, ()), frames)
+        result = _leg_result(leg, fk, baked, planted)
+        numbers = quality.leg_report(result, terrain, settings.trace_above, settings.trace_below)
+        legs_report[leg.foot] = {k: v for k, v in numbers.items() if k not in NOT_MEASURED}
+    lift = baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]
+    return {
+        "frames": [int(frames[0]), int(frames[-1])],
+        "legs": legs_report,
+        "pelvis": {
+            # The bake's body offset less its pelvis drop: how much higher the pelvis is.
+            "lift_min_m": round(float(lift.min()), 4),
+            "lift_max_m": round(float(lift.max()), 4),
+            "lift_mean_m": round(float(lift.mean()), 4),
+        },
+        "armature": obj.name,
+        "source_action": source.name,
+        "action": action.name,
+        "terrain": collection.name,
+        "terrain_triangles": terrain.triangle_count,
+        "fps": fps,
+        "pelvis_bone": rig.pelvis,
+        "not_measured": list(NOT_MEASURED),
+        "blender": bpy.app.version_string,
+    }
