@@ -141,6 +141,40 @@ def _check_rotation_modes(obj, names) -> None:
             )
 
 
+def _check_editable(obj, source) -> None:
+    """Refuse what a bake cannot change, or would bake wrongly."""
+    if obj.library is not None or obj.override_library is not None and obj.override_library.is_system_override:
+        raise FootfallError(
+            f"Armature '{obj.name}' is linked from '{obj.library.filepath if obj.library else 'a library'}': "
+            "make it a library override first (Object > Library Override)"
+        )
+    animation = obj.animation_data
+    if animation.action_blend_type != 'REPLACE' or animation.action_influence < 1.0:
+        raise FootfallError(
+            f"The action of '{obj.name}' is blended ({animation.action_blend_type.title()}, "
+            f"influence {animation.action_influence:g}) over its NLA tracks: set it to Replace "
+            "at full influence, or bake the NLA into one action first"
+        )
+    if not any(len(f.keyframe_points) for f in compat.action_fcurves(source, compat.matching_slot(source, compat.assigned_slot(obj)))):
+        raise FootfallError(f"Action '{source.name}' has no keys to bake")
+
+
+def _check_finite(samples) -> None:
+    """NaN or infinite keys make every later number meaningless: name the first one."""
+    for name, matrices in samples.pose.items():
+        bad = ~np.isfinite(matrices).all(axis=(1, 2))
+        if bad.any():
+            frame = int(samples.frames[np.argmax(bad)])
+            raise FootfallError(
+                f"Bone '{name}' is not a number (NaN or infinite keys) on frame {frame}: fix its keys"
+            )
+    bad = ~np.isfinite(samples.object_matrix).all(axis=(1, 2))
+    if bad.any():
+        raise FootfallError(
+            f"The armature object's transform is not a number on frame {int(samples.frames[np.argmax(bad)])}"
+        )
+
+
 def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
     """Key values for a solved rotation, continuous with the animator's channel."""
     quaternion = solution.rotations[name]
@@ -198,6 +232,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     source = source_action(obj)
     legs = leg_bones(obj)
     rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    _check_editable(obj, source)
     frames = frame_range(scene, source, request)
     collection = terrain_collection(obj, request)
     steps = _steps(source, request, legs)
@@ -222,6 +257,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         blockers = sampling.fast_path_blockers(obj, bones)
         sample = sampling.sample_pose if blockers else sampling.sample_pose_from_curves
         samples, channels = sample(scene, obj, bones, rotated, [rig.pelvis], frames)
+        _check_finite(samples)
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()
@@ -244,7 +280,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             previous.user_remap(output)
             bpy.data.actions.remove(previous)
         output.name = name
-        source.use_fake_user = True
+        if source.library is None:  # a linked action is kept by its library
+            source.use_fake_user = True
         compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
         scene.frame_set(scene.frame_current)
         done = True

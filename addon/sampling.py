@@ -9,6 +9,7 @@ import numpy as np
 
 from . import compat
 from .core import curves, rotations
+from .core.errors import FootfallError
 from .core.solve import PoseSamples
 
 
@@ -158,6 +159,16 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
     return out
 
 
+def _require_finite(name, frames, *channels) -> None:
+    """NaN or infinite keys: name the bone and the first frame (numpy would hide them)."""
+    bad = ~np.all([np.isfinite(c).all(axis=1) for c in channels], axis=0)
+    if bad.any():
+        raise FootfallError(
+            f"Bone '{name}' is not a number (NaN or infinite keys) on frame "
+            f"{int(frames[np.argmax(bad)])}: fix its keys"
+        )
+
+
 def _transform(location, rotation, mode, scale) -> np.ndarray:
     """``T @ R @ S`` matrices ``(N, 4, 4)`` from channel values, as Blender composes them."""
     count = len(location)
@@ -198,6 +209,7 @@ def sample_pose_from_curves(
         location = _channel(by_path, prefix + "location", pose_bone.location, frames)
         rotation = _channel(by_path, prefix + rotation_path, getattr(pose_bone, rotation_path), frames)
         scale = _channel(by_path, prefix + "scale", pose_bone.scale, frames)
+        _require_finite(name, frames, location, rotation, scale)
         if name in rotated:
             rotation_channels[name] = rotation
         if name in moved:

@@ -84,6 +84,9 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
         p2 = p3 + h2 * np.minimum(1.0, span / np.maximum(np.abs(h2[:, :1]), 1e-12))
         t = _solve_t(p0[:, 0], p1[:, 0], p2[:, 0], p3[:, 0], frames[bezier], t_linear[bezier])
         value[bezier] = _bezier(p0[:, 1], p1[:, 1], p2[:, 1], p3[:, 1], t)
+    # On a key, its own value (Blender does not evaluate the segment there).
+    value = np.where(frames == start[:, 0], start[:, 1], value)
+    value = np.where(frames == end[:, 0], end[:, 1], value)
     # Outside the keys: held, or continued along the end keys' slope.
     before, after = frames < co[0, 0], frames > co[-1, 0]
     value = np.where(before, co[0, 1], value)

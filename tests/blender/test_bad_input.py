@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from harness import bpy, file_state
@@ -185,3 +186,51 @@ def test_bake_operator_is_one_undo_step(footfall):
     # No undo stack exists without a window (bpy.ops.ed.undo.poll() is False headless): the
     # operator registers as one undoable step, which Blender's UI pushes after it finishes.
     assert {'REGISTER', 'UNDO'} <= set(bpy.types.FOOTFALL_OT_bake.bl_options)
+
+
+def test_nan_keys_are_refused_with_bone_and_frame(walk):
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    action = walk.armature.animation_data.action
+    fcurve = next(
+        f for f in compat.action_fcurves(action, compat.assigned_slot(walk.armature))
+        if f.data_path == 'pose.bones["shin.L"].rotation_quaternion' and f.array_index == 1
+    )
+    fcurve.keyframe_points[20].co[1] = float("nan")
+    _refused(r"Bone '(shin|foot|toe)\.L' is not a number \(NaN or infinite keys\) on frame 21")
+
+
+def test_action_blended_over_nla_is_refused(walk):
+    walk.armature.animation_data.action_blend_type = 'ADD'
+    _refused("is blended \\(Add, influence 1\\) over its NLA tracks")
+
+
+def test_action_without_keys_is_refused(walk):
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    action = walk.armature.animation_data.action
+    for fcurve in compat.action_fcurves(action, compat.assigned_slot(walk.armature)):
+        fcurve.keyframe_points.clear()
+    _refused("has no keys to bake")
+
+
+def test_baking_twice_or_from_the_bake_gives_the_same_keys(walk):
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    def keys():
+        action = walk.armature.animation_data.action
+        out = {}
+        for fcurve in compat.action_fcurves(action, compat.assigned_slot(walk.armature)):
+            co = np.empty(len(fcurve.keyframe_points) * 2)
+            fcurve.keyframe_points.foreach_get("co", co)
+            out[(fcurve.data_path, fcurve.array_index)] = co
+        return out
+
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    first = keys()
+    assert walk.armature.animation_data.action.name == "Walk.footfall"
+    assert bpy.ops.footfall.bake() == {'FINISHED'}  # from the assigned bake: uses its source
+    second = keys()
+    assert first.keys() == second.keys()
+    assert all(np.array_equal(first[k], second[k]) for k in first)
+    assert [a.name for a in bpy.data.actions].count("Walk.footfall") == 1
