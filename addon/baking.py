@@ -114,6 +114,8 @@ def terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
 
 
 def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
+    if request.steps is None:
+        step_storage.require_confirmed(action)  # suggestions wait for the animator's word
     steps = request.steps if request.steps is not None else step_storage.read_steps(action)
     if not any(steps.values()):
         raise StepsError(

@@ -25,6 +25,11 @@ class FOOTFALL_PG_step(bpy.types.PropertyGroup):
     foot: StringProperty(name="Foot", description="Foot bone this step belongs to")
     plant: IntProperty(name="Plant", description="First frame the foot stands still on the ground")
     lift: IntProperty(name="Lift", description="First frame after the foot leaves the ground")
+    suggested: BoolProperty(
+        name="Suggested",
+        description="Found by Detect Steps and not yet accepted: the bake refuses it until "
+        "you accept it",
+    )
 
 
 class FOOTFALL_PG_action(bpy.types.PropertyGroup):
@@ -38,6 +43,12 @@ class FOOTFALL_PG_action(bpy.types.PropertyGroup):
         name="Source",
         description="The action this one was baked from (set on Footfall's output actions)",
     )
+    synced: StringProperty(
+        name="Synced Markers",
+        description="Steps and pose markers as last kept in step (internal: tells which of "
+        "the two the animator changed since)",
+        options={'HIDDEN'},
+    )
 
 
 class FOOTFALL_PG_leg(bpy.types.PropertyGroup):
@@ -45,6 +56,12 @@ class FOOTFALL_PG_leg(bpy.types.PropertyGroup):
     shin: StringProperty(name="Shin")
     foot: StringProperty(name="Foot")
     toe: StringProperty(name="Toe", description="Optional")
+
+
+def _overlay_toggled(settings, context):
+    from . import overlay
+
+    overlay.toggled(settings.id_data, context)
 
 
 class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
@@ -142,6 +159,12 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
     )
     last_report: StringProperty(
         name="Last Report", description="Summary of the last bake of this armature"
+    )
+    show_overlay: BoolProperty(
+        name="Trajectories",
+        description="Draw each foot's FK path, its baked path, its plants and the predicted "
+        "landing points in the 3D View",
+        update=_overlay_toggled,
     )
 
     def bake_settings(self) -> BakeSettings:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 
 from .core import steps as core_steps
+from .core.errors import StepsError
 
 
 def read_steps(action: bpy.types.Action) -> core_steps.StepsByFoot:
@@ -23,3 +26,186 @@ def write_steps(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> None
         for step in foot_steps:
             item = stored.add()
             item.foot, item.plant, item.lift = foot, step.plant, step.lift
+
+
+# --- Steps as the animator edits them: unvalidated, open, suggested ----------------------
+
+
+@dataclass(frozen=True)
+class StoredStep:
+    """A step as stored, before validation: it may be open (marked plant, no lift yet: ``lift
+    == plant``), reversed or overlapping. ``index`` is its position in ``action.footfall.steps``
+    (-1 for a step not stored yet)."""
+
+    foot: str
+    plant: int
+    lift: int
+    suggested: bool = False
+    index: int = -1
+
+    @property
+    def is_open(self) -> bool:
+        return self.lift == self.plant
+
+    def contains(self, frame: int) -> bool:
+        return self.plant <= frame < self.lift
+
+    def label(self) -> str:
+        return f"{self.foot} {self.plant}-" + ("?" if self.is_open else str(self.lift))
+
+
+def stored_steps(action: bpy.types.Action) -> list[StoredStep]:
+    """Every stored step of ``action``, as stored (nothing validated)."""
+    return [
+        StoredStep(item.foot, item.plant, item.lift, item.suggested, index)
+        for index, item in enumerate(action.footfall.steps)
+    ]
+
+
+def write_stored(
+    action: bpy.types.Action, steps, active: StoredStep | None = None
+) -> None:
+    """Replace the action's steps with ``steps`` (StoredStep), sorted by foot and plant.
+
+    ``active`` (matched by foot, plant and lift) becomes the list's active step.
+    """
+    ordered = sorted(steps, key=lambda s: (s.foot, s.plant, s.lift))
+    stored = action.footfall.steps
+    stored.clear()
+    for index, step in enumerate(ordered):
+        item = stored.add()
+        item.foot, item.plant, item.lift, item.suggested = (
+            step.foot, int(step.plant), int(step.lift), bool(step.suggested)
+        )
+        if active is not None and (step.foot, step.plant, step.lift) == (
+            active.foot, active.plant, active.lift
+        ):
+            action.footfall.active_step = index
+    action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
+
+
+def unaccepted_steps(action: bpy.types.Action) -> list[StoredStep]:
+    """Suggested steps the animator has not accepted yet."""
+    return [step for step in stored_steps(action) if step.suggested]
+
+
+def open_steps(action: bpy.types.Action) -> list[StoredStep]:
+    """Steps with a plant marked and no lift yet."""
+    return [step for step in stored_steps(action) if step.is_open]
+
+
+def require_confirmed(action: bpy.types.Action) -> None:
+    """Raise StepsError while ``action`` has suggested steps not yet accepted, or open steps:
+    the bake must never use a suggestion silently (method.md, part 3)."""
+    pending = unaccepted_steps(action)
+    if pending:
+        listed = ", ".join(step.label() for step in pending[:4]) + (", ..." if len(pending) > 4 else "")
+        raise StepsError(
+            f"Action '{action.name}' has {len(pending)} suggested step"
+            f"{'s' if len(pending) > 1 else ''} not accepted yet ({listed}): check them and "
+            "press Accept in the Footfall panel, or delete them"
+        )
+    unfinished = open_steps(action)
+    if unfinished:
+        step = unfinished[0]
+        raise StepsError(
+            f"'{step.foot}' has a step planted at frame {step.plant} with no lift: mark its lift "
+            "(Mark Lift) or delete it"
+        )
+
+
+def add_suggestions(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> list[StoredStep]:
+    """Store ``steps`` as suggestions: earlier suggestions are replaced, the animator's own
+    (accepted) steps kept, and a suggestion overlapping one of them is left out. Returns the
+    suggestions stored."""
+    kept = [step for step in stored_steps(action) if not step.suggested]
+    added = []
+    for foot, foot_steps in steps.items():
+        for step in foot_steps:
+            overlaps = any(
+                other.foot == foot and step.plant < max(other.lift, other.plant + 1)
+                and other.plant < step.lift
+                for other in kept
+            )
+            if not overlaps:
+                added.append(StoredStep(foot, step.plant, step.lift, suggested=True))
+    write_stored(action, kept + added)
+    return added
+
+
+# --- Problems the panel shows, each with its fix ------------------------------------------
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One thing that keeps the bake from using the steps.
+
+    kind : 'OPEN', 'REVERSED', 'OVERLAP', 'OUTSIDE', 'UNKNOWN_FOOT', 'SUGGESTED' or 'NO_STEPS'
+    index : the stored step to fix (-1 for NO_STEPS)
+    fixes : values of ``footfall.fix_step``'s ``fix`` that repair it
+    """
+
+    kind: str
+    foot: str
+    message: str
+    index: int = -1
+    fixes: tuple[str, ...] = ()
+
+
+def step_problems(
+    steps: list[StoredStep], feet: list[str], frame_range: tuple[int, int] | None
+) -> list[StepProblem]:
+    """Every problem of ``steps`` (not only the first, as :func:`core.steps.validate`).
+
+    Parameters
+    ----------
+    feet : the armature's foot bones
+    frame_range : (first, last) keyed frames of the action, inclusive
+    """
+    problems = []
+    for foot in feet:
+        if not any(step.foot == foot for step in steps):
+            problems.append(StepProblem("NO_STEPS", foot, f"{foot} has no steps"))
+    by_foot: dict[str, list[StoredStep]] = {}
+    for step in steps:
+        by_foot.setdefault(step.foot, []).append(step)
+    for foot, foot_steps in by_foot.items():
+        if foot not in feet:
+            for step in foot_steps:
+                problems.append(StepProblem(
+                    "UNKNOWN_FOOT", foot, f"{step.label()}: '{foot}' is not a foot of the legs",
+                    step.index, ("DELETE",),
+                ))
+            continue
+        ordered = sorted(foot_steps, key=lambda s: (s.plant, s.lift))
+        for step in ordered:
+            if step.is_open:
+                problems.append(StepProblem(
+                    "OPEN", foot, f"{foot} {step.plant}: no lift marked", step.index, ("DELETE",)
+                ))
+            elif step.lift < step.plant:
+                problems.append(StepProblem(
+                    "REVERSED", foot, f"{foot} {step.plant}-{step.lift}: lift before plant",
+                    step.index, ("SWAP", "DELETE"),
+                ))
+            elif frame_range is not None and (
+                step.plant < frame_range[0] or step.lift - 1 > frame_range[1]
+            ):
+                problems.append(StepProblem(
+                    "OUTSIDE", foot,
+                    f"{step.label()}: outside the action (frames {frame_range[0]}-{frame_range[1]})",
+                    step.index, ("CLAMP", "DELETE"),
+                ))
+            if step.suggested:
+                problems.append(StepProblem(
+                    "SUGGESTED", foot, f"{step.label()}: suggested, not accepted", step.index,
+                    ("ACCEPT", "DELETE"),
+                ))
+        proper = [s for s in ordered if s.lift > s.plant]
+        for before, after in zip(proper, proper[1:]):
+            if after.plant < before.lift:
+                problems.append(StepProblem(
+                    "OVERLAP", foot, f"{before.label()} overlaps {after.plant}-{after.lift}",
+                    before.index, ("TRIM", "MERGE"),
+                ))
+    return problems

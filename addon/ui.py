@@ -1,4 +1,12 @@
-"""The Footfall tab in the 3D View sidebar: terrain, legs, steps, settings, Bake."""
+"""Footfall's panels, in the 3D View sidebar and the Dope Sheet sidebar (tab "Footfall"):
+terrain and Bake with its last report, legs, steps per foot with marking and suggestions,
+the problems that keep a bake from running (each with its fix), the trajectory overlay and
+the settings. Also the *Footfall Steps* menu in the Dope Sheet, Timeline, Graph Editor and
+Pose menus.
+
+The same panels are drawn in both editors: each panel's drawing is written once (``_Main``,
+``_Legs``, ...) and registered per editor.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +14,7 @@ import json
 
 import bpy
 
-from . import baking, rig
+from . import baking, detection, markers, overlay, rig, step_storage
 from .core.errors import FootfallError
 
 
@@ -15,17 +23,50 @@ def _armature(context):
     return obj if obj is not None and obj.type == 'ARMATURE' else None
 
 
+def _source(obj):
+    try:
+        return baking.source_action(obj)
+    except FootfallError:
+        return None
+
+
+def _legs(obj):
+    try:
+        return baking.leg_bones(obj)
+    except FootfallError:
+        return []
+
+
+def _side_label(leg) -> str:
+    return {"L": "Left", "R": "Right"}.get(leg.side, leg.foot)
+
+
 class FOOTFALL_UL_steps(bpy.types.UIList):
+    """The steps of one foot: the list's id is the foot bone's name."""
+
     def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0):
         row = layout.row(align=True)
-        row.label(text=item.foot, icon='DECORATE_KEYFRAME')
+        if item.lift == item.plant:
+            row.label(text="", icon='KEYFRAME')
+        else:
+            row.label(text="", icon='KEYTYPE_JITTER_VEC' if item.suggested else 'KEYTYPE_KEYFRAME_VEC')
         row.prop(item, "plant", text="")
-        row.prop(item, "lift", text="")
-        row.label(text=f"{item.lift - item.plant} fr")
+        if item.lift == item.plant:
+            row.label(text="lift?")
+        else:
+            row.prop(item, "lift", text="")
+            row.label(text=f"{item.lift - item.plant} fr")
+        if item.suggested:
+            accept = row.operator("footfall.accept_steps", text="", icon='CHECKMARK')
+            accept.index = index
+
+    def filter_items(self, context, data, propname):
+        items = getattr(data, propname)
+        flags = [self.bitflag_filter_item if item.foot == self.list_id else 0 for item in items]
+        return flags, []
 
 
 class _Panel:
-    bl_space_type = 'VIEW_3D'
     bl_region_type = 'UI'
     bl_category = "Footfall"
 
@@ -34,7 +75,15 @@ class _Panel:
         return _armature(context) is not None
 
 
-class FOOTFALL_PT_main(_Panel, bpy.types.Panel):
+class _View3D(_Panel):
+    bl_space_type = 'VIEW_3D'
+
+
+class _DopeSheet(_Panel):
+    bl_space_type = 'DOPESHEET_EDITOR'
+
+
+class _Main:
     bl_label = "Footfall"
 
     def draw(self, context):
@@ -43,23 +92,29 @@ class FOOTFALL_PT_main(_Panel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.prop(settings, "terrain")
-        column = layout.column()
-        column.operator("footfall.bake", icon='ANIM')
+        action = _source(obj)
+        ready = action is not None and not _problems(obj, action)
+        row = layout.row()
+        row.enabled = ready
+        row.operator("footfall.bake", icon='ANIM')
+        if action is not None and not ready:
+            layout.label(text="Fix the steps first (Problems)", icon='ERROR')
         if settings.last_report:
-            report = json.loads(settings.last_report)
-            box = layout.box()
-            box.label(text=f"Last bake: {report['action']}, frames {report['frames'][0]}-{report['frames'][1]}")
-            for foot, leg in report["legs"].items():
-                box.label(
-                    text=f"{foot}: error {leg['plant_error_mm']['max']} mm, "
-                    f"{leg['unreachable_frames']} unreachable"
-                )
-            box.label(text=f"Pelvis drop max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
+            _draw_report(layout.box(), json.loads(settings.last_report))
 
 
-class FOOTFALL_PT_legs(_Panel, bpy.types.Panel):
+def _draw_report(box, report) -> None:
+    box.label(text=f"Last bake: {report['action']}, frames {report['frames'][0]}-{report['frames'][1]}")
+    for foot, leg in report["legs"].items():
+        box.label(
+            text=f"{foot}: error {leg['plant_error_mm']['max']} mm, "
+            f"{leg['unreachable_frames']} unreachable"
+        )
+    box.label(text=f"Pelvis drop max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
+
+
+class _Legs:
     bl_label = "Legs"
-    bl_parent_id = "FOOTFALL_PT_main"
 
     def draw(self, context):
         obj = _armature(context)
@@ -67,49 +122,137 @@ class FOOTFALL_PT_legs(_Panel, bpy.types.Panel):
         if not obj.footfall.legs:
             try:
                 found = rig.find_legs(obj.data)
-                layout.label(text="Found: " + ", ".join(f"{l.thigh} > {l.foot}" for l in found))
+                for leg in found:
+                    layout.label(text=f"{_side_label(leg)}: {leg.thigh} > {leg.shin} > {leg.foot}"
+                                 + (f" > {leg.toe}" if leg.toe else ""),
+                                 icon='ERROR' if leg.guessed else 'BONE_DATA')
+                if any(leg.guessed for leg in found):
+                    layout.label(text="Sides read from the rest pose, not the names: "
+                                      "check them, or Edit Legs")
             except FootfallError as error:
                 layout.label(text=str(error), icon='ERROR')
-            layout.operator("footfall.store_legs", text="Edit Legs")
+            layout.operator("footfall.store_legs", text="Edit Legs", icon='GREASEPENCIL')
             return
         for leg in obj.footfall.legs:
             box = layout.box()
             for role in ("thigh", "shin", "foot", "toe"):
                 box.prop_search(leg, role, obj.data, "bones")
-        layout.operator("footfall.store_legs", text="Detect Again")
+        row = layout.row(align=True)
+        row.operator("footfall.store_legs", text="Detect Again")
+        row.operator("footfall.clear_legs", text="Automatic")
 
 
-class FOOTFALL_PT_steps(_Panel, bpy.types.Panel):
+class _Steps:
     bl_label = "Steps"
-    bl_parent_id = "FOOTFALL_PT_main"
 
     def draw(self, context):
         obj = _armature(context)
         layout = self.layout
-        try:
-            action = baking.source_action(obj)
-        except FootfallError as error:
-            layout.label(text=str(error), icon='ERROR')
+        action = _source(obj)
+        if action is None:
+            layout.label(text=f"'{obj.name}' has no action: animate it first", icon='ERROR')
             return
-        layout.template_list(
-            "FOOTFALL_UL_steps", "", action.footfall, "steps", action.footfall, "active_step", rows=4
-        )
+        legs = _legs(obj)
+        frame = context.scene.frame_current
+        layout.label(text=f"{action.name}, frame {frame}", icon='ACTION')
+        for leg in legs:
+            column = layout.column(align=True)
+            row = column.row(align=True)
+            row.label(text=f"{_side_label(leg)} ({leg.foot})")
+            plant = row.operator("footfall.mark_plant", text="Plant", icon='TRIA_DOWN_BAR')
+            plant.side, plant.foot = 'AUTO', leg.foot
+            lift = row.operator("footfall.mark_lift", text="Lift", icon='TRIA_UP_BAR')
+            lift.side, lift.foot = 'AUTO', leg.foot
+            column.template_list(
+                "FOOTFALL_UL_steps", leg.foot, action.footfall, "steps", action.footfall,
+                "active_step", rows=3,
+            )
         row = layout.row(align=True)
-        try:
-            feet = [leg.foot for leg in baking.leg_bones(obj)]
-        except FootfallError:
-            feet = []
-        for foot in feet:
-            row.operator("footfall.add_step", text=f"Plant {foot}", icon='ADD').foot = foot
-        row.operator("footfall.remove_step", text="", icon='REMOVE')
+        for direction, icon in (('PREVIOUS', 'PREV_KEYFRAME'), ('NEXT', 'NEXT_KEYFRAME')):
+            row.operator("footfall.jump_step", text="", icon=icon).direction = direction
+        row.operator("footfall.delete_step", text="Delete", icon='X').index = action.footfall.active_step
+        row.operator("footfall.clear_steps", text="Clear", icon='TRASH')
+        row = layout.row(align=True)
+        row.operator("footfall.detect_steps", icon='VIEWZOOM')
+        if step_storage.unaccepted_steps(action):
+            row.operator("footfall.accept_steps", text="Accept All", icon='CHECKMARK').index = -1
+        row = layout.row(align=True)
+        row.operator("footfall.sync_markers", icon='MARKER_HLT')
         row = layout.row(align=True)
         row.operator("footfall.import_steps", icon='IMPORT')
         row.operator("footfall.export_steps", icon='EXPORT')
 
 
-class FOOTFALL_PT_settings(_Panel, bpy.types.Panel):
+def _problems(obj, action) -> list[step_storage.StepProblem]:
+    feet = [leg.foot for leg in _legs(obj)]
+    frames = detection.action_frames(action)
+    return step_storage.step_problems(
+        step_storage.stored_steps(action), feet, (int(frames[0]), int(frames[-1]))
+    )
+
+
+_FIX_LABELS = {
+    'DELETE': ("Delete", 'X'), 'SWAP': ("Swap", 'ARROW_LEFTRIGHT'), 'CLAMP': ("Clamp", 'FULLSCREEN_EXIT'),
+    'TRIM': ("Trim", 'TRIA_LEFT_BAR'), 'MERGE': ("Merge", 'AUTOMERGE_ON'), 'ACCEPT': ("Accept", 'CHECKMARK'),
+}
+
+
+class _Problems:
+    bl_label = "Problems"
+
+    def draw(self, context):
+        obj = _armature(context)
+        layout = self.layout
+        action = _source(obj)
+        if action is None:
+            layout.label(text="No action", icon='ERROR')
+            return
+        if not _legs(obj):
+            layout.label(text="No legs found: set them under Legs", icon='ERROR')
+            return
+        problems = _problems(obj, action)
+        if not problems:
+            layout.label(text="Steps are ready to bake", icon='CHECKMARK')
+            return
+        for problem in problems:
+            row = layout.row(align=True)
+            row.label(text=problem.message, icon='ERROR')
+            if problem.kind == 'NO_STEPS':
+                row.operator("footfall.detect_steps", text="Detect", icon='VIEWZOOM')
+                mark = row.operator("footfall.mark_plant", text="Plant Here", icon='TRIA_DOWN_BAR')
+                mark.side, mark.foot = 'AUTO', problem.foot
+                continue
+            if problem.kind == 'OPEN':
+                lift = row.operator("footfall.mark_lift", text="Lift Here", icon='TRIA_UP_BAR')
+                lift.side, lift.foot = 'AUTO', problem.foot
+            for fix in problem.fixes:
+                text, icon = _FIX_LABELS[fix]
+                button = row.operator("footfall.fix_step", text=text, icon=icon)
+                button.index, button.fix = problem.index, fix
+
+
+class _Trajectories:
+    bl_label = "Trajectories"
+
+    def draw(self, context):
+        obj = _armature(context)
+        layout = self.layout
+        row = layout.row(align=True)
+        row.prop(obj.footfall, "show_overlay", text="Show in 3D View")
+        if not obj.footfall.show_overlay:
+            return
+        row.operator("footfall.update_overlay", text="", icon='FILE_REFRESH')
+        state = overlay.status(obj)
+        if state == "stale":
+            layout.label(text="Out of date: update", icon='INFO')
+        elif state not in ("current", "missing"):
+            layout.label(text=state, icon='ERROR')
+        layout.label(text="FK path (blue), baked path (orange)")
+        layout.label(text="FK plants (blue), landings (yellow)")
+
+
+class _Settings:
     bl_label = "Settings"
-    bl_parent_id = "FOOTFALL_PT_main"
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
@@ -124,11 +267,122 @@ class FOOTFALL_PT_settings(_Panel, bpy.types.Panel):
             layout.prop(settings, name)
 
 
+class FOOTFALL_PT_main(_View3D, _Main, bpy.types.Panel):
+    pass
+
+
+class FOOTFALL_PT_legs(_View3D, _Legs, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_main"
+
+
+class FOOTFALL_PT_steps(_View3D, _Steps, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_main"
+
+
+class FOOTFALL_PT_problems(_View3D, _Problems, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_main"
+
+
+class FOOTFALL_PT_trajectories(_View3D, _Trajectories, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_main"
+
+
+class FOOTFALL_PT_settings(_View3D, _Settings, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_main"
+
+
+class FOOTFALL_PT_dopesheet(_DopeSheet, _Main, bpy.types.Panel):
+    pass
+
+
+class FOOTFALL_PT_dopesheet_legs(_DopeSheet, _Legs, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_dopesheet"
+
+
+class FOOTFALL_PT_dopesheet_steps(_DopeSheet, _Steps, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_dopesheet"
+
+
+class FOOTFALL_PT_dopesheet_problems(_DopeSheet, _Problems, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_dopesheet"
+
+
+class FOOTFALL_PT_dopesheet_trajectories(_DopeSheet, _Trajectories, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_dopesheet"
+
+
+class FOOTFALL_PT_dopesheet_settings(_DopeSheet, _Settings, bpy.types.Panel):
+    bl_parent_id = "FOOTFALL_PT_dopesheet"
+
+
+class FOOTFALL_MT_steps(bpy.types.Menu):
+    """Marking steps at the current frame, in the editors' Marker and Pose menus"""
+
+    bl_label = "Footfall Steps"
+
+    def draw(self, context):
+        layout = self.layout
+        for side, name in (('L', "Left"), ('R', "Right"), ('AUTO', "Selected Foot")):
+            layout.operator("footfall.mark_plant", text=f"Mark Plant ({name})").side = side
+            layout.operator("footfall.mark_lift", text=f"Mark Lift ({name})").side = side
+        layout.separator()
+        layout.operator("footfall.delete_step").index = -1
+        layout.operator("footfall.clear_steps")
+        layout.separator()
+        for direction, event, text in (
+            ('NEXT', 'PLANT', "Next Plant"), ('PREVIOUS', 'PLANT', "Previous Plant"),
+            ('NEXT', 'LIFT', "Next Lift"), ('PREVIOUS', 'LIFT', "Previous Lift"),
+        ):
+            jump = layout.operator("footfall.jump_step", text=f"Jump to {text}")
+            jump.direction, jump.event = direction, event
+        layout.separator()
+        layout.operator("footfall.detect_steps")
+        layout.operator("footfall.accept_steps", text="Accept All Suggestions").index = -1
+        layout.operator("footfall.sync_markers")
+
+
+def _menu_entry(self, context):
+    self.layout.separator()
+    self.layout.menu("FOOTFALL_MT_steps")
+
+
+# Menus of the editors the animator marks steps in (TIME_MT_marker exists up to 4.5).
+MENUS = ("DOPESHEET_MT_marker", "TIME_MT_marker", "GRAPH_MT_marker", "VIEW3D_MT_pose")
+
 classes = (
     FOOTFALL_UL_steps,
     FOOTFALL_PT_main,
     FOOTFALL_PT_legs,
     FOOTFALL_PT_steps,
+    FOOTFALL_PT_problems,
+    FOOTFALL_PT_trajectories,
     FOOTFALL_PT_settings,
+    FOOTFALL_PT_dopesheet,
+    FOOTFALL_PT_dopesheet_legs,
+    FOOTFALL_PT_dopesheet_steps,
+    FOOTFALL_PT_dopesheet_problems,
+    FOOTFALL_PT_dopesheet_trajectories,
+    FOOTFALL_PT_dopesheet_settings,
+    FOOTFALL_MT_steps,
 )
-register, unregister = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    for name in MENUS:
+        menu = getattr(bpy.types, name, None)
+        if menu is not None:
+            menu.append(_menu_entry)
+    markers.register()
+    overlay.register()
+
+
+def unregister():
+    overlay.unregister()
+    markers.unregister()
+    for name in MENUS:
+        menu = getattr(bpy.types, name, None)
+        if menu is not None:
+            menu.remove(_menu_entry)
+    _unregister_classes()

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import bake, cli, legs, steps
+from . import annotate, bake, cli, legs, steps
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
     bake.classes + legs.classes + steps.classes
@@ -11,9 +11,11 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
 
 def register():
     _register_classes()
+    annotate.register()
     cli.register()
 
 
 def unregister():
     cli.unregister()
+    annotate.unregister()
     _unregister_classes()

@@ -1,4 +1,5 @@
-"""``footfall.store_legs``: write the detected leg bones into the settings, to edit them."""
+"""``footfall.store_legs``: write the detected leg bones into the settings, to edit them;
+``footfall.clear_legs``: forget them, so the legs are found from the bone names again."""
 
 import bpy
 
@@ -31,4 +32,20 @@ class FOOTFALL_OT_store_legs(bpy.types.Operator):
         return {'FINISHED'}
 
 
-classes = (FOOTFALL_OT_store_legs,)
+class FOOTFALL_OT_clear_legs(bpy.types.Operator):
+    """Forget the edited leg bones: the legs are found from the bone names again"""
+
+    bl_idname = "footfall.clear_legs"
+    bl_label = "Find Legs Automatically"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj is None or obj.type != 'ARMATURE':
+            self.report({'ERROR'}, "Select an armature first")
+            return {'CANCELLED'}
+        obj.footfall.legs.clear()
+        return {'FINISHED'}
+
+
+classes = (FOOTFALL_OT_store_legs, FOOTFALL_OT_clear_legs)

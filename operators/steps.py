@@ -7,7 +7,7 @@ import bpy
 from bpy.props import IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from ..addon import baking, step_storage
+from ..addon import baking, markers, step_storage
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
 
@@ -48,6 +48,7 @@ class FOOTFALL_OT_import_steps(bpy.types.Operator, ImportHelper):
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
         step_storage.write_steps(action, steps)
+        markers.sync(action)
         count = sum(len(s) for s in steps.values())
         self.report({'INFO'}, f"Imported {count} steps of {len(steps)} feet into '{action.name}'")
         return {'FINISHED'}
@@ -98,15 +99,20 @@ class FOOTFALL_OT_add_step(bpy.types.Operator):
                 raise FootfallError(
                     f"'{self.foot}' is not a foot of this armature's legs ({', '.join(feet)})"
                 )
-            steps = dict(step_storage.read_steps(action))
+            steps = step_storage.stored_steps(action)
             plant = context.scene.frame_current
-            new = core_steps.Step(plant, plant + self.length)
-            steps[self.foot] = tuple(sorted(steps.get(self.foot, ()) + (new,)))
-            core_steps.validate(steps)
+            new = step_storage.StoredStep(self.foot, plant, plant + self.length)
+            for other in (s for s in steps if s.foot == self.foot):
+                if new.plant < max(other.lift, other.plant + 1) and other.plant < new.lift:
+                    raise FootfallError(
+                        f"Steps of '{self.foot}' overlap: {other.plant}-{other.lift} and "
+                        f"{new.plant}-{new.lift}"
+                    )
         except FootfallError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
-        step_storage.write_steps(action, steps)
+        step_storage.write_stored(action, steps + [new], new)
+        markers.sync(action)
         return {'FINISHED'}
 
 
@@ -129,6 +135,7 @@ class FOOTFALL_OT_remove_step(bpy.types.Operator):
             return {'CANCELLED'}
         stored.remove(action.footfall.active_step)
         action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
+        markers.sync(action)
         return {'FINISHED'}
 
 

@@ -16,6 +16,7 @@ import argparse
 import importlib.util
 import json
 import os
+import pathlib
 import platform
 import statistics
 import subprocess
@@ -244,6 +245,31 @@ def _peak_memory(frames: int) -> dict:
     return json.loads(line[len("RESULT "):])
 
 
+def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
+    """``batch --jobs 1`` against ``--jobs 2`` on the same folder of stairs shots."""
+    import tempfile
+
+    bpy = blender_env.import_bpy()
+    footfall = footfall_module()
+    folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-bench-batch-"))
+    for index in range(files):
+        _annotated_walk(footfall, 240)
+        bpy.ops.wm.save_as_mainfile(filepath=str(folder / f"shot{index}.blend"))
+    shots = sorted(str(p) for p in folder.glob("shot*.blend"))
+    seconds = {}
+    for jobs in (1, 2):
+        runs = []
+        for attempt in range(repeat):
+            out = folder / f"out-{jobs}-{attempt}"
+            start = time.perf_counter()
+            code = footfall.operators.cli.execute(["batch", *shots, "--output-dir", str(out), "--jobs", str(jobs)])
+            runs.append(time.perf_counter() - start)
+            assert code == 0, code
+        seconds[jobs] = statistics.median(runs)
+    return {"files": files, "frames_each": 241, "jobs_1_s": round(seconds[1], 2),
+            "jobs_2_s": round(seconds[2], 2), "speedup": round(seconds[1] / seconds[2], 2)}
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -269,17 +295,19 @@ def main(argv: list[str]) -> int:
             print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
                   f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>8}  "
                   f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
+        by_case = {(r["case"], r["requested"]): r for r in results}
+        linear = by_case[("stairs", 2400)]["footfall_ms_per_frame"] / by_case[("stairs", 240)]["footfall_ms_per_frame"]
+        dense = by_case[("stairs-1M", 2400)]
+        flat = by_case[("stairs", 2400)]
+        bvh = dense["phases_ms"].get("build_bvh", 0.0)
+        dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - bvh) / dense["frames"]
+        print(f"scaling: 2400 vs 240 frames per-frame time x{linear:.2f}; 1M-triangle terrain "
+              f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its BVH "
+              f"build ({bvh:.0f} ms)")
+        batch = _batch_timing()
+        print(f"batch: {json.dumps(batch)}", flush=True)
     finally:
         blender_env.disable_footfall()
-    by_case = {(r["case"], r["requested"]): r for r in results}
-    linear = by_case[("stairs", 2400)]["footfall_ms_per_frame"] / by_case[("stairs", 240)]["footfall_ms_per_frame"]
-    dense = by_case[("stairs-1M", 2400)]
-    flat = by_case[("stairs", 2400)]
-    bvh = dense["phases_ms"].get("build_bvh", 0.0)
-    dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - bvh) / dense["frames"]
-    print(f"scaling: 2400 vs 240 frames per-frame time x{linear:.2f}; 1M-triangle terrain "
-          f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its BVH build "
-          f"({bvh:.0f} ms)")
     memory = _peak_memory(args.memory_frames)
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
     return 0

@@ -123,19 +123,23 @@ class FootTargets:
 
 
 def interpolate_across_swings(frames: np.ndarray, steps: list[Step], values) -> np.ndarray:
-    """A per-plant value held through each plant and eased (C1) across each swing, (N,)."""
+    """A per-plant value held through each plant and eased (C1) across each swing, (N,).
+
+    ``steps`` are in time order; before the first plant and after the last the value is held.
+    """
     if not steps:
         return np.zeros(frames.shape)
-    curve = np.full(frames.shape, float(values[0]))
-    for (before, value_before), (after, value_after) in zip(
-        zip(steps, values), zip(steps[1:], values[1:])
-    ):
-        start, end = before.lift - 1, after.plant
-        inside = (frames > start) & (frames < end)
-        t = smoothstep((frames[inside] - start) / (end - start))
-        curve[inside] = value_before + t * (value_after - value_before)
-        curve[frames >= end] = value_after
-    return curve
+    values = np.asarray(values, dtype=float)
+    plants = np.array([s.plant for s in steps])
+    last_planted = np.array([s.lift - 1 for s in steps])
+    # The plant at or before each frame (by its first frame), and the one after it.
+    before = np.clip(np.searchsorted(plants, frames, side="right") - 1, 0, len(steps) - 1)
+    after = np.clip(before + 1, 0, len(steps) - 1)
+    start, end = last_planted[before], plants[after]
+    swinging = (frames > start) & (frames < end) & (after > before)
+    t = smoothstep((frames - start) / np.where(end > start, end - start, 1))
+    curve = np.where(swinging, values[before] + t * (values[after] - values[before]), values[before])
+    return np.where(frames < plants[0], values[0], curve)
 
 
 def _ease_around(frames: np.ndarray, step: Step, blend_frames: float) -> np.ndarray:

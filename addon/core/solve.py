@@ -164,7 +164,7 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
     return axis / np.linalg.norm(axis)
 
 
-def _place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
+def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
     """Anchors per foot, tracing the plants in time order.
 
     The terrain found under one plant tells where to start tracing the next (see
@@ -238,7 +238,7 @@ def solve_clip(
             )
 
     # Part 2: one anchor per plant on the terrain; targets for every frame.
-    anchors, unsupported = _place_all_plants(frames, legs_fk, steps, terrain, settings)
+    anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
     blend_frames = settings.blend_time * samples.fps
     targets = {
         leg.foot: placement.foot_targets(

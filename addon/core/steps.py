@@ -133,7 +133,10 @@ def from_json_text(text: str, source: str = "steps JSON") -> StepsByFoot:
 
 def planted_mask(foot_steps: tuple[Step, ...], frames: np.ndarray) -> np.ndarray:
     """Boolean array, shape ``frames.shape``: True where the foot is planted."""
-    mask = np.zeros(frames.shape, dtype=bool)
-    for step in foot_steps:
-        mask |= (frames >= step.plant) & (frames < step.lift)
-    return mask
+    if not foot_steps:
+        return np.zeros(frames.shape, dtype=bool)
+    plants = np.array([s.plant for s in foot_steps])
+    lifts = np.array([s.lift for s in foot_steps])
+    # Steps are sorted and do not overlap: the one that starts last at or before each frame.
+    index = np.searchsorted(plants, frames, side="right") - 1
+    return (index >= 0) & (frames < lifts[np.clip(index, 0, None)])

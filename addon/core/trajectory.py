@@ -120,12 +120,13 @@ def swing_lift(needed: np.ndarray, distance_to_plant: np.ndarray, radius: float)
     plants.
     """
     lift = np.zeros(len(needed))
-    frames = np.arange(len(needed))
     for frame in np.flatnonzero(needed > 0):
         width = min(radius, distance_to_plant[frame])
         if width <= 0:
             continue
-        lift = np.maximum(lift, needed[frame] * _bump((frames - frame) / width))
+        # Only the frames the bump reaches: the cost stays linear in the clip's length.
+        near = np.arange(max(0, int(frame - width)), min(len(needed), int(frame + width) + 1))
+        lift[near] = np.maximum(lift[near], needed[frame] * _bump((near - frame) / width))
     return lift
 
 

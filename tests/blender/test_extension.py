@@ -47,7 +47,9 @@ code = bl_extension_cli.cli_extension_handler(
 assert code in (0, None), code
 module = "bl_ext.user_default.footfall"
 assert module in bpy.context.preferences.addons.keys(), list(bpy.context.preferences.addons.keys())
-for op in ("bake", "import_steps", "export_steps", "add_step", "remove_step", "store_legs"):
+for op in ("bake", "import_steps", "export_steps", "add_step", "remove_step", "store_legs",
+           "clear_legs", "mark_plant", "mark_lift", "delete_step", "clear_steps", "jump_step",
+           "detect_steps", "accept_steps", "fix_step", "sync_markers", "update_overlay"):
     assert hasattr(bpy.ops.footfall, op), op
     getattr(bpy.ops.footfall, op).get_rna_type()
 for name in ("FOOTFALL_PT_main", "FOOTFALL_OT_bake"):

@@ -1,0 +1,97 @@
+"""Suggested steps, Blender side: sample where the FK feet go, find their plants in the core.
+
+``suggest_steps`` is the one entry point: the ``footfall.detect_steps`` operator and the
+command line's ``detect-steps`` both call it. The detection itself is bpy-free
+(:mod:`.core.contacts`); this module only evaluates the animation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from . import baking, compat, sampling
+from . import rig as rig_module
+from .core import contacts, pose
+from .core.errors import FrameRangeError
+from .core.steps import StepsByFoot
+
+
+@dataclass(frozen=True)
+class FootPaths:
+    """Where each foot goes in world space, frame by frame.
+
+    frames : array, shape (N,)
+    ankle : foot bone name -> (N, 3), the foot bone's head
+    sole : foot bone name -> (N, P, 3), heel, ball and toe tip (see :func:`rig.rig_rest`)
+    """
+
+    frames: np.ndarray
+    fps: float
+    ankle: dict[str, np.ndarray]
+    sole: dict[str, np.ndarray]
+
+
+def action_frames(action: bpy.types.Action) -> np.ndarray:
+    """Every keyed frame of ``action``, first to last."""
+    first, last = (int(round(f)) for f in action.frame_range)
+    return np.arange(first, last + 1)
+
+
+def sample_feet(
+    scene: bpy.types.Scene,
+    obj: bpy.types.Object,
+    frames: np.ndarray,
+    action: bpy.types.Action | None = None,
+) -> FootPaths:
+    """The feet of ``obj`` on ``frames``, evaluated with ``action`` playing (default: the one
+    assigned). The assigned action and the current frame are restored afterwards."""
+    legs = baking.leg_bones(obj)
+    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
+    swap = action is not None and action != assigned
+    if swap:
+        compat.assign_action(obj, action, compat.matching_slot(action, slot))
+    try:
+        samples, _ = sampling.sample_pose(
+            scene, obj, rig_module.bones_to_sample(rig), [], [], np.asarray(frames)
+        )
+    finally:
+        if swap:
+            compat.assign_action(obj, assigned, slot)
+    world = {
+        name: pose.to_world(samples.object_matrix, matrices)
+        for name, matrices in samples.pose.items()
+    }
+    ankle, sole = {}, {}
+    for leg in rig.legs:
+        ankle[leg.foot] = world[leg.foot][:, :3, 3]
+        sole[leg.foot] = np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+    return FootPaths(samples.frames, samples.fps, ankle, sole)
+
+
+def suggest_steps(
+    scene: bpy.types.Scene,
+    obj: bpy.types.Object,
+    frames=None,
+    settings: contacts.ContactSettings = contacts.ContactSettings(),
+) -> StepsByFoot:
+    """Suggested plants of every foot of ``obj``, from its FK animation (the source action,
+    also when a Footfall bake is assigned).
+
+    Parameters
+    ----------
+    frames : consecutive integer frames, optional
+        Default: every keyed frame of the source action. The scene's frame rate sets the
+        time scale (a 120 fps capture must be played at 120 fps).
+
+    Raises FootfallError (no action, no legs) and FrameRangeError.
+    """
+    source = baking.source_action(obj)
+    frames = action_frames(source) if frames is None else np.asarray(frames, dtype=int)
+    if frames.size < 2 or np.any(np.diff(frames) != 1):
+        raise FrameRangeError("Detect steps over at least two consecutive frames")
+    paths = sample_feet(scene, obj, frames, action=source)
+    return contacts.detect_steps(paths.sole, paths.frames, paths.fps, settings)
