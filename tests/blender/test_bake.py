@@ -1,6 +1,8 @@
 """The static-case bake end to end: a flat-ground walk baked over stairs and a 12° slope,
 measured on what Blender evaluates from the written keys."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -174,3 +176,29 @@ def test_part_of_the_clip_bakes_and_keeps_the_keys_outside_it(empty_file, footfa
     inside = after[(after[:, 0] >= 50) & (after[:, 0] <= 90)]
     assert inside[:, 0].tolist() == list(range(50, 91))
     assert not np.allclose(inside[:, 1], before[(before[:, 0] >= 50) & (before[:, 0] <= 90), 1])
+
+
+def test_nla_walk_under_an_action_bakes_what_the_animator_sees(empty_file, footfall, walk_scene_module):
+    """The walk in an NLA strip, a small layer on top as the active action: the bake samples
+    both through the depsgraph and the baked action replaces the stack on the legs."""
+    scene = walk_scene_module.build_walk_scene("stairs", cycles=3)
+    obj = scene.armature
+    walk = obj.animation_data.action
+    track = obj.animation_data.nla_tracks.new()
+    strip = track.strips.new("Walk", int(walk.frame_range[0]), walk)
+    strip.name = "Walk"
+    obj.animation_data.action = None
+    obj.pose.bones["spine"].rotation_quaternion = (0.99, 0.1, 0.0, 0.0)
+    for frame in (bpy.context.scene.frame_start, bpy.context.scene.frame_end):
+        obj.pose.bones["spine"].keyframe_insert("rotation_quaternion", frame=frame)
+    layer = obj.animation_data.action
+    steps = footfall.addon.core.steps.from_pairs(scene.steps)
+    footfall.addon.step_storage.write_steps(layer, steps)
+    obj.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    report = json.loads(obj.footfall.last_report)
+    assert report["fk_sampling"].startswith("depsgraph (NLA tracks")
+    after = _measure(scene, steps)
+    for foot, leg in after.items():
+        assert np.abs(leg["clearance"][leg["planted"]]).max() < 0.005, foot
