@@ -22,6 +22,11 @@ def _dense(sole):
     return np.concatenate([sole, middle], axis=1)
 
 
+def _closest(heights):
+    lowest = np.min(np.where(np.isnan(heights), np.inf, heights), axis=1)
+    return np.where(np.isfinite(lowest), lowest, np.nan)
+
+
 def _measure(scene, frames):
     obj = scene.armature
     bones = [b for leg in LEGS for b in leg] + ["hips"]
@@ -33,7 +38,8 @@ def _measure(scene, frames):
         ground = ground_height(sole, terrain)
         out["legs"][foot] = {
             "sole": sole,
-            "clearance": np.nanmin(sole[..., 2] - ground, axis=1),
+            # Closest point to the ground; NaN where no point has terrain under it.
+            "clearance": _closest(sole[..., 2] - ground),
             "ankle": matrices[foot][:, :3, 3],
             "matrices": matrices,
         }
