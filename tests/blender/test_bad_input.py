@@ -234,3 +234,56 @@ def test_baking_twice_or_from_the_bake_gives_the_same_keys(walk):
     assert first.keys() == second.keys()
     assert all(np.array_equal(first[k], second[k]) for k in first)
     assert [a.name for a in bpy.data.actions].count("Walk.footfall") == 1
+
+
+def test_hole_under_a_plant_keeps_fk_there_and_the_report_says_so(empty_file, footfall, walk_scene_module):
+    scene = walk_scene_module.build_walk_scene("flat", cycles=3)
+    obj = scene.armature
+    steps = footfall.addon.core.steps.from_pairs(scene.steps)
+    footfall.addon.step_storage.write_steps(obj.animation_data.action, steps)
+    hole = steps["foot.L"][1]
+    # Replace the ground by two slabs, 10 cm up, with a gap under that plant of the left foot.
+    bpy.context.scene.frame_set(hole.plant)
+    ankle_y = (obj.matrix_world @ obj.pose.bones["foot.L"].head).y
+    for ground in list(scene.terrain.objects):
+        bpy.data.objects.remove(ground)
+    for name, (y0, y1) in {"Before": (5.0, ankle_y + 0.15), "After": (ankle_y - 0.35, -20.0)}.items():
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata([(-1.0, y0, 0.1), (1.0, y0, 0.1), (1.0, y1, 0.1), (-1.0, y1, 0.1)], [], [(0, 1, 2, 3)])
+        scene.terrain.objects.link(bpy.data.objects.new(name, mesh))
+    obj.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = obj
+    frames = range(hole.plant, hole.lift)
+
+    def foot_from_hips():
+        # Over the hole the leg keeps its FK pose, carried with the body.
+        bones = obj.pose.bones
+        return [np.array(bones["foot.L"].head - bones["hips"].head)
+                for f in frames if bpy.context.scene.frame_set(f) is None]
+
+    fk = foot_from_hips()
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    report = json.loads(obj.footfall.last_report)
+    assert report["legs"]["foot.L"]["unsupported_steps"] == [[hole.plant, hole.lift]]
+    assert report["legs"]["foot.R"]["unsupported_steps"] == []
+    assert np.abs(np.array(foot_from_hips()) - np.array(fk)).max() < 1e-4
+    # Elsewhere the feet stand on the slabs, 10 cm up.
+    bpy.context.scene.frame_set(steps["foot.R"][1].plant)
+    assert abs((obj.matrix_world @ obj.pose.bones["foot.R"].head).z - 0.18) < 0.005
+
+
+def test_armature_without_an_action_is_refused(walk):
+    walk.armature.animation_data.action = None
+    _refused("Armature 'Walker' has no action to bake: animate it first")
+
+
+def test_linked_armature_is_refused(walk, tmp_path):
+    library = tmp_path / "character.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(library))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    with bpy.data.libraries.load(str(library), link=True) as (source, target):
+        target.objects = ["Walker"]
+    linked = target.objects[0]
+    bpy.context.scene.collection.objects.link(linked)
+    bpy.context.view_layer.objects.active = linked
+    _refused("Armature 'Walker' is linked from .*character.blend.*: make it a library override first")
