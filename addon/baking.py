@@ -150,6 +150,10 @@ def _check_editable(obj, source) -> None:
             f"Armature '{obj.name}' is linked from '{obj.library.filepath if obj.library else 'a library'}': "
             "make it a library override first (Object > Library Override)"
         )
+    if obj.data.pose_position == 'REST':
+        raise FootfallError(
+            f"Armature '{obj.name}' shows its Rest Position: switch it to Pose Position to bake"
+        )
     animation = obj.animation_data
     if animation.action_blend_type != 'REPLACE' or animation.action_influence < 1.0:
         raise FootfallError(
@@ -276,6 +280,9 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         output = _write_output(obj, source, source_slot, solution, channels, rig, steps)
         timings["write_keys"] = time.perf_counter() - clock
 
+        compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
+        scene.frame_set(scene.frame_current)
+        # Only now, with the new bake in place, the earlier one goes.
         name = source.name + OUTPUT_SUFFIX
         previous = bpy.data.actions.get(name)
         if previous is not None:
@@ -284,8 +291,6 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         output.name = name
         if source.library is None:  # a linked action is kept by its library
             source.use_fake_user = True
-        compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
-        scene.frame_set(scene.frame_current)
         done = True
     finally:
         if not done:

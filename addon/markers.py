@@ -84,9 +84,25 @@ def steps_from_markers(markers: list[tuple[str, int]]) -> list[StoredStep]:
     return steps
 
 
+def _known_feet(action: bpy.types.Action) -> set[str]:
+    """Feet this action has steps for, now or at the last sync: only their markers are step
+    markers, so the animator's own markers ("Box lift 1") are never touched."""
+    feet = {step.foot for step in action.footfall.steps}
+    try:
+        last = json.loads(action.footfall.synced) if action.footfall.synced else None
+    except ValueError:
+        last = None
+    if last is not None:
+        feet.update(entry[0] for entry in last["steps"])
+    return feet
+
+
 def _step_markers(action: bpy.types.Action) -> list[tuple[str, int]]:
+    feet = _known_feet(action)
     return sorted(
-        (m.name, int(m.frame)) for m in action.pose_markers if parse_marker_name(m.name)
+        (m.name, int(m.frame))
+        for m in action.pose_markers
+        if (parsed := parse_marker_name(m.name)) is not None and parsed[0] in feet
     )
 
 
@@ -98,7 +114,8 @@ def _write_markers(action: bpy.types.Action, wanted: list[tuple[str, int]]) -> N
     markers = action.pose_markers
     if _step_markers(action) == sorted(wanted):
         return
-    for marker in [m for m in markers if parse_marker_name(m.name)]:
+    ours = {name for name, _ in _step_markers(action)}
+    for marker in [m for m in markers if m.name in ours]:
         markers.remove(marker)
     for name, frame in wanted:
         markers.new(name).frame = frame

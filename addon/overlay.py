@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 
 from . import baking, detection, step_storage, tracing
 from .core import solve
@@ -216,8 +217,16 @@ def _draw():
     gpu.state.blend_set('NONE')
 
 
+@persistent
+def _forget(*_args):
+    """A file was loaded: what is cached belongs to objects of the file before."""
+    _cache.clear()
+    _errors.clear()
+
+
 def register():
     global _handle
+    bpy.app.handlers.load_post.append(_forget)
     if bpy.app.background or _handle is not None:
         return  # nothing draws headless
     _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), 'WINDOW', 'POST_VIEW')
@@ -225,8 +234,9 @@ def register():
 
 def unregister():
     global _handle
+    if _forget in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_forget)
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
-    _cache.clear()
-    _errors.clear()
+    _forget()

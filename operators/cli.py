@@ -604,10 +604,8 @@ def _validate(args) -> int:
 
 
 def _detect_steps(args) -> int:
-    try:
-        from ..addon import detection
-    except ImportError as error:
-        raise FootfallError(f"Step detection is not available in this Footfall: {error}") from None
+    from ..addon import detection
+
     _check_input(args.input)
     _check_written([args.input], {"--output": args.output})
     _open(args.input)
@@ -618,7 +616,6 @@ def _detect_steps(args) -> int:
     if args.frames is not None:
         frames = baking.frame_range(scene, baking.source_action(obj), _request(args))
     steps = detection.suggest_steps(scene, obj, frames)
-    core_steps.validate(steps)
     if not any(steps.values()):
         raise FootfallError(f"No steps found in the animation of '{obj.name}'")
     _write_json(args.output, core_steps.to_json_dict(steps))

@@ -18,6 +18,7 @@ import json
 import os
 import pathlib
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -266,6 +267,7 @@ def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
             runs.append(time.perf_counter() - start)
             assert code == 0, code
         seconds[jobs] = statistics.median(runs)
+    shutil.rmtree(folder, ignore_errors=True)
     return {"files": files, "frames_each": 241, "jobs_1_s": round(seconds[1], 2),
             "jobs_2_s": round(seconds[2], 2), "speedup": round(seconds[1] / seconds[2], 2)}
 

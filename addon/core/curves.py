@@ -64,7 +64,8 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     co = keys.co
     frames = np.asarray(frames, dtype=float)
     if len(co) == 1:
-        return np.full(frames.shape, co[0, 1])
+        slope = _end_slope(keys, first=True) if keys.extrapolate_linear else 0.0
+        return co[0, 1] + (frames - co[0, 0]) * slope
     segment = np.clip(np.searchsorted(co[:, 0], frames, side="right") - 1, 0, len(co) - 2)
     start, end = co[segment], co[segment + 1]
     width = end[:, 0] - start[:, 0]
@@ -98,16 +99,20 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
 
 
 def _end_slope(keys: Keys, first: bool) -> float:
-    """Blender's linear extrapolation: along the end handle for Bezier ends, else the end
-    segment."""
-    index, neighbour = (0, 1) if first else (-1, -2)
+    """Blender's linear extrapolation (``fcurve_eval_keyframes_extrapolate``), decided by the
+    end key's own interpolation: a constant end key holds, a linear one continues towards its
+    neighbour, a Bezier one along its outer handle."""
+    index = 0 if first else -1
     key = keys.co[index]
-    end_kind = keys.interpolation[index if first else neighbour]
-    if end_kind == BEZIER:
-        handle = keys.left[index] if first else keys.right[index]
-        dx = key[0] - handle[0] if first else handle[0] - key[0]
-        dy = key[1] - handle[1] if first else handle[1] - key[1]
-        return dy / dx if dx != 0 else 0.0
-    other = keys.co[neighbour]
-    dx = other[0] - key[0]
-    return (other[1] - key[1]) / dx if dx != 0 else 0.0
+    kind = keys.interpolation[index]
+    if kind == CONSTANT:
+        return 0.0
+    if kind == LINEAR:
+        if len(keys.co) == 1:
+            return 0.0
+        other = keys.co[1 if first else -2]
+        dx = other[0] - key[0]
+        return (other[1] - key[1]) / dx if dx != 0 else 0.0
+    handle = keys.left[index] if first else keys.right[index]
+    dx = key[0] - handle[0]
+    return (key[1] - handle[1]) / dx if dx != 0 else 0.0

@@ -472,3 +472,16 @@ def test_every_panel_and_menu_draws(walker, footfall):
     assert len(obj.footfall.legs) == 2
     assert bpy.ops.footfall.clear_legs() == {'FINISHED'}  # back to finding them by name
     assert len(obj.footfall.legs) == 0
+
+
+def test_the_animators_own_markers_are_never_touched(empty_file, footfall, walk_scene_module):
+    scene = walk_scene_module.build_walk_scene("flat", cycles=2)
+    action = scene.armature.animation_data.action
+    for name, frame in (("Box lift 1", 5), ("contact plant 2", 9), ("heel plant 1", 12)):
+        action.pose_markers.new(name).frame = frame
+    footfall.addon.step_storage.write_steps(action, footfall.addon.core.steps.from_pairs(scene.steps))
+    footfall.addon.markers.sync(action)
+    names = {m.name for m in action.pose_markers}
+    assert {"Box lift 1", "contact plant 2", "heel plant 1"} <= names
+    assert "foot.L plant 1" in names
+    assert {s.foot for s in action.footfall.steps} == {"foot.L", "foot.R"}

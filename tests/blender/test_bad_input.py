@@ -287,3 +287,8 @@ def test_linked_armature_is_refused(walk, tmp_path):
     bpy.context.scene.collection.objects.link(linked)
     bpy.context.view_layer.objects.active = linked
     _refused("Armature 'Walker' is linked from .*character.blend.*: make it a library override first")
+
+
+def test_armature_in_rest_position_is_refused(walk):
+    walk.armature.data.pose_position = 'REST'
+    _refused("shows its Rest Position: switch it to Pose Position")

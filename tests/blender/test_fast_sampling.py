@@ -35,6 +35,10 @@ def _sparse_keys(obj, rng):
         obj.keyframe_insert("rotation_euler", index=2, frame=frame)
         obj.location = rng.uniform(-1, 1, 3)
         obj.keyframe_insert("location", frame=frame)
+    # Curves that end inside the sampled frames, so their extrapolation is evaluated too.
+    for frame in (8, 14, 19):
+        obj.pose.bones["thigh.L"].location = rng.uniform(-0.05, 0.05, 3)
+        obj.pose.bones["thigh.L"].keyframe_insert("location", frame=frame)
     from bl_ext.footfall_dev.footfall.addon import compat
 
     action = obj.animation_data.action
@@ -50,6 +54,14 @@ def _sparse_keys(obj, rng):
             points[2].handle_right = (points[2].co[0] + 9.0, points[2].co[1] + 0.5)  # overlapping handle
         if index % 7 == 0:
             fcurve.extrapolation = 'LINEAR'
+        if fcurve.data_path.endswith('"thigh.L"].location'):
+            fcurve.extrapolation = 'LINEAR'
+            # The end keys' own interpolation decides the extrapolation: try each kind.
+            points[0].interpolation = ('BEZIER', 'LINEAR', 'CONSTANT')[fcurve.array_index]
+            points[-1].interpolation = ('LINEAR', 'CONSTANT', 'BEZIER')[fcurve.array_index]
+            points[0].handle_left_type = points[-1].handle_right_type = 'FREE'
+            points[0].handle_left = (points[0].co[0] - 2, points[0].co[1] - 0.03)
+            points[-1].handle_right = (points[-1].co[0] + 2, points[-1].co[1] + 0.05)
         fcurve.update()
 
 
