@@ -264,8 +264,24 @@ def test_editing_operators_are_undoable(footfall):
     for name in EDITING:
         cls = getattr(bpy.types, f"FOOTFALL_OT_{name}")
         assert 'UNDO' in cls.bl_options, name
-    # No undo stack in the bpy wheel: the undo itself can only be checked in the UI.
-    assert not bpy.ops.ed.undo.poll()
+
+
+def test_marking_is_undone_one_edit_at_a_time(walker):
+    """Undo works headless once the stack has a step; ``bpy.ops`` pushes one per call when
+    asked, as the UI does for every operator with UNDO."""
+    walker.armature.animation_data.action.footfall.steps.clear()
+    bpy.ops.ed.undo_push(message="start")
+    _at(7)
+    assert bpy.ops.footfall.mark_plant('EXEC_DEFAULT', True, side='L') == {'FINISHED'}
+    _at(20)
+    assert bpy.ops.footfall.mark_lift('EXEC_DEFAULT', True, side='L') == {'FINISHED'}
+    obj = bpy.data.objects["Walker"]
+    assert _steps(obj) == [("foot.L", 7, 20)]
+    bpy.ops.ed.undo()
+    obj = bpy.data.objects["Walker"]  # undo reloads the data: fetch it again
+    assert [(s.foot, s.plant) for s in obj.animation_data.action.footfall.steps] == [("foot.L", 7)]
+    bpy.ops.ed.undo()
+    assert _steps(bpy.data.objects["Walker"]) == []
 
 
 def test_keymap_menus_and_panels_come_and_go_with_the_extension(footfall):

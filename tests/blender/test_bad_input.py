@@ -182,10 +182,31 @@ def test_cancelling_at_any_phase_leaves_the_file_as_it_was(walk, footfall, phase
     assert "Walk.footfall" not in bpy.data.actions
 
 
-def test_bake_operator_is_one_undo_step(footfall):
-    # No undo stack exists without a window (bpy.ops.ed.undo.poll() is False headless): the
-    # operator registers as one undoable step, which Blender's UI pushes after it finishes.
-    assert {'REGISTER', 'UNDO'} <= set(bpy.types.FOOTFALL_OT_bake.bl_options)
+def test_a_bake_is_one_undo_step_that_restores_everything(walk):
+    """Undo works headless once the stack has a step: push one, bake with its undo push (what
+    the UI does), undo once, and the file is as before; redo brings the bake back."""
+    bpy.ops.ed.undo_push(message="annotated")
+    before = file_state()
+    assert bpy.ops.footfall.bake('EXEC_DEFAULT', True) == {'FINISHED'}
+    baked = file_state()
+    assert baked != before
+    bpy.ops.ed.undo()
+    assert file_state() == before
+    assert bpy.data.objects["Walker"].animation_data.action.name == "Walk"
+    bpy.ops.ed.redo()
+    assert file_state() == baked
+
+
+def test_undoing_a_rebake_brings_back_the_earlier_bake(walk):
+    bpy.ops.ed.undo_push(message="annotated")
+    assert bpy.ops.footfall.bake('EXEC_DEFAULT', True) == {'FINISHED'}
+    first = file_state()
+    bpy.data.objects["Walker"].footfall.tilt_limit = 0.2
+    bpy.ops.ed.undo_push(message="setting")
+    assert bpy.ops.footfall.bake('EXEC_DEFAULT', True) == {'FINISHED'}
+    bpy.ops.ed.undo()
+    bpy.ops.ed.undo()
+    assert file_state() == first
 
 
 def test_nan_keys_are_refused_with_bone_and_frame(walk):
