@@ -120,8 +120,13 @@ def test_overlapping_steps(walk):
         (json.dumps({"format": "other", "version": 1}), "format 'other'"),
         (json.dumps({"format": "footfall.steps", "version": 1, "feet": {"paw.L": [{"plant": 1, "lift": 9}]}}),
          "names paw.L, not bones of 'Walker'"),
+        (json.dumps({"format": "footfall.steps", "version": 7, "feet": {"foot.L": []}}), "version 7"),
+        (json.dumps({"format": "footfall.steps", "version": 1, "feet": {"foot.L": [{"plant": "x", "lift": 9}]}}),
+         "integer frame"),
+        (" " * (9 * 1024 * 1024), "larger than any steps file"),
     ],
-    ids=["empty", "truncated", "no-feet", "other-format", "unknown-bone"],
+    ids=["empty", "truncated", "no-feet", "other-format", "unknown-bone", "other-version",
+         "wrong-type", "huge"],
 )
 def test_malformed_steps_json_is_refused_and_steps_kept(walk, tmp_path, content, message):
     path = tmp_path / "steps.json"
@@ -313,3 +318,48 @@ def test_linked_armature_is_refused(walk, tmp_path):
 def test_armature_in_rest_position_is_refused(walk):
     walk.armature.data.pose_position = 'REST'
     _refused("shows its Rest Position: switch it to Pose Position")
+
+
+def _set_legs(obj, *legs):
+    obj.footfall.legs.clear()
+    for thigh, shin, foot, toe in legs:
+        item = obj.footfall.legs.add()
+        item.thigh, item.shin, item.foot, item.toe = thigh, shin, foot, toe
+
+
+def test_leg_chain_not_parented_in_order_is_refused(walk):
+    _set_legs(walk.armature, ("shin.L", "thigh.L", "foot.L", "toe.L"), ("thigh.R", "shin.R", "foot.R", "toe.R"))
+    _refused("Bone 'thigh.L' must be a child of 'shin.L'")
+
+
+def test_the_same_bone_twice_in_a_leg_is_refused(walk):
+    _set_legs(walk.armature, ("thigh.L", "thigh.L", "foot.L", "toe.L"), ("thigh.R", "shin.R", "foot.R", "toe.R"))
+    _refused("Bone 'thigh.L' must be a child of 'thigh.L'")
+
+
+def test_ambiguous_legs_are_refused_naming_the_candidates(walk):
+    obj = walk.armature
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode='EDIT')
+    bones = obj.data.edit_bones
+    extra = bones.new("Foot_L")
+    extra.head, extra.tail, extra.parent = bones["foot.L"].head, bones["foot.L"].tail, bones["shin.L"]
+    bpy.ops.object.mode_set(mode='OBJECT')
+    _refused("Several left feet could be the leg's: .*foot.L.*Foot_L|Several left feet could be the leg's: .*Foot_L.*foot.L")
+
+
+def test_constraints_on_the_legs_are_refused(walk):
+    walk.armature.pose.bones["shin.L"].constraints.new('COPY_ROTATION')
+    _refused("Bone 'shin.L' is placed by its constraint 'Copy Rotation'")
+
+
+def test_reversed_and_outside_stored_steps_are_refused(walk):
+    steps = walk.armature.animation_data.action.footfall.steps
+    steps[0].plant, steps[0].lift = steps[0].lift, steps[0].plant
+    _refused("must come after plant")
+
+
+def test_stored_steps_outside_the_action_are_refused(walk):
+    item = walk.armature.animation_data.action.footfall.steps.add()
+    item.foot, item.plant, item.lift = "foot.L", 500, 510
+    _refused("lies outside the animation")
