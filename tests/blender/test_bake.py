@@ -105,7 +105,7 @@ def test_slope_plants_follow_the_surface_normal(baked):
         pytest.skip("stairs treads are flat")
     terrain_objects = set(scene.terrain.all_objects)
     on_slope = 0
-    for foot, leg in after.items():
+    for leg in after.values():
         sole = leg["sole"][leg["planted"]]
         heel_to_tip = sole[:, 2] - sole[:, 0]
         run = np.linalg.norm(heel_to_tip[:, :2], axis=1)

@@ -36,7 +36,6 @@ def test_import_export_round_trip(walker, tmp_path):
 
 
 def test_steps_survive_save_and_reload(walker, tmp_path):
-    action = walker.armature.animation_data.action
     bpy.context.scene.frame_set(7)
     assert bpy.ops.footfall.add_step(foot="foot.L", length=9) == {'FINISHED'}
     walker.armature.footfall.terrain = walker.terrain

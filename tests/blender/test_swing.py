@@ -33,7 +33,7 @@ def _measure(scene, frames):
     matrices = world_matrices(obj, bones, frames)
     terrain = set(scene.terrain.all_objects)
     out = {"hips": matrices["hips"][:, :3, 3], "legs": {}}
-    for thigh, shin, foot, toe in LEGS:
+    for _, _, foot, toe in LEGS:
         sole = _dense(sole_world(matrices, sole_points_local(obj, foot, toe)))
         ground = ground_height(sole, terrain)
         out["legs"][foot] = {
