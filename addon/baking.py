@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import compat, keys, rig as rig_module, sampling, step_storage, tracing
+from . import compat, keys, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import quality, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
@@ -69,7 +69,7 @@ def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
     """The legs set in the armature's Footfall settings, or found from the bone names."""
     stored = obj.footfall.legs
     if not stored:
-        return rig_module.find_legs(obj.data)
+        return rig_module.find_legs(obj.data, obj)
     return [
         rig_module.LegBones(
             rig_module.side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
@@ -81,6 +81,15 @@ def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
 def _keyed_range(action) -> tuple[int, int]:
     first, last = action.frame_range
     return int(round(first)), int(round(last))
+
+
+def describe_rig(obj: bpy.types.Object):
+    """The core's description of ``obj``'s legs (a generated Rigify rig: its ORG chains,
+    which its controls place through constraints)."""
+    return rig_module.rig_rest(
+        obj, leg_bones(obj), obj.footfall.sole_height,
+        allow_constraints=rigify.is_generated_rigify(obj),
+    )
 
 
 def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
@@ -193,7 +202,7 @@ def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, 
     return rotations.euler_make_compatible(euler, reference, mode), "rotation_euler"
 
 
-def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.types.Action:
+def _write_output(obj, source, slot, solution, channels, rig, steps, samples) -> bpy.types.Action:
     """Copy the source into the output action and key the solved channels into it."""
     output = source.copy()
     try:
@@ -203,6 +212,10 @@ def _write_output(obj, source, slot, solution, channels, rig, steps) -> bpy.type
         step_storage.write_steps(output, steps)
         output_slot = compat.matching_slot(output, slot)
         frames = solution.frames
+        if rigify.is_generated_rigify(obj):  # the controls an animator edits, not the ORG chain
+            for path, index, group, values in rigify.control_channels(obj, solution, samples, rig):
+                keys.write_channel(output, output_slot, path, index, group, frames, values)
+            return output
         for name in solution.rotations:
             values, path = _rotation_values(solution, channels, obj, name)
             for index in range(values.shape[1]):
@@ -236,8 +249,9 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     if obj.type != 'ARMATURE':
         raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
     source = source_action(obj)
-    legs = leg_bones(obj)
-    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    rig = describe_rig(obj)
+    legs = rig.legs
+    controlled = rigify.is_generated_rigify(obj)
     _check_editable(obj, source)
     frames = frame_range(scene, source, request)
     collection = terrain_collection(obj, request)
@@ -277,11 +291,19 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
         yield 0.8, "Writing keys"
         clock = time.perf_counter()
-        output = _write_output(obj, source, source_slot, solution, channels, rig, steps)
+        output = _write_output(obj, source, source_slot, solution, channels, rig, steps, samples)
         timings["write_keys"] = time.perf_counter() - clock
 
         compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
         scene.frame_set(scene.frame_current)
+        if controlled:
+            miss = rigify.verify(obj, solution, frames, scene)
+            report["rigify_controls_error_mm"] = round(miss * 1000, 3)
+            if miss > 1e-3:
+                raise RigError(
+                    f"The Rigify controls put the ankles {miss * 1000:.1f} mm from the solved "
+                    "legs (over 1 mm): the rig's IK cannot reproduce this bake"
+                )
         # Only now, with the new bake in place, the earlier one goes.
         name = source.name + OUTPUT_SUFFIX
         previous = bpy.data.actions.get(name)

@@ -48,8 +48,7 @@ def sample_feet(
 ) -> FootPaths:
     """The feet of ``obj`` on ``frames``, evaluated with ``action`` playing (default: the one
     assigned). The assigned action and the current frame are restored afterwards."""
-    legs = baking.leg_bones(obj)
-    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    rig = baking.describe_rig(obj)
     assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
     swap = action is not None and action != assigned
     if swap:

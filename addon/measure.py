@@ -92,8 +92,7 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
     scene's) on the request's terrain (default: the armature's). The file is left as it was."""
     action = baked_action(obj)
     source = action.footfall.source
-    legs = baking.leg_bones(obj)
-    rig = rig_module.rig_rest(obj, legs, obj.footfall.sole_height)
+    rig = baking.describe_rig(obj)
     frames = baking.frame_range(scene, source, request)
     collection = baking.terrain_collection(obj, request)
     steps = step_storage.read_steps(action)

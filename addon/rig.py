@@ -173,7 +173,7 @@ def _sides_from_rest(armature: bpy.types.Armature, chains: list[tuple]) -> list[
     return ["L" if np.dot(ankle - centre, left) > 0 else "R" for ankle in ankles]
 
 
-def find_legs(armature: bpy.types.Armature) -> list[LegBones]:
+def find_legs(armature: bpy.types.Armature, obj: bpy.types.Object | None = None) -> list[LegBones]:
     """Legs found by name and hierarchy, left first.
 
     A leg ends in a bone named as a foot (``foot.L``, ``LeftFoot``, ``LeftAnkle``, ``foot_l``,
@@ -182,8 +182,13 @@ def find_legs(armature: bpy.types.Armature) -> list[LegBones]:
     where they do not say, from the rest pose (the leg is then marked ``guessed``).
 
     Raises RigError when a side has no leg or more than one candidate (naming them), and for
-    a generated Rigify control rig.
+    a generated Rigify control rig unless its object ``obj`` is given: its legs are then the
+    ORG chains (:func:`.rigify.control_legs`), which the bake keys through the rig's controls.
     """
+    if is_generated_rigify(armature) and obj is not None:
+        from . import rigify
+
+        return rigify.control_legs(obj)
     _refuse_control_rig(armature)
     candidates = _named_feet(armature)
     feet = {chain[2] for _, chain in candidates}
@@ -392,18 +397,25 @@ def _sole(
     )
 
 
-def rig_rest(obj: bpy.types.Object, legs: list[LegBones], sole_height: float) -> RigRest:
+def rig_rest(
+    obj: bpy.types.Object, legs: list[LegBones], sole_height: float,
+    allow_constraints: bool = False,
+) -> RigRest:
     """The core's description of ``obj``'s armature for a bake of ``legs``.
 
     Raises RigError for a generated Rigify control rig, broken leg chains, and legs or a
-    pelvis that constraints place (the keys would not show).
+    pelvis that constraints place (the keys would not show). With ``allow_constraints`` (a
+    generated Rigify rig baked onto its controls, :mod:`.rigify`) constrained legs are
+    accepted: the bake samples them as they evaluate and keys the controls instead.
     """
     armature = obj.data
-    _refuse_control_rig(armature)
+    if not allow_constraints:
+        _refuse_control_rig(armature)
     for leg in legs:
         check_leg(armature, leg)
     pelvis = pelvis_of(armature, legs)
-    _check_not_constrained(obj, [pelvis] + [n for l in legs for n in (l.thigh, l.shin, l.foot)])
+    if not allow_constraints:
+        _check_not_constrained(obj, [pelvis] + [n for l in legs for n in (l.thigh, l.shin, l.foot)])
     # Uniform scale (the core refuses any other): the sole height is given in world units.
     scale = float(np.linalg.norm(np.array(obj.matrix_world)[:3, 0])) or 1.0
     skin = _weighted_vertices(

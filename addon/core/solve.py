@@ -287,7 +287,7 @@ def solve_clip(
         )
         new_rotations.update(leg_rotations)
 
-    solved_world = _evaluate_legs(rig, samples, new_rotations, armature_lift)
+    solved_world = evaluate_legs(rig, samples, new_rotations, armature_lift)
     results = {}
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
@@ -428,7 +428,7 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
     return new_rotations, (solution, hinge_local)
 
 
-def _evaluate_legs(rig, samples, new_rotations, armature_lift):
+def evaluate_legs(rig, samples, new_rotations, armature_lift):
     """World matrices of every leg bone as Blender will evaluate the keys: the same
     composition, ``parent_pose @ rest_relative @ basis``, with the new rotations."""
     count = len(samples.frames)

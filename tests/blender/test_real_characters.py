@@ -250,24 +250,22 @@ def test_rigify_metarig_legs_found(footfall, rigify_file):
     )
 
 
-def test_generated_rigify_rig_is_refused_with_a_reason(footfall, rigify_file):
-    """A generated control rig's leg bones follow its IK/FK controls through constraints:
-    keys on them would not show, so the bake refuses, saying why, and changes nothing."""
+def test_generated_rigify_rig_is_baked_through_its_controls(footfall, rigify_file):
+    """A generated control rig's leg bones follow its IK/FK controls through constraints: the
+    legs found are its ORG chains (the bake keys the controls, tests/blender/test_rigify_bake.py);
+    the armature data alone, without the object, cannot say so and is refused."""
     obj = _append(rigify_file, "GeneratedRig")
     assert obj.data.get("rig_id") is not None
     rig = footfall.addon.rig
     with pytest.raises(footfall.addon.core.errors.RigError, match="generated Rigify control rig"):
         rig.find_legs(obj.data)
-    # Legs picked by hand (the deform chain) are refused too.
-    legs = [rig.LegBones("L", "ORG-thigh.L", "ORG-shin.L", "ORG-foot.L", "ORG-toe.L")]
-    with pytest.raises(footfall.addon.core.errors.RigError, match="Rigify"):
-        rig.rig_rest(obj, legs, 0.0)
+    assert [leg.foot for leg in rig.find_legs(obj.data, obj)] == ["ORG-foot.L", "ORG-foot.R"]
     obj.pose.bones["torso"].keyframe_insert("location", frame=1)
     obj.pose.bones["torso"].keyframe_insert("location", frame=10)
-    terrain = _stairs(0.0, [-0.5])
-    obj.footfall.terrain = terrain
+    obj.footfall.terrain = _stairs(0.0, [-0.5])
+    bpy.context.view_layer.objects.active = obj
     before = file_state()
-    with pytest.raises(RuntimeError, match="generated Rigify control rig"):
+    with pytest.raises(RuntimeError, match="has no steps"):
         bpy.ops.footfall.bake(frame_start=1, frame_end=10)
     assert file_state() == before
 

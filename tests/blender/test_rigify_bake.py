@@ -1,0 +1,208 @@
+"""A generated Rigify control rig baked onto its controls (issue 5, part 4).
+
+The rig is generated from the basic human metarig in a Blender of its own (see
+``test_real_characters``: Rigify enabled in the 4.2 wheel crashes the interpreter's exit). A
+flat walk is keyed on its FK controls (the IK/FK switch at FK); Footfall samples and solves
+the ORG chain over stairs, and :mod:`addon.rigify` turns the solution into keys on the IK
+foot controls, the knee poles, the switches and the torso. The lead's wiring into the bake is
+simulated here: the keys go into a copy of the action with ``keys.write_channel``.
+"""
+
+import json
+import numpy as np
+import pytest
+from mathutils import Quaternion
+
+from harness import bpy, ground_height, world_matrices
+from test_real_characters import (
+    FIRST_PLANT, HIP_HEIGHT, STANCE, SWING_LIFT, WALK_CYCLE, WALK_STEP, _append, _plant_y,
+    _signed_angle, _stairs, rigify_file,  # noqa: F401  (rigify_file: the fixture)
+)
+
+STEPS = {"ORG-foot.L": [(19, 32), (43, 56)], "ORG-foot.R": [(7, 20), (31, 44), (55, 68)]}
+FRAMES = np.arange(5, 66)
+
+
+def _key_fk_walk(obj, frames):
+    """The metarig test's walk, keyed on the generated rig's FK controls and torso."""
+    bones = obj.data.bones
+    torso_rest = np.array(bones["torso"].matrix_local)
+    for side in "LR":
+        switches = obj.pose.bones[f"thigh_parent.{side}"]
+        switches["IK_FK"] = 1.0
+        switches.keyframe_insert('["IK_FK"]', frame=int(frames[0]))
+    for frame in frames:
+        hips_y = -WALK_STEP * (frame - 1)
+        for side in "LR":
+            hip, knee, ankle = (
+                np.array(bones[f"{name}_fk.{side}"].head_local) for name in ("thigh", "shin", "foot")
+            )
+            thigh, shin = np.linalg.norm(knee - hip), np.linalg.norm(ankle - knee)
+            hip_now = np.array([hip[0], hips_y + hip[1], HIP_HEIGHT])
+            plant = FIRST_PLANT[side] + WALK_CYCLE * ((frame - FIRST_PLANT[side]) // WALK_CYCLE)
+            t = frame - plant
+            if t < STANCE:
+                ankle_now = np.array([hip[0], _plant_y(plant), ankle[2]])
+            else:
+                u = (t - STANCE) / (WALK_CYCLE - STANCE)
+                ankle_now = np.array([
+                    hip[0],
+                    _plant_y(plant) - WALK_STEP * WALK_CYCLE * u * u * (3 - 2 * u),
+                    ankle[2] + SWING_LIFT * np.sin(np.pi * u) ** 2,
+                ])
+            reach = np.linalg.norm(ankle_now - hip_now)
+            assert reach < 0.97 * (thigh + shin)
+            along = (ankle_now - hip_now) / reach
+            ahead = np.array([0.0, -1.0, 0.0]) - np.dot([0.0, -1.0, 0.0], along) * along
+            ahead /= np.linalg.norm(ahead)
+            a = (thigh * thigh - shin * shin + reach * reach) / (2 * reach)
+            knee_now = hip_now + a * along + np.sqrt(thigh * thigh - a * a) * ahead
+            thigh_turn = _signed_angle(knee - hip, knee_now - hip_now)
+            shin_turn = _signed_angle(ankle - knee, ankle_now - knee_now)
+            turns = {
+                f"thigh_fk.{side}": thigh_turn,
+                f"shin_fk.{side}": shin_turn - thigh_turn,
+                f"foot_fk.{side}": -shin_turn,
+            }
+            for name, turn in turns.items():
+                pose_bone = obj.pose.bones[name]
+                axis = np.array(bones[name].matrix_local)[:3, :3].T @ [1.0, 0.0, 0.0]
+                pose_bone.rotation_mode = 'QUATERNION'
+                pose_bone.rotation_quaternion = Quaternion(axis, turn)
+                pose_bone.keyframe_insert("rotation_quaternion", frame=int(frame))
+        hip_rest = np.array(bones["thigh_fk.L"].head_local)
+        move = np.array([0.0, hips_y, HIP_HEIGHT - hip_rest[2]])
+        torso = obj.pose.bones["torso"]
+        torso.location = torso_rest[:3, :3].T @ move
+        torso.keyframe_insert("location", frame=int(frame))
+
+
+def _soles(rest, obj, frames):
+    bones = sorted({point.bone for leg in rest.legs for point in leg.sole})
+    matrices = world_matrices(obj, bones, frames)
+    return {
+        leg.foot: np.stack([(matrices[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+        for leg in rest.legs
+    }
+
+
+def _planted(foot, frames):
+    return np.any([(frames >= p) & (frames < l) for p, l in STEPS[foot]], axis=0)
+
+
+def test_generated_rigify_rig_bakes_onto_its_controls(footfall, rigify_file):
+    addon = footfall.addon
+    import importlib
+
+    rig = addon.rig
+    rigify = importlib.import_module(addon.__name__ + ".rigify")
+    obj = _append(rigify_file, "GeneratedRig")
+    scene = bpy.context.scene
+    _key_fk_walk(obj, np.arange(1, 74))
+    assert rigify.is_generated_rigify(obj)
+
+    legs = rig.find_legs(obj.data, obj)
+    assert [(l.side, l.thigh, l.shin, l.foot, l.toe) for l in legs] == [
+        (s, f"ORG-thigh.{s}", f"ORG-shin.{s}", f"ORG-foot.{s}", f"ORG-toe.{s}") for s in "LR"
+    ]
+    controls = [rigify.leg_controls(obj, leg) for leg in legs]
+    assert [(c.foot_ik, c.pole, c.switches) for c in controls] == [
+        (f"foot_ik.{s}", f"thigh_ik_target.{s}", f"thigh_parent.{s}") for s in "LR"
+    ]
+    rest = rig.rig_rest(obj, legs, obj.footfall.sole_height, allow_constraints=True)
+    assert rest.pelvis == "ORG-spine"
+
+    # Stairs with a riser between each pair of footprints (FK soles on their plants).
+    flat = _soles(rest, obj, FRAMES)
+    prints = []
+    for foot, sole in flat.items():
+        assert np.abs(sole[_planted(foot, FRAMES), :, 2]).max() < 2e-3, foot
+        for plant, _ in STEPS[foot]:
+            ys = sole[max(plant, FRAMES[0]) - FRAMES[0], :, 1]
+            prints.append((ys.max(), ys.min()))
+    prints.sort(reverse=True)
+    risers = [0.5 * (a[1] + b[0]) for a, b in zip(prints, prints[1:])]
+    terrain = _stairs(0.0, risers, half_width=0.5)
+
+    # The lead's bake, simulated: sample the ORG chain through the depsgraph, solve...
+    bones = rig.bones_to_sample(rest)
+    rotated = [n for leg in rest.legs for n in (leg.thigh, leg.shin, leg.foot)]
+    samples, _ = addon.sampling.sample_pose(scene, obj, bones, rotated, [rest.pelvis], FRAMES)
+    tracer = addon.tracing.BVHTerrain(terrain, obj, bpy.context.evaluated_depsgraph_get())
+    steps = addon.core.steps.from_pairs(STEPS)
+    solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, obj.footfall.bake_settings())
+    # ... key the controls into a copy of the action, and check what the rig does with them.
+    channels = rigify.control_channels(obj, solution, samples, rest)
+    source = obj.animation_data.action
+    slot = addon.compat.assigned_slot(obj)
+    output = source.copy()
+    out_slot = addon.compat.matching_slot(output, slot)
+    for path, index, group, values in channels:
+        addon.keys.write_channel(output, out_slot, path, index, group, FRAMES, values)
+    addon.compat.assign_action(obj, output, out_slot)
+
+    error = rigify.verify(obj, solution, FRAMES)
+    print(f"rigify {bpy.app.version_string}: ORG ankle vs solution max {error * 1000:.3f} mm")
+    assert error < 1e-3
+
+    baked = _soles(rest, obj, FRAMES)
+    objects = set(terrain.all_objects)
+    fk_worst = 0.0
+    for foot, sole in baked.items():
+        planted = _planted(foot, FRAMES)
+        height = sole[..., 2] - ground_height(sole, objects)
+        fk_height = flat[foot][..., 2] - ground_height(flat[foot], objects)
+        fk_worst = max(fk_worst, float(np.nanmax(np.abs(fk_height[planted]))))
+        worst = float(np.nanmax(np.abs(height[planted])))
+        print(f"rigify {foot}: planted sole {worst * 1000:.2f} mm from the terrain")
+        assert worst < 0.005, foot
+    assert fk_worst > 0.05  # the walk did not fit the stairs before
+
+    # The controls carry the keys; no ORG (or DEF/MCH) bone is keyed.
+    keyed = {
+        fc.data_path for fc in addon.compat.action_fcurves(output, out_slot)
+        if len(fc.keyframe_points)
+    }
+    for c in controls:
+        for path in (
+            f'pose.bones["{c.foot_ik}"].location', f'pose.bones["{c.foot_ik}"].rotation_quaternion',
+            f'pose.bones["{c.pole}"].location', f'pose.bones["{c.switches}"]["IK_FK"]',
+            f'pose.bones["{c.switches}"]["pole_vector"]',
+        ):
+            assert path in keyed, path
+    assert 'pose.bones["torso"].location' in keyed
+    assert not [p for p in keyed if p.startswith(('pose.bones["ORG-', 'pose.bones["DEF-', 'pose.bones["MCH-'))]
+    # In IK from the first baked frame to the last.
+    for frame in FRAMES[[0, -1]]:
+        scene.frame_set(int(frame))
+        assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0
+        assert bool(obj.pose.bones["thigh_parent.L"]["pole_vector"])
+
+
+def test_bake_operator_keys_the_rigify_controls(footfall, rigify_file):
+    """The same through ``bpy.ops.footfall.bake``: the controls are keyed, the rig's own IK
+    reproduces the solved legs (checked by the bake, in the report), the feet meet the stairs."""
+    addon = footfall.addon
+    obj = _append(rigify_file, "GeneratedRig")
+    _key_fk_walk(obj, np.arange(1, 74))
+    legs = addon.rig.find_legs(obj.data, obj)
+    rest = addon.rig.rig_rest(obj, legs, obj.footfall.sole_height, allow_constraints=True)
+    flat = _soles(rest, obj, FRAMES)
+    prints = sorted(
+        ((sole[max(p, FRAMES[0]) - FRAMES[0], :, 1].max(), sole[max(p, FRAMES[0]) - FRAMES[0], :, 1].min())
+         for foot, sole in flat.items() for p, _ in STEPS[foot]),
+        reverse=True,
+    )
+    terrain = _stairs(0.0, [0.5 * (a[1] + b[0]) for a, b in zip(prints, prints[1:])], half_width=0.5)
+    addon.step_storage.write_steps(obj.animation_data.action, addon.core.steps.from_pairs(STEPS))
+    obj.footfall.terrain = terrain
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.footfall.bake(frame_start=int(FRAMES[0]), frame_end=int(FRAMES[-1])) == {'FINISHED'}
+    report = json.loads(obj.footfall.last_report)
+    assert report["rigify_controls_error_mm"] < 1.0
+    assert obj.animation_data.action.name.endswith(".footfall")
+    objects = set(terrain.all_objects)
+    for foot, sole in _soles(rest, obj, FRAMES).items():
+        planted = _planted(foot, FRAMES)
+        height = sole[..., 2] - ground_height(sole, objects)
+        assert np.nanmax(np.abs(height[planted])) < 0.005, foot
