@@ -281,8 +281,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()
-        terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
-        timings["build_bvh"] = time.perf_counter() - clock
+        terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
+        timings["build_terrain"] = time.perf_counter() - clock
         yield 0.4, "Solving the legs"
         clock = time.perf_counter()
         solution = solve_clip(samples, rig, steps, terrain, settings)

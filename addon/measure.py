@@ -104,7 +104,7 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
     finally:
         compat.assign_action(obj, action, slot)
         scene.frame_set(scene.frame_current)
-    terrain = tracing.BVHTerrain(collection, obj, bpy.context.evaluated_depsgraph_get())
+    terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
     settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:

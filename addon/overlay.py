@@ -104,7 +104,7 @@ def _landings(context, obj, fk: detection.FootPaths, steps) -> dict | None:
     if collection is None or not steps:
         return None
     try:
-        terrain = tracing.BVHTerrain(collection, obj, context.evaluated_depsgraph_get())
+        terrain = tracing.TerrainTracer(collection, obj, context.evaluated_depsgraph_get())
     except FootfallError:
         return None
     legs_fk = {foot: {"ankle": fk.ankle[foot], "sole": fk.sole[foot]} for foot in steps}

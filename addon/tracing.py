@@ -1,7 +1,10 @@
 """Tracing the terrain (method part 1): vertical rays through the evaluated depsgraph.
 
-All terrain meshes, with their modifiers applied, go into one BVH tree in world space, built
-once per bake; only the collection the user chose is traced, never the character's meshes.
+All terrain meshes, with their modifiers applied, go into one acceleration structure in world
+space, built once per bake; only the collection the user chose is traced, never the
+character's meshes. Every trace goes straight down, so a grid of the triangles' footprints
+(core/heightgrid.py) answers whole batches at once, where a BVH would take one Python call a
+ray.
 """
 
 from __future__ import annotations
@@ -10,9 +13,9 @@ import time
 
 import bpy
 import numpy as np
-from mathutils.bvhtree import BVHTree
 
 from .core.errors import TerrainError
+from .core.heightgrid import VerticalCaster
 from .core.placement import TraceHits
 
 
@@ -37,8 +40,8 @@ def terrain_objects(collection: bpy.types.Collection, armature: bpy.types.Object
     ]
 
 
-class BVHTerrain:
-    """The terrain of one bake, traced straight down (world -Z)."""
+class TerrainTracer:
+    """The terrain of one bake, traced straight down (world -Z), in batches."""
 
     def __init__(self, collection: bpy.types.Collection, armature, depsgraph) -> None:
         vertices, triangles = [], []
@@ -67,26 +70,11 @@ class BVHTerrain:
         self.triangle_count = int(sum(len(t) for t in triangles))
         self.rays = 0  # traced so far, and the time they took: for the report's phases
         self.seconds = 0.0
-        self._tree = BVHTree.FromPolygons(
-            np.concatenate(vertices).tolist(), np.concatenate(triangles).tolist()
-        )
+        self._caster = VerticalCaster(np.concatenate(vertices), np.concatenate(triangles))
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         clock = time.perf_counter()
-        count = len(points)
-        hit = np.zeros(count, dtype=bool)
-        location = np.zeros((count, 3))
-        normal = np.tile([0.0, 0.0, 1.0], (count, 1))
-        cast, down, distance = self._tree.ray_cast, (0.0, 0.0, -1.0), above + below
-        # One call per ray is the BVH's only interface: keep the Python around it minimal.
-        results = [cast((x, y, z + above), down, distance) for x, y, z in points.tolist()]
-        found = [i for i, result in enumerate(results) if result[0] is not None]
-        if found:
-            hit[found] = True
-            location[found] = [results[i][0] for i in found]
-            faces = np.array([results[i][1] for i in found])
-            # Faces wound either way: the ground's normal is the one facing the ray.
-            normal[found] = faces * np.where(faces[:, 2:3] < 0, -1.0, 1.0)
-        self.rays += count
+        hits = self._caster.cast_down(points, above, below)
+        self.rays += len(points)
         self.seconds += time.perf_counter() - clock
-        return TraceHits(hit, location, normal)
+        return hits

@@ -301,11 +301,11 @@ def main(argv: list[str]) -> int:
         linear = by_case[("stairs", 2400)]["footfall_ms_per_frame"] / by_case[("stairs", 240)]["footfall_ms_per_frame"]
         dense = by_case[("stairs-1M", 2400)]
         flat = by_case[("stairs", 2400)]
-        bvh = dense["phases_ms"].get("build_bvh", 0.0)
-        dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - bvh) / dense["frames"]
+        build = dense["phases_ms"].get("build_terrain", 0.0)
+        dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - build) / dense["frames"]
         print(f"scaling: 2400 vs 240 frames per-frame time x{linear:.2f}; 1M-triangle terrain "
-              f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its BVH "
-              f"build ({bvh:.0f} ms)")
+              f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its terrain "
+              f"build ({build:.0f} ms)")
         batch = _batch_timing()
         print(f"batch: {json.dumps(batch)}", flush=True)
     finally:

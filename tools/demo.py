@@ -79,7 +79,7 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
     frames = np.arange(report["frames"][0], report["frames"][1] + 1)
     fk = _soles(obj, output.footfall.source, frames)
     ik = _soles(obj, output, frames)
-    terrain = footfall.addon.tracing.BVHTerrain(
+    terrain = footfall.addon.tracing.TerrainTracer(
         obj.footfall.terrain, obj, bpy.context.evaluated_depsgraph_get()
     )
     steps = footfall.addon.step_storage.read_steps(output)

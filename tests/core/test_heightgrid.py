@@ -1,0 +1,65 @@
+"""The batched vertical caster against a brute-force reference on random meshes."""
+
+import numpy as np
+
+from footfall.addon.core.heightgrid import VerticalCaster
+
+
+def _brute_force(vertices, triangles, points, above, below):
+    best = np.full(len(points), -np.inf)
+    for tri in vertices[triangles]:
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = tri
+        area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if abs(area) < 1e-14:
+            continue
+        px, py = points[:, 0], points[:, 1]
+        wa = ((bx - px) * (cy - py) - (by - py) * (cx - px)) / area
+        wb = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) / area
+        wc = 1 - wa - wb
+        z = wa * az + wb * bz + wc * cz
+        ok = (wa >= 0) & (wb >= 0) & (wc >= 0) & (z <= points[:, 2] + above) & (z >= points[:, 2] - below)
+        best = np.where(ok & (z > best), z, best)
+    return best
+
+
+def _stairs_mesh(steps=8, rise=0.16, run=0.3):
+    """Treads and risers of a staircase going up towards -Y, as triangles."""
+    vertices, triangles = [], []
+    for k in range(steps):
+        y0, y1, z = -k * run, -(k + 1) * run, k * rise
+        base = len(vertices)
+        vertices += [(-1, y0, z), (1, y0, z), (1, y1, z), (-1, y1, z)]  # tread
+        triangles += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+        base = len(vertices)
+        vertices += [(-1, y1, z), (1, y1, z), (1, y1, z + rise), (-1, y1, z + rise)]  # riser
+        triangles += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(vertices, dtype=float), np.array(triangles)
+
+
+def test_matches_brute_force_on_stairs_and_a_random_heightfield():
+    rng = np.random.default_rng(11)
+    stairs = _stairs_mesh()
+    grid = np.stack(np.meshgrid(np.linspace(-1, 1, 30), np.linspace(-3, 0.5, 60)), axis=-1).reshape(-1, 2)
+    heights = 0.1 * np.sin(3 * grid[:, 0]) * np.cos(2 * grid[:, 1]) + rng.normal(0, 0.01, len(grid))
+    field_vertices = np.column_stack([grid, heights])
+    index = np.arange(60 * 30).reshape(60, 30)
+    quads = np.stack([index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]], axis=-1).reshape(-1, 4)
+    field_triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    for vertices, triangles in (stairs, (field_vertices, field_triangles)):
+        points = np.column_stack([rng.uniform(-1.2, 1.2, 3000), rng.uniform(-2.6, 0.6, 3000), rng.uniform(-0.3, 1.5, 3000)])
+        caster = VerticalCaster(vertices, triangles)
+        hits = caster.cast_down(points, 0.6, 1.0)
+        expected = _brute_force(vertices, triangles, points, 0.6, 1.0)
+        found = np.isfinite(expected)
+        # Points within a hair of an edge may land on either side: compare away from edges.
+        assert (hits.hit == found).mean() > 0.999
+        both = hits.hit & found
+        assert np.abs(hits.location[both, 2] - expected[both]).max() < 1e-9
+        assert np.all(hits.normal[hits.hit, 2] > 0)
+
+
+def test_no_terrain_no_hit_and_window_respected():
+    vertices, triangles = _stairs_mesh(steps=1)
+    caster = VerticalCaster(vertices, triangles)
+    hits = caster.cast_down(np.array([[0.0, -0.1, 1.0], [5.0, 0.0, 0.0], [0.0, -0.1, 0.0]]), 0.5, 0.5)
+    assert hits.hit.tolist() == [False, False, True]  # 1 m above is beyond the 0.5 m below
