@@ -63,15 +63,20 @@ def write_channel(
     fcurve = compat.ensure_fcurve(action, slot, data_path, index, group)
     points = fcurve.keyframe_points
     count = len(points)
-    existing = {}
-    for name, width, dtype in _KEY_PROPERTIES:
-        data = np.empty(count * width, dtype=dtype)
-        points.foreach_get(name, data)
-        existing[name] = data.reshape(count, width) if width > 1 else data
-    frame = existing["co"][:, 0] if count else np.empty(0)
+    co = np.empty(count * 2)
+    points.foreach_get("co", co)
+    frame = co[0::2]
     kept = (frame < frames[0] - 1e-3) | (frame > frames[-1] + 1e-3)
     new = _new_keys(frames, values)
-    merged = {name: np.concatenate([existing[name][kept], new[name]]) for name in new}
+    if kept.any():
+        existing = {}
+        for name, width, dtype in _KEY_PROPERTIES:
+            data = np.empty(count * width, dtype=dtype)
+            points.foreach_get(name, data)
+            existing[name] = data.reshape(count, width) if width > 1 else data
+        merged = {name: np.concatenate([existing[name][kept], new[name]]) for name in new}
+    else:  # the bake covers every key: nothing to keep
+        merged = new
     order = np.argsort(merged["co"][:, 0], kind="stable")
     points.clear()
     points.add(len(order))

@@ -174,6 +174,7 @@ def foot_targets(
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
     identity = np.array([1.0, 0.0, 0.0, 0.0])
+    inverse_fk = np.linalg.inv(fk_foot_rotation)  # once for every frame, not per anchor
     for anchor in anchors:
         # Only the frames the anchor reaches: the plant and its ease on either side.
         reach = int(np.ceil(blend_frames)) + 1
@@ -189,7 +190,7 @@ def foot_targets(
         # the relation at the nearest planted frame, scaled down by the ease.
         nearest = np.clip(np.clip(span, anchor.step.plant, anchor.step.lift - 1) - frames[0], 0, count - 1)
         anchor_rotation = anchor.rotation @ fk_foot_rotation[anchor.reference]
-        relative = anchor_rotation @ np.linalg.inv(fk_foot_rotation[nearest])
+        relative = anchor_rotation @ inverse_fk[nearest]
         slide = anchor.ankle - (fk_ankle[nearest] + anchor.lift * UP)
         correction[window] += influence[:, None] * slide
         eased_q = rotations.quat_slerp(identity, rotations.quat_from_matrix(relative), influence)

@@ -16,8 +16,18 @@ def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     Pose matrices carry the armature's scale; rotations for keys and slerp must not.
     A mirrored basis (determinant < 0) keeps its mirror, as Blender's own decomposition does.
     """
-    u, _, vt = np.linalg.svd(matrices)
-    return u @ vt
+    matrices = np.asarray(matrices, dtype=float)
+    # Bone matrices are almost always a rotation times a scale along the bone's own axes: their
+    # columns are orthogonal, and dividing by their lengths is the polar decomposition. Only
+    # the others (sheared by a parent's uneven scale) need the SVD.
+    lengths = np.linalg.norm(matrices, axis=-2, keepdims=True)
+    columns = matrices / np.where(lengths > 0, lengths, 1.0)
+    gram = np.swapaxes(columns, -1, -2) @ columns
+    sheared = np.abs(gram - np.eye(3)).max(axis=(-2, -1)) > 1e-9
+    if sheared.any():
+        u, _, vt = np.linalg.svd(matrices[sheared])
+        columns[sheared] = u @ vt
+    return columns
 
 
 def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:
