@@ -507,21 +507,19 @@ def _plant_y(plant):
     return -WALK_STEP * (plant + 6)
 
 
-def _key_metarig_walk(obj, frames):
-    """A flat-ground walk keyed the way an animator would: thigh, shin and foot rotations and
-    the spine (the metarig's hips) location. The legs stay in their sagittal planes, solved
-    by two-bone IK for ankles that stand still 13 frames a step and swing flat over 11."""
+def key_leg_walk(obj, frames, name, hip_y):
+    """Key a flat-ground walk on the legs the way an animator would: thigh, shin and foot
+    rotations (bones ``name.format(part=..., side=...)``), the legs in their sagittal planes,
+    solved by two-bone IK for ankles that stand still 13 frames a step and swing flat over 11.
+    ``hip_y(hip_rest_head)`` is the hip joint's offset along Y from the body's path."""
     bones = obj.data.bones
-    spine_head = np.array(bones["spine"].head_local)
-    hip_offset = np.array(bones["thigh.L"].head_local) - spine_head
     for frame in frames:
         hips_y = -WALK_STEP * (frame - 1)
         for side in "LR":
-            hip, knee, ankle = (
-                np.array(bones[f"{name}.{side}"].head_local) for name in ("thigh", "shin", "foot")
-            )
+            thigh_name, shin_name, foot_name = (name.format(part=p, side=side) for p in ("thigh", "shin", "foot"))
+            hip, knee, ankle = (np.array(bones[n].head_local) for n in (thigh_name, shin_name, foot_name))
             thigh, shin = np.linalg.norm(knee - hip), np.linalg.norm(ankle - knee)
-            hip_now = np.array([hip[0], hips_y + hip_offset[1], HIP_HEIGHT])
+            hip_now = np.array([hip[0], hips_y + hip_y(hip), HIP_HEIGHT])
             plant = FIRST_PLANT[side] + WALK_CYCLE * ((frame - FIRST_PLANT[side]) // WALK_CYCLE)
             t = frame - plant
             if t < STANCE:
@@ -544,19 +542,24 @@ def _key_metarig_walk(obj, frames):
             shin_turn = _signed_angle(ankle - knee, ankle_now - knee_now)
             # Each bone turns about world X; its key is that turn less its parent's, about the
             # same axis in the bone's own rest frame. The foot stays level.
-            turns = {
-                f"thigh.{side}": thigh_turn,
-                f"shin.{side}": shin_turn - thigh_turn,
-                f"foot.{side}": -shin_turn,
-            }
-            for name, turn in turns.items():
-                pose_bone = obj.pose.bones[name]
-                axis = np.array(bones[name].matrix_local)[:3, :3].T @ [1.0, 0.0, 0.0]
+            turns = {thigh_name: thigh_turn, shin_name: shin_turn - thigh_turn, foot_name: -shin_turn}
+            for bone_name, turn in turns.items():
+                pose_bone = obj.pose.bones[bone_name]
+                axis = np.array(bones[bone_name].matrix_local)[:3, :3].T @ [1.0, 0.0, 0.0]
                 pose_bone.rotation_mode = 'QUATERNION'
                 pose_bone.rotation_quaternion = Quaternion(axis, turn)
                 pose_bone.keyframe_insert("rotation_quaternion", frame=int(frame))
+
+
+def _key_metarig_walk(obj, frames):
+    """The legs keyed by :func:`key_leg_walk`, and the spine (the metarig's hips) location."""
+    bones = obj.data.bones
+    spine_head = np.array(bones["spine"].head_local)
+    hip_offset = np.array(bones["thigh.L"].head_local) - spine_head
+    key_leg_walk(obj, frames, "{part}.{side}", lambda hip: hip_offset[1])
+    for frame in frames:
         spine = obj.pose.bones["spine"]
-        head = np.array([0.0, hips_y, HIP_HEIGHT - hip_offset[2]])
+        head = np.array([0.0, -WALK_STEP * (frame - 1), HIP_HEIGHT - hip_offset[2]])
         spine.location = np.array(bones["spine"].matrix_local)[:3, :3].T @ (head - spine_head)
         spine.keyframe_insert("location", frame=int(frame))
 

@@ -10,13 +10,11 @@ simulated here: the keys go into a copy of the action with ``keys.write_channel`
 
 import json
 import numpy as np
-import pytest
-from mathutils import Quaternion
 
 from harness import bpy, ground_height, world_matrices
 from test_real_characters import (
-    FIRST_PLANT, HIP_HEIGHT, STANCE, SWING_LIFT, WALK_CYCLE, WALK_STEP, _append, _plant_y,
-    _signed_angle, _stairs, rigify_file,  # noqa: F401  (rigify_file: the fixture)
+    HIP_HEIGHT, WALK_STEP, _append, _stairs, key_leg_walk,
+    rigify_file,  # noqa: F401  (rigify_file: the fixture)
 )
 
 STEPS = {"ORG-foot.L": [(19, 32), (43, 56)], "ORG-foot.R": [(7, 20), (31, 44), (55, 68)]}
@@ -31,47 +29,10 @@ def _key_fk_walk(obj, frames):
         switches = obj.pose.bones[f"thigh_parent.{side}"]
         switches["IK_FK"] = 1.0
         switches.keyframe_insert('["IK_FK"]', frame=int(frames[0]))
+    key_leg_walk(obj, frames, "{part}_fk.{side}", lambda hip: hip[1])
+    hip_rest = np.array(bones["thigh_fk.L"].head_local)
     for frame in frames:
-        hips_y = -WALK_STEP * (frame - 1)
-        for side in "LR":
-            hip, knee, ankle = (
-                np.array(bones[f"{name}_fk.{side}"].head_local) for name in ("thigh", "shin", "foot")
-            )
-            thigh, shin = np.linalg.norm(knee - hip), np.linalg.norm(ankle - knee)
-            hip_now = np.array([hip[0], hips_y + hip[1], HIP_HEIGHT])
-            plant = FIRST_PLANT[side] + WALK_CYCLE * ((frame - FIRST_PLANT[side]) // WALK_CYCLE)
-            t = frame - plant
-            if t < STANCE:
-                ankle_now = np.array([hip[0], _plant_y(plant), ankle[2]])
-            else:
-                u = (t - STANCE) / (WALK_CYCLE - STANCE)
-                ankle_now = np.array([
-                    hip[0],
-                    _plant_y(plant) - WALK_STEP * WALK_CYCLE * u * u * (3 - 2 * u),
-                    ankle[2] + SWING_LIFT * np.sin(np.pi * u) ** 2,
-                ])
-            reach = np.linalg.norm(ankle_now - hip_now)
-            assert reach < 0.97 * (thigh + shin)
-            along = (ankle_now - hip_now) / reach
-            ahead = np.array([0.0, -1.0, 0.0]) - np.dot([0.0, -1.0, 0.0], along) * along
-            ahead /= np.linalg.norm(ahead)
-            a = (thigh * thigh - shin * shin + reach * reach) / (2 * reach)
-            knee_now = hip_now + a * along + np.sqrt(thigh * thigh - a * a) * ahead
-            thigh_turn = _signed_angle(knee - hip, knee_now - hip_now)
-            shin_turn = _signed_angle(ankle - knee, ankle_now - knee_now)
-            turns = {
-                f"thigh_fk.{side}": thigh_turn,
-                f"shin_fk.{side}": shin_turn - thigh_turn,
-                f"foot_fk.{side}": -shin_turn,
-            }
-            for name, turn in turns.items():
-                pose_bone = obj.pose.bones[name]
-                axis = np.array(bones[name].matrix_local)[:3, :3].T @ [1.0, 0.0, 0.0]
-                pose_bone.rotation_mode = 'QUATERNION'
-                pose_bone.rotation_quaternion = Quaternion(axis, turn)
-                pose_bone.keyframe_insert("rotation_quaternion", frame=int(frame))
-        hip_rest = np.array(bones["thigh_fk.L"].head_local)
-        move = np.array([0.0, hips_y, HIP_HEIGHT - hip_rest[2]])
+        move = np.array([0.0, -WALK_STEP * (frame - 1), HIP_HEIGHT - hip_rest[2]])
         torso = obj.pose.bones["torso"]
         torso.location = torso_rest[:3, :3].T @ move
         torso.keyframe_insert("location", frame=int(frame))
