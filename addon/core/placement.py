@@ -62,48 +62,51 @@ def smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def limited_tilt(normal: np.ndarray, tilt_limit: float) -> np.ndarray:
-    """Rotation ``(3, 3)`` taking UP towards ``normal``, by at most ``tilt_limit`` radians."""
-    axis = np.cross(UP, normal)
-    angle = np.arctan2(np.linalg.norm(axis), np.dot(UP, normal))
-    return rotations.axis_angle_matrix(axis, min(angle, tilt_limit))
+def limited_tilt(normals: np.ndarray, tilt_limit: float) -> np.ndarray:
+    """Rotations ``(K, 3, 3)`` taking UP towards each normal ``(K, 3)``, by at most
+    ``tilt_limit`` radians."""
+    axis = np.cross(UP, normals)
+    angle = np.arctan2(np.linalg.norm(axis, axis=-1), normals @ UP)
+    return rotations.axis_angle_matrix(axis, np.minimum(angle, tilt_limit))
 
 
-def place_plant(
-    step: Step,
-    reference: int,
-    ankle: np.ndarray,
-    sole: np.ndarray,
+def place_plants(
+    ankles: np.ndarray,
+    soles: np.ndarray,
     terrain: Terrain,
-    trace_origin_lift: float,
+    origin_lifts: np.ndarray,
     settings,
-) -> Anchor | None:
-    """Place one plant on the terrain, or None where nothing is under the foot.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Place plants on the terrain, all at once.
 
     Parameters
     ----------
-    ankle : array, shape (3,)
-        FK ankle at the reference frame (world).
-    sole : array, shape (P, 3)
-        FK sole points (heel, ball, toe tip) at the reference frame (world).
-    trace_origin_lift : float
-        How far the terrain is already known to be above the animation's floor here: traces
-        start ``settings.trace_above`` above that, so a climbing character keeps finding the
-        steps under it without tracing from the sky (and hitting overhangs).
+    ankles : array, shape (K, 3)
+        FK ankle of each plant at its reference frame (world).
+    soles : array, shape (K, P, 3)
+        FK sole points (heel to toe tip) at the reference frames.
+    origin_lifts : array, shape (K,)
+        How far the terrain is already known to be above the animation's floor at each
+        plant: its traces start ``settings.trace_above`` above that, so a climbing character
+        keeps finding the steps under it without tracing from the sky (and hitting overhangs).
+
+    Returns
+    -------
+    placed : array, shape (K,), bool — False where nothing is under the foot
+    lifts : array, shape (K,) — vertical offset of the anchor from the FK ankle
+    tilts : array, shape (K, 3, 3) — rotation of the foot about its ankle, to the surface
     """
-    above = trace_origin_lift + settings.trace_above
-    below = settings.trace_below - trace_origin_lift
-    centre = terrain.cast_down(sole.mean(axis=0)[None], above, below)
-    if not centre.hit[0]:
-        return None
-    tilt = limited_tilt(centre.normal[0], settings.tilt_limit)
-    tilted = ankle + (sole - ankle) @ tilt.T
-    hits = terrain.cast_down(tilted, above, below)
-    if not hits.hit.any():
-        return None
+    shift = origin_lifts[:, None] * UP
+    centre = terrain.cast_down(soles.mean(axis=1) + shift, settings.trace_above, settings.trace_below)
+    tilts = limited_tilt(centre.normal, settings.tilt_limit)
+    tilted = ankles[:, None] + np.einsum("kij,kpj->kpi", tilts, soles - ankles[:, None])
+    count, points, _ = tilted.shape
+    hits = terrain.cast_down((tilted + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    hit = hits.hit.reshape(count, points)
     # Lowest point touching, none inside: on a step edge the part over the lower tread hangs.
-    lift = float(np.max(hits.location[hits.hit, 2] - tilted[hits.hit, 2]))
-    return Anchor(step, reference, ankle + lift * UP, tilt, lift)
+    rise = np.where(hit, hits.location[:, 2].reshape(count, points) - tilted[..., 2], -np.inf)
+    placed = centre.hit & hit.any(axis=1)
+    return placed, np.where(placed, rise.max(axis=1), 0.0), tilts
 
 
 @dataclass(frozen=True)

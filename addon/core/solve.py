@@ -165,10 +165,12 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
 
 
 def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
-    """Anchors per foot, tracing the plants in time order.
+    """Anchors per foot.
 
-    The terrain found under one plant tells where to start tracing the next (see
-    :func:`placement.place_plant`).
+    The terrain found under one plant tells where to start tracing the next, in time order
+    (see :func:`placement.place_plants`). Rather than one trace per plant, every plant is
+    traced at once, each from the height its predecessor was found at in the previous round,
+    until no plant changes: the same anchors as plant-by-plant tracing, in a few batches.
     """
     first, last = int(frames[0]), int(frames[-1])
     plants = sorted(
@@ -179,21 +181,39 @@ def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
     )
     anchors = {foot: [] for foot in steps}
     unsupported = {foot: [] for foot in steps}
-    known_lift = 0.0
-    for _, foot, step in plants:
-        fk = legs_fk[foot]
-        # Where the FK foot lands is where it plants: the landing the swing is aimed at.
-        reference = int(np.clip(step.plant, first, last)) - first
-        # Heel, ball, toe tip and the points between: a stone under the arch is found too.
-        sole = trajectory.densify_sole(fk["sole"][reference][None])[0]
-        anchor = placement.place_plant(
-            step, reference, fk["ankle"][reference], sole, terrain, known_lift, settings
-        )
-        if anchor is None:
-            unsupported[foot].append(step)
+    if not plants:
+        return anchors, unsupported
+    # Where the FK foot lands is where it plants: the landing the swing is aimed at.
+    references = np.array([int(np.clip(step.plant, first, last)) - first for _, _, step in plants])
+    ankles = np.array([legs_fk[foot]["ankle"][r] for (_, foot, _), r in zip(plants, references)])
+    # Heel, ball, toe tip and the points between: a stone under the arch is found too.
+    soles = trajectory.densify_sole(
+        np.array([legs_fk[foot]["sole"][r] for (_, foot, _), r in zip(plants, references)])
+    )
+    def origins_after(placed, lifts):
+        # Each plant starts from the last placed plant before it (the floor before any).
+        latest = np.maximum.accumulate(np.where(placed, np.arange(len(plants)), -1))
+        before = np.concatenate([[-1], latest[:-1]])
+        return np.where(before >= 0, lifts[np.maximum(before, 0)], 0.0)
+
+    # A first guess from the topmost surface under each plant; the rounds then settle on what
+    # plant-by-plant tracing finds (its rule has one solution: the first plant starts from
+    # the floor, each next one from where its predecessor was found).
+    sky = dataclasses.replace(settings, trace_above=1e4, trace_below=1e4)
+    origins = origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), sky)[:2])
+    for _ in range(len(plants) + 1):
+        placed, lifts, tilts = placement.place_plants(ankles, soles, terrain, origins, settings)
+        following = origins_after(placed, lifts)
+        if np.array_equal(following, origins):
+            break
+        origins = following
+    for (_, foot, step), reference, ankle, ok, lift, tilt in zip(
+        plants, references, ankles, placed, lifts, tilts
+    ):
+        if ok:
+            anchors[foot].append(placement.Anchor(step, int(reference), ankle + lift * UP, tilt, float(lift)))
         else:
-            anchors[foot].append(anchor)
-            known_lift = anchor.lift
+            unsupported[foot].append(step)
     return anchors, unsupported
 
 
