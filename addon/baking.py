@@ -78,9 +78,17 @@ def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
     ]
 
 
-def _keyed_range(action) -> tuple[int, int]:
+def keyed_range(action) -> tuple[int, int]:
+    """First and last keyed frame of ``action``, as whole frames."""
     first, last = action.frame_range
     return int(round(first)), int(round(last))
+
+
+def requested_range(scene, request: BakeRequest) -> tuple[int, int]:
+    """The frames asked for: the request's, or the scene's."""
+    start = scene.frame_start if request.frame_start is None else request.frame_start
+    end = scene.frame_end if request.frame_end is None else request.frame_end
+    return start, end
 
 
 def describe_rig(obj: bpy.types.Object):
@@ -93,13 +101,12 @@ def describe_rig(obj: bpy.types.Object):
 
 
 def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
-    start = scene.frame_start if request.frame_start is None else request.frame_start
-    end = scene.frame_end if request.frame_end is None else request.frame_end
+    start, end = requested_range(scene, request)
     if end < start:
         raise FrameRangeError(
             f"Frame range {start} to {end} is reversed: the end comes before the start"
         )
-    first, last = _keyed_range(action)
+    first, last = keyed_range(action)
     if start < first or end > last:
         raise FrameRangeError(
             f"Frames {start} to {end} are outside action '{action.name}' (keyed {first} to "
@@ -139,7 +146,7 @@ def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
             f"({', '.join(sorted(feet))})"
         )
     # Steps may reach past the baked frames (a part of the clip), not past the animation.
-    validate(steps, _keyed_range(action))
+    validate(steps, keyed_range(action))
     return steps
 
 

@@ -36,7 +36,7 @@ class FootPaths:
 
 def action_frames(action: bpy.types.Action) -> np.ndarray:
     """Every keyed frame of ``action``, first to last."""
-    first, last = (int(round(f)) for f in action.frame_range)
+    first, last = baking.keyed_range(action)
     return np.arange(first, last + 1)
 
 

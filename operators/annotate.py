@@ -396,8 +396,10 @@ class FOOTFALL_OT_fix_step(_ArmatureOperator, bpy.types.Operator):
 
     def run(self, context, obj):
         action = baking.source_action(obj)
-        frame_range = tuple(int(f) for f in detection.action_frames(action)[[0, -1]])
-        _commit(action, fixed(step_storage.stored_steps(action), self.index, self.fix, frame_range))
+        _commit(
+            action,
+            fixed(step_storage.stored_steps(action), self.index, self.fix, baking.keyed_range(action)),
+        )
 
 
 class FOOTFALL_OT_sync_markers(_ArmatureOperator, bpy.types.Operator):

@@ -365,12 +365,6 @@ def _request(args, steps=None) -> baking.BakeRequest:
     )
 
 
-def _frame_count(scene, request: baking.BakeRequest) -> int:
-    start = scene.frame_start if request.frame_start is None else request.frame_start
-    end = scene.frame_end if request.frame_end is None else request.frame_end
-    return end - start + 1
-
-
 def _progress(text: str) -> None:
     print(f"{batch.PROGRESS_PREFIX}{text}", flush=True)
 
@@ -401,7 +395,8 @@ def _bake_open_file(args, steps) -> baking.BakeOutcome:
     _apply_settings(obj, _settings(args))
     request = _request(args, steps)
     scene = bpy.context.scene
-    frames = _frame_count(scene, request)
+    start, end = baking.requested_range(scene, request)
+    frames = end - start + 1
     loud = frames >= PROGRESS_MIN_FRAMES  # short clips bake in a blink: no progress lines
     phases = baking.bake_steps(scene, obj, request)
     with _sampling_progress(frames) if loud else contextlib.nullcontext():
