@@ -10,6 +10,28 @@ from __future__ import annotations
 import numpy as np
 
 
+def invert(matrices: np.ndarray) -> np.ndarray:
+    """Inverses of ``(..., 3, 3)`` matrices, or of affine ``(..., 4, 4)`` ones (last row
+    ``0 0 0 1``), from the adjugate.
+
+    ``np.linalg.inv`` calls LAPACK once per matrix; a clip is thousands of small matrices, for
+    which a few array products over all of them at once are many times faster.
+    """
+    matrices = np.asarray(matrices, dtype=float)
+    if matrices.shape[-1] == 4:
+        linear = invert(matrices[..., :3, :3])
+        out = np.zeros(matrices.shape)
+        out[..., :3, :3] = linear
+        out[..., :3, 3] = -np.einsum("...ij,...j->...i", linear, matrices[..., :3, 3])
+        out[..., 3, 3] = 1.0
+        return out
+    a, b, c = matrices[..., 0, :], matrices[..., 1, :], matrices[..., 2, :]
+    # The cross products of the rows are the columns of the adjugate.
+    adjugate = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=-1)
+    determinant = np.einsum("...i,...i->...", a, adjugate[..., :, 0])
+    return adjugate / determinant[..., None, None]
+
+
 def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     """The nearest rotation to each matrix (polar decomposition), shape ``(..., 3, 3)``.
 
@@ -18,10 +40,15 @@ def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     """
     matrices = np.asarray(matrices, dtype=float)
     # Bone matrices are almost always a rotation times a scale along the bone's own axes: their
-    # columns are orthogonal, and dividing by their lengths is the polar decomposition. Only
-    # the others (sheared by a parent's uneven scale) need the SVD.
+    # columns are orthogonal, and dividing by their lengths is the polar decomposition. Blender
+    # stores them in single precision, so they are orthogonal to about 1e-7: two Newton steps
+    # of the polar iteration, X <- X (3 - X^T X) / 2, take that to rounding. Only the others
+    # (sheared by a parent's uneven scale) need the SVD.
     lengths = np.linalg.norm(matrices, axis=-2, keepdims=True)
     columns = matrices / np.where(lengths > 0, lengths, 1.0)
+    for _ in range(2):
+        gram = np.swapaxes(columns, -1, -2) @ columns
+        columns = columns @ (1.5 * np.eye(3) - 0.5 * gram)
     gram = np.swapaxes(columns, -1, -2) @ columns
     sheared = np.abs(gram - np.eye(3)).max(axis=(-2, -1)) > 1e-9
     if sheared.any():
@@ -39,7 +66,7 @@ def rest_relative(rest: np.ndarray, parent_rest: np.ndarray | None) -> np.ndarra
     """``parent_rest^-1 @ rest``, the bone's rest transform in its parent's space, ``(4, 4)``."""
     if parent_rest is None:
         return rest
-    return np.linalg.inv(parent_rest) @ rest
+    return invert(parent_rest) @ rest
 
 
 def local_rotation(
@@ -60,9 +87,9 @@ def local_rotation(
     """
     relative = rest_relative(rest, parent_rest)[:3, :3]
     if parent_pose_rotation is None:
-        basis = np.linalg.inv(relative) @ pose_rotation
+        basis = invert(relative) @ pose_rotation
     else:
-        basis = np.linalg.inv(parent_pose_rotation @ relative) @ pose_rotation
+        basis = invert(parent_pose_rotation @ relative) @ pose_rotation
     return orthonormalize(basis)
 
 
@@ -79,4 +106,4 @@ def local_translation_delta(
     """
     relative = rest_relative(rest, parent_rest)[:3, :3]
     frame = relative if parent_pose_rotation is None else parent_pose_rotation @ relative
-    return np.linalg.solve(frame, armature_delta[..., None])[..., 0]
+    return (invert(frame) @ armature_delta[..., None])[..., 0]

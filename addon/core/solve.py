@@ -154,7 +154,7 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
     Fixed in the thigh, the axis keeps the animation's bend plane: the knee cannot flip.
     """
     bend_axis = np.cross(thigh_dir, shin_dir)
-    local = np.linalg.solve(thigh_rotation, bend_axis[..., None])[..., 0]
+    local = (pose.invert(thigh_rotation) @ bend_axis[..., None])[..., 0]
     strength = np.linalg.norm(bend_axis, axis=1)
     best = int(np.argmax(strength))
     if strength[best] < 1e-6:
@@ -296,7 +296,7 @@ def solve_clip(
     pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
     pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
-    armature_lift = (np.linalg.inv(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
+    armature_lift = (pose.invert(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
 
     # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
     new_rotations, solved = {}, {}
@@ -429,7 +429,7 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
         leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
         leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
     }
-    to_armature = np.linalg.inv(samples.object_matrix[:, :3, :3])
+    to_armature = pose.invert(samples.object_matrix[:, :3, :3])
     parent = rig.parent[leg.thigh]
     parent_fk = samples.pose[parent][:, :3, :3] if parent else None
     parent_ik = parent_fk  # the pelvis only moves: the thigh's parent keeps its rotation
@@ -463,7 +463,7 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
                 parent_pose[:, :3, 3] += armature_lift
         for name in leg.bones:
             fk_parent = samples.pose[rig.parent[name]] if rig.parent[name] else np.eye(4)
-            basis = np.linalg.inv(fk_parent @ _relative(rig, name)) @ samples.pose[name]
+            basis = pose.invert(fk_parent @ _relative(rig, name)) @ samples.pose[name]
             if name in new_rotations:
                 scale = np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
                 basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
@@ -475,8 +475,11 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
 def _check_uniform_scale(object_matrix: np.ndarray) -> None:
     """Refuse a stretched armature object: its bones' angles are not what they look like, and
     the leg solve in world space would not map back onto rotations."""
-    scales = np.linalg.svd(object_matrix[:, :3, :3], compute_uv=False)
-    if np.any(scales.max(axis=1) > scales.min(axis=1) * (1 + 1e-4)):
+    # Uniform scale s: M^T M is s^2 times the identity (its eigenvalues are the squared scales).
+    linear = object_matrix[:, :3, :3]
+    gram = np.swapaxes(linear, -1, -2) @ linear
+    squared = np.trace(gram, axis1=-2, axis2=-1) / 3.0
+    if np.any(np.abs(gram - squared[:, None, None] * np.eye(3)).max(axis=(-2, -1)) > 2e-4 * squared):
         raise RigError(
             "The armature object is scaled unevenly: apply the scale (Ctrl A) or make it uniform"
         )
