@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from . import rotations
+from . import arrays, pose, rotations
 from .steps import Step
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -145,11 +145,10 @@ def interpolate_across_swings(frames: np.ndarray, steps: list[Step], values) -> 
     return np.where(frames < plants[0], values[0], curve)
 
 
-def _ease_around(frames: np.ndarray, step: Step, blend_frames: float) -> np.ndarray:
-    """1 on the step's planted frames, easing to 0 over ``blend_frames`` on either side."""
-    before = step.plant - frames
-    after = frames - (step.lift - 1)
-    distance = np.maximum(np.maximum(before, after), 0)
+def _ease_around(frames: np.ndarray, plant, lift, blend_frames: float) -> np.ndarray:
+    """1 on the planted frames ``plant .. lift - 1``, easing to 0 over ``blend_frames`` on
+    either side (``plant`` and ``lift`` broadcast with ``frames``)."""
+    distance = np.maximum(np.maximum(plant - frames, frames - (lift - 1)), 0)
     return smoothstep(1.0 - distance / (blend_frames + 1.0))
 
 
@@ -176,29 +175,36 @@ def foot_targets(
     offset = interpolate_across_swings(frames, [a.step for a in anchors], [a.lift for a in anchors])
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
-    identity = np.array([1.0, 0.0, 0.0, 0.0])
-    inverse_fk = np.linalg.inv(fk_foot_rotation)  # once for every frame, not per anchor
-    for anchor in anchors:
-        # Only the frames the anchor reaches: the plant and its ease on either side.
+    if anchors:
+        # Every (anchor, frame) pair the anchors reach: each plant and its ease on either side.
+        plant = np.array([a.step.plant for a in anchors])
+        lift = np.array([a.step.lift for a in anchors])
         reach = int(np.ceil(blend_frames)) + 1
-        window = np.flatnonzero(
-            (frames >= anchor.step.plant - reach) & (frames < anchor.step.lift + reach)
-        )
-        if window.size == 0:
-            continue
-        span = frames[window]
-        planted = (span >= anchor.step.plant) & (span < anchor.step.lift)
-        influence = np.where(planted, 1.0, _ease_around(span, anchor.step, blend_frames))
+        first = np.clip(plant - reach - frames[0], 0, count)
+        stop = np.clip(lift + reach - frames[0], 0, count)
+        owner, index = arrays.concatenated_ranges(first, np.maximum(stop - first, 0))
+        span = frames[index]
+        influence = _ease_around(span, plant[owner], lift[owner], blend_frames)
         # The anchor's pose relative to the FK foot on each planted frame; outside the plant,
         # the relation at the nearest planted frame, scaled down by the ease.
-        nearest = np.clip(np.clip(span, anchor.step.plant, anchor.step.lift - 1) - frames[0], 0, count - 1)
-        anchor_rotation = anchor.rotation @ fk_foot_rotation[anchor.reference]
-        relative = anchor_rotation @ inverse_fk[nearest]
-        slide = anchor.ankle - (fk_ankle[nearest] + anchor.lift * UP)
-        correction[window] += influence[:, None] * slide
-        eased_q = rotations.quat_slerp(identity, rotations.quat_from_matrix(relative), influence)
-        quaternion[window] = rotations.quat_multiply(eased_q, quaternion[window])
+        nearest = np.clip(np.clip(span, plant[owner], lift[owner] - 1) - frames[0], 0, count - 1)
+        references = np.array([a.reference for a in anchors])
+        anchor_rotation = np.array([a.rotation for a in anchors]) @ fk_foot_rotation[references]
+        relative = anchor_rotation[owner] @ pose.invert(fk_foot_rotation)[nearest]
+        anchor_ankle = np.array([a.ankle for a in anchors]) - np.array([a.lift for a in anchors])[:, None] * UP
+        np.add.at(correction, index, influence[:, None] * (anchor_ankle[owner] - fk_ankle[nearest]))
+        eased = rotations.quat_slerp(
+            np.array([1.0, 0.0, 0.0, 0.0]), rotations.quat_from_matrix(relative), influence
+        )
+        # Where the eases of neighbouring plants overlap, they compose in time order.
+        by_frame = np.argsort(index, kind="stable")  # each frame's pairs stay in time order
+        ordered = index[by_frame]
+        rank = np.empty(len(index), dtype=np.int64)
+        rank[by_frame] = np.arange(len(index)) - np.searchsorted(ordered, ordered, side="left")
+        for level in range(int(rank.max()) + 1):
+            at = rank == level
+            quaternion[index[at]] = rotations.quat_multiply(eased[at], quaternion[index[at]])
     weight = np.ones(count)
     for step in unsupported:
-        weight = np.minimum(weight, 1.0 - _ease_around(frames, step, blend_frames))
+        weight = np.minimum(weight, 1.0 - _ease_around(frames, step.plant, step.lift, blend_frames))
     return FootTargets(offset, correction, rotations.matrix_from_quat(quaternion), weight)
