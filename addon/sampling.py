@@ -133,20 +133,28 @@ def _interpolations(fcurve) -> np.ndarray:
     return values
 
 
-def _curve_keys(fcurve) -> curves.Keys:
+def _curve_keys(fcurve, frames) -> curves.Keys:
+    """The keys of ``fcurve``, with their handles only where ``frames`` need them.
+
+    Buffers in the keys' own single precision let ``foreach_get`` copy them in bulk.
+    """
     points = fcurve.keyframe_points
     count = len(points)
-    arrays = {}
-    for name in ("co", "handle_left", "handle_right"):
-        data = np.empty(count * 2)
+
+    def read(name):
+        data = np.empty(count * 2, dtype=np.float32)
         points.foreach_get(name, data)
-        arrays[name] = data.reshape(count, 2)
-    interpolation = _interpolations(fcurve)
-    order = np.argsort(arrays["co"][:, 0], kind="stable")
-    return curves.Keys(
-        arrays["co"][order], arrays["handle_left"][order], arrays["handle_right"][order],
-        interpolation[order], fcurve.extrapolation == 'LINEAR',
-    )
+        return data.reshape(count, 2).astype(float)
+
+    co, interpolation = read("co"), _interpolations(fcurve)
+    order = np.argsort(co[:, 0], kind="stable")
+    co, interpolation = co[order], interpolation[order]
+    extrapolate_linear = fcurve.extrapolation == 'LINEAR'
+    if curves.needs_handles(co, interpolation, frames, extrapolate_linear):
+        left, right = read("handle_left")[order], read("handle_right")[order]
+    else:
+        left = right = co
+    return curves.Keys(co, left, right, interpolation, extrapolate_linear)
 
 
 def _channel(curves_by_path, path, static, frames) -> np.ndarray:
@@ -155,7 +163,7 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
     out = np.tile(static, (len(frames), 1))
     for index, fcurve in curves_by_path.get(path, {}).items():
         if index < len(static) and len(fcurve.keyframe_points):
-            out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
+            out[:, index] = curves.evaluate(_curve_keys(fcurve, frames), frames)
     return out
 
 

@@ -59,6 +59,22 @@ def _solve_t(x0, x1, x2, x3, x, guess):
     return t
 
 
+def needs_handles(co: np.ndarray, interpolation: np.ndarray, frames: np.ndarray, extrapolate_linear: bool) -> bool:
+    """Whether :func:`evaluate` reads the handles for these frames: some frame lies inside a
+    Bezier segment, or is extrapolated along a Bezier end key. A clip keyed on every frame
+    and read on its keys needs none."""
+    frames = np.asarray(frames, dtype=float)
+    if len(co) > 1:
+        segment = np.clip(np.searchsorted(co[:, 0], frames, side="right") - 1, 0, len(co) - 2)
+        inside = (frames > co[segment, 0]) & (frames < co[segment + 1, 0])
+        if np.any(inside & (interpolation[segment] == BEZIER)):
+            return True
+    return extrapolate_linear and (
+        (interpolation[0] == BEZIER and frames.min() < co[0, 0])
+        or (interpolation[-1] == BEZIER and frames.max() > co[-1, 0])
+    )
+
+
 def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     """The curve's value on each frame, shape ``frames.shape``."""
     co = keys.co
@@ -73,7 +89,7 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     value = start[:, 1] + t_linear * (end[:, 1] - start[:, 1])
     kind = keys.interpolation[segment]
     value = np.where(kind == CONSTANT, start[:, 1], value)
-    bezier = kind == BEZIER
+    bezier = (kind == BEZIER) & (frames > start[:, 0]) & (frames < end[:, 0])
     if bezier.any():
         s = segment[bezier]
         p0, p3 = co[s], co[s + 1]
