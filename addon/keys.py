@@ -1,4 +1,8 @@
-"""Writing baked channels as keyframes, fast (``keyframe_points.add`` + ``foreach_set``)."""
+"""Writing baked channels as keyframes, fast (``keyframe_points.add`` + ``foreach_set``).
+
+Buffers use each property's own type (single-precision floats, enum ints), so that
+``foreach_set`` and ``foreach_get`` copy them in bulk instead of converting key by key.
+"""
 
 from __future__ import annotations
 
@@ -9,18 +13,21 @@ from . import compat
 
 # Every per-key property, so that the keys a bake keeps (outside its frames) keep everything.
 _KEY_PROPERTIES = (
-    ("co", 2, np.float64),
-    ("handle_left", 2, np.float64),
-    ("handle_right", 2, np.float64),
+    ("co", 2, np.float32),
+    ("handle_left", 2, np.float32),
+    ("handle_right", 2, np.float32),
     ("interpolation", 1, np.int32),
     ("handle_left_type", 1, np.int32),
     ("handle_right_type", 1, np.int32),
     ("easing", 1, np.int32),
     ("type", 1, np.int32),
-    ("back", 1, np.float64),
-    ("amplitude", 1, np.float64),
-    ("period", 1, np.float64),
+    ("back", 1, np.float32),
+    ("amplitude", 1, np.float32),
+    ("period", 1, np.float32),
 )
+# What ``keyframe_insert`` gives a key and ``keyframe_points.add`` does not: the easing
+# shapes' defaults. (``add`` already makes Bezier keys with auto-clamped handles.)
+_EASING_DEFAULTS = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
 
 
 def _enum_value(prop: str, item: str) -> int:
@@ -28,10 +35,11 @@ def _enum_value(prop: str, item: str) -> int:
 
 
 def _new_keys(frames: np.ndarray, values: np.ndarray) -> dict[str, np.ndarray]:
-    """Baked keys: Bezier with auto-clamped handles (recomputed by ``FCurve.update``)."""
+    """Every property of baked keys: Bezier with auto-clamped handles (placed by
+    ``FCurve.update``), as ``keyframe_insert`` makes them."""
     count = len(frames)
-    co = np.column_stack([frames, values]).astype(np.float64)
-    return {
+    co = np.column_stack([frames, values]).astype(np.float32)
+    keys = {
         "co": co,
         "handle_left": co.copy(),
         "handle_right": co.copy(),
@@ -40,10 +48,9 @@ def _new_keys(frames: np.ndarray, values: np.ndarray) -> dict[str, np.ndarray]:
         "handle_right_type": np.full(count, _enum_value("handle_right_type", "AUTO_CLAMPED"), np.int32),
         "easing": np.full(count, _enum_value("easing", "AUTO"), np.int32),
         "type": np.full(count, _enum_value("type", "KEYFRAME"), np.int32),
-        "back": np.full(count, 1.70158),
-        "amplitude": np.zeros(count),
-        "period": np.zeros(count),
     }
+    keys.update({name: np.full(count, value, np.float32) for name, value in _EASING_DEFAULTS.items()})
+    return keys
 
 
 def write_channel(
@@ -63,24 +70,28 @@ def write_channel(
     fcurve = compat.ensure_fcurve(action, slot, data_path, index, group)
     points = fcurve.keyframe_points
     count = len(points)
-    co = np.empty(count * 2)
+    co = np.empty(count * 2, dtype=np.float32)
     points.foreach_get("co", co)
     frame = co[0::2]
     kept = (frame < frames[0] - 1e-3) | (frame > frames[-1] + 1e-3)
-    new = _new_keys(frames, values)
-    if kept.any():
+    if not kept.any():  # the common case, a bake of the whole clip: only what add() leaves out
+        points.clear()
+        points.add(len(frames))
+        points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
+        for name, value in _EASING_DEFAULTS.items():
+            points.foreach_set(name, np.full(len(frames), value, np.float32))
+    else:
         existing = {}
         for name, width, dtype in _KEY_PROPERTIES:
             data = np.empty(count * width, dtype=dtype)
             points.foreach_get(name, data)
             existing[name] = data.reshape(count, width) if width > 1 else data
+        new = _new_keys(frames, values)
         merged = {name: np.concatenate([existing[name][kept], new[name]]) for name in new}
-    else:  # the bake covers every key: nothing to keep
-        merged = new
-    order = np.argsort(merged["co"][:, 0], kind="stable")
-    points.clear()
-    points.add(len(order))
-    for name, _, _ in _KEY_PROPERTIES:
-        points.foreach_set(name, merged[name][order].ravel())
-    # Recomputes the new keys' auto-clamped handles.
+        order = np.argsort(merged["co"][:, 0], kind="stable")
+        points.clear()
+        points.add(len(order))
+        for name, _, _ in _KEY_PROPERTIES:
+            points.foreach_set(name, merged[name][order].ravel())
+    # Sorts the keys and places the new keys' auto-clamped handles.
     fcurve.update()
