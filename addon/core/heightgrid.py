@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import arrays
 from .placement import TraceHits
 
 # Grid cells hold a few triangles each; a grid that would list more pairs than this is
@@ -40,6 +41,7 @@ class VerticalCaster:
         keep = np.abs(twice_area) > 1e-14
         self._corners = corners[keep]
         self._twice_area = twice_area[keep]
+        self._planes = _planes(self._corners, self._twice_area)
         normals = np.cross(self._corners[:, 1] - self._corners[:, 0], self._corners[:, 2] - self._corners[:, 0])
         normals /= np.linalg.norm(normals, axis=1, keepdims=True)
         self._normals = normals * np.where(normals[:, 2:3] < 0, -1.0, 1.0)
@@ -53,7 +55,7 @@ class VerticalCaster:
         # About one triangle's footprint per cell (the geometric mean of its sides): long thin
         # triangles then fill a few cells each instead of crowding one.
         extent = np.maximum(high - low, 1e-9)
-        cell = max(float(np.median(np.sqrt(extent[:, 0] * extent[:, 1]))), 1e-6)
+        cell = max(float(np.median(extent.min(axis=1))), 1e-6)
         while True:
             first = np.floor((low - self._origin) / cell).astype(np.int64)
             last = np.floor((high - self._origin) / cell).astype(np.int64)
@@ -64,9 +66,7 @@ class VerticalCaster:
         self._cell = cell
         self._shape = (int(last[:, 0].max()) + 1, int(last[:, 1].max()) + 1)
         # Every (triangle, cell) pair of each triangle's footprint rectangle, sorted by cell.
-        counts = span[:, 0] * span[:, 1]
-        triangle = np.repeat(np.arange(len(counts)), counts)
-        local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        triangle, local = arrays.concatenated_ranges(np.zeros(len(span), dtype=np.int64), span[:, 0] * span[:, 1])
         width = span[triangle, 0]
         x = first[triangle, 0] + local % width
         y = first[triangle, 1] + local // width
@@ -89,26 +89,47 @@ class VerticalCaster:
         cell = np.where(inside, index[:, 0] * self._shape[1] + index[:, 1], 0)
         start = np.where(inside, self._start[cell], 0)
         counts = np.where(inside, self._start[cell + 1] - start, 0)
-        query = np.repeat(np.arange(count), counts)
-        offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-        triangle = self._members[np.repeat(start, counts) + offset]
-        a, b, c = (self._corners[triangle, k] for k in range(3))
-        p = points[query, :2]
-        area = self._twice_area[triangle]
-        w_a = _cross2(b[:, :2] - p, c[:, :2] - p) / area
-        w_b = _cross2(c[:, :2] - p, a[:, :2] - p) / area
-        w_c = 1.0 - w_a - w_b
-        z = w_a * a[:, 2] + w_b * b[:, 2] + w_c * c[:, 2]
-        top, bottom = points[query, 2] + above, points[query, 2] - below
-        valid = (w_a >= -_EDGE) & (w_b >= -_EDGE) & (w_c >= -_EDGE) & (z <= top) & (z >= bottom)
+        query, member = arrays.concatenated_ranges(start, counts)
+        triangle = self._members[member]
+        # Barycentric weights of a and b and the plane's height, each linear in (x, y) - a.
+        # (Gathered row by row from the (9, T) table: contiguous arrays, not strided columns.)
+        a_x, a_y, wa_x, wa_y, wb_x, wb_y, a_z, z_x, z_y = self._planes[:, triangle]
+        dx = points[:, 0][query] - a_x
+        dy = points[:, 1][query] - a_y
+        w_a = 1.0 + wa_x * dx + wa_y * dy
+        w_b = wb_x * dx + wb_y * dy
+        z = a_z + z_x * dx + z_y * dy
+        height = points[:, 2][query]
+        valid = (
+            (w_a >= -_EDGE) & (w_b >= -_EDGE) & (w_a + w_b <= 1.0 + _EDGE)
+            & (z <= height + above) & (z >= height - below)
+        )
         if not valid.any():
             return TraceHits(hit, location, normal)
         query, triangle, z = query[valid], triangle[valid], z[valid]
-        # The highest valid point per query: sort by (query, z) and take each query's last.
-        order = np.lexsort((z, query))
-        last = np.flatnonzero(np.append(query[order][1:] != query[order][:-1], True))
-        chosen = order[last]
-        hit[query[chosen]] = True
-        location[query[chosen], 2] = z[chosen]
-        normal[query[chosen]] = self._normals[triangle[chosen]]
+        # The highest valid point per query. The pairs are grouped by query: each group's
+        # maximum, then the first pair that reaches it.
+        first_of_group = np.flatnonzero(np.concatenate([[True], query[1:] != query[:-1]]))
+        group_size = np.diff(np.append(first_of_group, len(query)))
+        top = np.repeat(np.maximum.reduceat(z, first_of_group), group_size)
+        best = np.flatnonzero(z == top)
+        best = best[np.concatenate([[True], query[best[1:]] != query[best[:-1]]])]
+        hit[query[best]] = True
+        location[query[best], 2] = z[best]
+        normal[query[best]] = self._normals[triangle[best]]
         return TraceHits(hit, location, normal)
+
+
+def _planes(corners: np.ndarray, twice_area: np.ndarray) -> np.ndarray:
+    """Per triangle, its first corner's (x, y) and the gradients that make a vertical ray's
+    barycentric weights and hit height linear in the offset from that corner, shape (9, T):
+    ``a_x, a_y, d w_a/dx, d w_a/dy, d w_b/dx, d w_b/dy, a_z, dz/dx, dz/dy``.
+
+    Offsets from a corner keep the numbers triangle-sized far from the origin.
+    """
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    grad_a = np.column_stack([b[:, 1] - c[:, 1], c[:, 0] - b[:, 0]]) / twice_area[:, None]
+    grad_b = np.column_stack([c[:, 1] - a[:, 1], a[:, 0] - c[:, 0]]) / twice_area[:, None]
+    # z = c_z + w_a (a_z - c_z) + w_b (b_z - c_z), since w_c = 1 - w_a - w_b.
+    grad_z = grad_a * (a[:, 2] - c[:, 2])[:, None] + grad_b * (b[:, 2] - c[:, 2])[:, None]
+    return np.ascontiguousarray(np.column_stack([a[:, :2], grad_a, grad_b, a[:, 2], grad_z]).T)
