@@ -39,6 +39,7 @@ def sample_pose(
     count = len(frames)
     object_matrix = np.empty((count, 4, 4))
     pose = {name: np.empty((count, 4, 4)) for name in bones}
+    basis = {name: np.empty((count, 4, 4)) for name in bones}
     rotation = {
         name: np.empty((count, 4 if obj.pose.bones[name].rotation_mode == 'QUATERNION' else 3))
         for name in rotated
@@ -48,21 +49,25 @@ def sample_pose(
         (out, obj.pose.bones[name], "rotation_quaternion" if out.shape[1] == 4 else "rotation_euler")
         for name, out in rotation.items()
     ] + [(out, obj.pose.bones[name], "location") for name, out in location.items()]
-    matrices = [(pose[name], obj.pose.bones[name]) for name in bones]
+    matrices = [(pose[name], basis[name], obj.pose.bones[name]) for name in bones]
     current = scene.frame_current, scene.frame_subframe
     try:
         for index, frame in enumerate(frames):
             scene.frame_set(int(frame))
             object_matrix[index] = obj.matrix_world
-            for out, pose_bone in matrices:
+            for out, out_basis, pose_bone in matrices:
                 out[index] = pose_bone.matrix
+                out_basis[index] = pose_bone.matrix_basis
             for out, pose_bone, attribute in channels:
                 out[index] = getattr(pose_bone, attribute)
     finally:
         scene.frame_set(current[0], subframe=current[1])
+    for name in bones:
+        if obj.data.bones[name].use_connect:
+            basis[name][:, :3, 3] = 0.0  # Blender ignores a connected bone's location
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(np.asarray(frames), fps, object_matrix, pose),
+        PoseSamples(np.asarray(frames), fps, object_matrix, pose, basis),
         ChannelSamples(rotation, location),
     )
 
@@ -206,7 +211,7 @@ def sample_pose_from_curves(
     kinematics. Only valid where :func:`fast_path_blockers` finds nothing."""
     frames = np.asarray(frames)
     by_path = _relevant_curves(obj, bones)
-    pose = {}
+    pose, basis = {}, {}
     rotation_channels, location_channels = {}, {}
     order = sorted(bones, key=lambda name: len(obj.data.bones[name].parent_recursive))
     for name in order:
@@ -224,13 +229,13 @@ def sample_pose_from_curves(
             location_channels[name] = location
         if bone.use_connect:
             location = np.zeros_like(location)  # Blender ignores a connected bone's location
-        basis = _transform(location, rotation, mode, scale)
+        basis[name] = _transform(location, rotation, mode, scale)
         rest = np.array(bone.matrix_local)
         if bone.parent is None:
-            pose[name] = rest @ basis
+            pose[name] = rest @ basis[name]
         else:
             relative = np.linalg.inv(np.array(bone.parent.matrix_local)) @ rest
-            pose[name] = pose[bone.parent.name] @ relative @ basis
+            pose[name] = pose[bone.parent.name] @ (relative @ basis[name])
     mode = obj.rotation_mode
     object_matrix = _transform(
         _channel(by_path, "location", obj.location, frames),
@@ -240,6 +245,6 @@ def sample_pose_from_curves(
     )
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(frames, fps, object_matrix, pose),
+        PoseSamples(frames, fps, object_matrix, pose, basis),
         ChannelSamples(rotation_channels, location_channels),
     )

@@ -32,6 +32,13 @@ def invert(matrices: np.ndarray) -> np.ndarray:
     return adjugate / determinant[..., None, None]
 
 
+def column_directions(matrices: np.ndarray) -> np.ndarray:
+    """Each matrix with its columns scaled to unit length, shape ``(..., 3, 3)``: the rotation
+    of a rotation-times-scale matrix (a bone's basis, ``R @ diag(scale)``)."""
+    lengths = np.linalg.norm(matrices, axis=-2, keepdims=True)
+    return matrices / np.where(lengths > 0, lengths, 1.0)
+
+
 def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     """The nearest rotation to each matrix (polar decomposition), shape ``(..., 3, 3)``.
 
@@ -41,16 +48,14 @@ def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     matrices = np.asarray(matrices, dtype=float)
     # Bone matrices are almost always a rotation times a scale along the bone's own axes: their
     # columns are orthogonal, and dividing by their lengths is the polar decomposition. Blender
-    # stores them in single precision, so they are orthogonal to about 1e-7: two Newton steps
-    # of the polar iteration, X <- X (3 - X^T X) / 2, take that to rounding. Only the others
+    # stores them in single precision, so they are orthogonal to about 1e-7: one Newton step of
+    # the polar iteration, X <- X (3 - X^T X) / 2, squares that error away. Only the others
     # (sheared by a parent's uneven scale) need the SVD.
-    lengths = np.linalg.norm(matrices, axis=-2, keepdims=True)
-    columns = matrices / np.where(lengths > 0, lengths, 1.0)
-    for _ in range(2):
-        gram = np.swapaxes(columns, -1, -2) @ columns
-        columns = columns @ (1.5 * np.eye(3) - 0.5 * gram)
-    gram = np.swapaxes(columns, -1, -2) @ columns
-    sheared = np.abs(gram - np.eye(3)).max(axis=(-2, -1)) > 1e-9
+    columns = column_directions(matrices)
+    gram = np.ascontiguousarray(np.swapaxes(columns, -1, -2)) @ columns
+    error = np.abs(gram - np.eye(3)).max(axis=(-2, -1))
+    columns = columns @ (1.5 * np.eye(3) - 0.5 * gram)
+    sheared = error > 1e-5
     if sheared.any():
         u, _, vt = np.linalg.svd(matrices[sheared])
         columns[sheared] = u @ vt

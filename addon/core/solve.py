@@ -86,12 +86,15 @@ class PoseSamples:
     frames : array, shape (N,), consecutive integer frames
     object_matrix : array, shape (N, 4, 4), the armature object's world matrix
     pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
+    basis : bone name -> the local transform its channels give, as Blender applies it
+        (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4)
     """
 
     frames: np.ndarray
     fps: float
     object_matrix: np.ndarray
     pose: dict[str, np.ndarray]
+    basis: dict[str, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -311,7 +314,7 @@ def solve_clip(
     results = {}
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
-        solution, hinge_local = solved[leg.foot]
+        solution, hinge_local, fk_hinge = solved[leg.foot]
         foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
         results[leg.foot] = LegResult(
             planted=planted_mask(foot_steps, frames),
@@ -325,7 +328,7 @@ def solve_clip(
             fk_hip=fk["hip"],
             fk_ankle=fk["ankle"],
             fk_sole=fk["sole"],
-            fk_hinge=pose.orthonormalize(world[leg.thigh][:, :3, :3]) @ hinge_local,
+            fk_hinge=fk_hinge,
             hinge=pose.orthonormalize(solved_world[leg.thigh][:, :3, :3]) @ hinge_local,
             weight=targets[leg.foot].weight,
             reached=solution.reached,
@@ -431,21 +434,19 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
     }
     to_armature = pose.invert(samples.object_matrix[:, :3, :3])
     parent = rig.parent[leg.thigh]
-    parent_fk = samples.pose[parent][:, :3, :3] if parent else None
-    parent_ik = parent_fk  # the pelvis only moves: the thigh's parent keeps its rotation
+    parent_ik = samples.pose[parent][:, :3, :3] if parent else None  # the pelvis only moves
     new_rotations = {}
     for name in (leg.thigh, leg.shin, leg.foot):
         parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
-        fk_rotation = samples.pose[name][:, :3, :3]
         ik_rotation = to_armature @ ik_world_rotation[name]
-        fk_local = pose.local_rotation(fk_rotation, parent_fk, rig.rest[name], parent_rest)
+        fk_local = pose.column_directions(samples.basis[name][:, :3, :3])
         ik_local = pose.local_rotation(ik_rotation, parent_ik, rig.rest[name], parent_rest)
         # Part 5: slerp per joint from FK to IK by the leg's weight.
         new_rotations[name] = rotations.quat_slerp(
             rotations.quat_from_matrix(fk_local), rotations.quat_from_matrix(ik_local), target.weight
         )
-        parent_fk, parent_ik = fk_rotation, ik_rotation
-    return new_rotations, (solution, hinge_local)
+        parent_ik = ik_rotation
+    return new_rotations, (solution, hinge_local, hinge)
 
 
 def evaluate_legs(rig, samples, new_rotations, armature_lift):
@@ -462,12 +463,12 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
             if _is_descendant(rig, parent, rig.pelvis):
                 parent_pose[:, :3, 3] += armature_lift
         for name in leg.bones:
-            fk_parent = samples.pose[rig.parent[name]] if rig.parent[name] else np.eye(4)
-            basis = pose.invert(fk_parent @ _relative(rig, name)) @ samples.pose[name]
+            basis = samples.basis[name]
             if name in new_rotations:
+                basis = basis.copy()
                 scale = np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
                 basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
-            parent_pose = parent_pose @ _relative(rig, name) @ basis
+            parent_pose = parent_pose @ (_relative(rig, name) @ basis)
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
 
