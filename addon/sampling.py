@@ -127,7 +127,8 @@ def fast_path_blockers(obj: bpy.types.Object, bones: list[str]) -> list[str]:
                 reasons.append(f"F-curve modifiers on {path}")
             if fcurve.mute:
                 reasons.append(f"muted F-curve {path}")
-            if not np.isin(_interpolations(fcurve), _SUPPORTED_INTERPOLATION).all():
+            interpolation = _interpolations(fcurve)
+            if not np.logical_or.reduce([interpolation == kind for kind in _SUPPORTED_INTERPOLATION]).all():
                 reasons.append(f"easing interpolation on {path}")
     return sorted(set(reasons))
 

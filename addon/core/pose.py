@@ -35,7 +35,7 @@ def invert(matrices: np.ndarray) -> np.ndarray:
 def column_directions(matrices: np.ndarray) -> np.ndarray:
     """Each matrix with its columns scaled to unit length, shape ``(..., 3, 3)``: the rotation
     of a rotation-times-scale matrix (a bone's basis, ``R @ diag(scale)``)."""
-    lengths = np.linalg.norm(matrices, axis=-2, keepdims=True)
+    lengths = np.sqrt(np.einsum("...ij,...ij->...j", matrices, matrices))[..., None, :]
     return matrices / np.where(lengths > 0, lengths, 1.0)
 
 

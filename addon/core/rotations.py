@@ -117,14 +117,17 @@ def matrix_from_quat(q):
     m : array, shape (..., 3, 3)
     """
     w, x, y, z = np.moveaxis(normalize(q), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    m = np.empty(w.shape + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - w * z)
+    m[..., 0, 2] = 2 * (x * z + w * y)
+    m[..., 1, 0] = 2 * (x * y + w * z)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - w * x)
+    m[..., 2, 0] = 2 * (x * z - w * y)
+    m[..., 2, 1] = 2 * (y * z + w * x)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
 
 
 def quat_from_matrix(m):
@@ -149,18 +152,22 @@ def quat_from_matrix(m):
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
     trace = m00 + m11 + m22
-    # Row c is 4 * q[c'] * q, where q[c'] is x, y, z or w for c = 0, 1, 2, 3.
-    candidates = np.stack(
-        [
-            np.stack([m21 - m12, 1 + 2 * m00 - trace, m01 + m10, m02 + m20], -1),
-            np.stack([m02 - m20, m01 + m10, 1 + 2 * m11 - trace, m12 + m21], -1),
-            np.stack([m10 - m01, m02 + m20, m12 + m21, 1 + 2 * m22 - trace], -1),
-            np.stack([1 + trace, m21 - m12, m02 - m20, m10 - m01], -1),
-        ],
-        axis=-2,
-    )
     choice = np.argmax(np.stack([m00, m11, m22, trace], -1), axis=-1)
-    q = np.take_along_axis(candidates, choice[..., None, None], axis=-2)[..., 0, :]
+    q = np.empty(m.shape[:-2] + (4,))
+    # Row c is 4 * q[c'] * q, where q[c'] is x, y, z or w for c = 0, 1, 2, 3; each frame
+    # computes only its own row (nearly every frame of a clip takes the same one).
+    rows = (
+        lambda k: (m21[k] - m12[k], 1 + 2 * m00[k] - trace[k], m01[k] + m10[k], m02[k] + m20[k]),
+        lambda k: (m02[k] - m20[k], m01[k] + m10[k], 1 + 2 * m11[k] - trace[k], m12[k] + m21[k]),
+        lambda k: (m10[k] - m01[k], m02[k] + m20[k], m12[k] + m21[k], 1 + 2 * m22[k] - trace[k]),
+        lambda k: (1 + trace[k], m21[k] - m12[k], m02[k] - m20[k], m10[k] - m01[k]),
+    )
+    for index, row in enumerate(rows):
+        chosen = choice == index
+        if chosen.all():
+            q[...] = np.stack(row(...), -1)
+        elif chosen.any():
+            q[chosen] = np.stack(row(chosen), -1)
     q = normalize(q)
     # q and -q are the same rotation; a canonical sign makes the result reproducible.
     return np.where(q[..., :1] < 0.0, -q, q)
@@ -231,20 +238,6 @@ def quat_slerp(q0, q1, weight):
     return np.where(tiny, normalize(q), q)
 
 
-def _skew(k):
-    """Cross-product matrices ``K`` with ``K @ v == cross(k, v)``, shape (..., 3, 3)."""
-    x, y, z = np.moveaxis(k, -1, 0)
-    zero = np.zeros_like(x)
-    return np.stack(
-        [
-            np.stack([zero, -z, y], -1),
-            np.stack([z, zero, -x], -1),
-            np.stack([-y, x, zero], -1),
-        ],
-        axis=-2,
-    )
-
-
 def axis_angle_matrix(axis, angle):
     """Rotation matrix about an axis (Rodrigues' formula), right-hand rule.
 
@@ -259,10 +252,24 @@ def axis_angle_matrix(axis, angle):
     -------
     m : array, shape (..., 3, 3)
     """
-    k = _skew(normalize(axis))
-    angle = np.asarray(angle, dtype=float)[..., None, None]
-    # K @ K (rather than k k^T - I) keeps a zero axis at the identity.
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    x, y, z = np.moveaxis(normalize(axis), -1, 0)
+    angle = np.asarray(angle, dtype=float)
+    sin, versine = np.sin(angle), 1.0 - np.cos(angle)
+    # I + sin K + (1 - cos) K @ K, with K the axis's cross-product matrix written out
+    # (K @ K = k k^T - |k|^2 I keeps a zero axis at the identity).
+    x, y, z, sin, versine = np.broadcast_arrays(x, y, z, sin, versine)
+    length2 = x * x + y * y + z * z
+    m = np.empty(x.shape + (3, 3))
+    m[..., 0, 0] = 1.0 + versine * (x * x - length2)
+    m[..., 1, 1] = 1.0 + versine * (y * y - length2)
+    m[..., 2, 2] = 1.0 + versine * (z * z - length2)
+    m[..., 0, 1] = versine * x * y - sin * z
+    m[..., 1, 0] = versine * x * y + sin * z
+    m[..., 0, 2] = versine * x * z + sin * y
+    m[..., 2, 0] = versine * x * z - sin * y
+    m[..., 1, 2] = versine * y * z - sin * x
+    m[..., 2, 1] = versine * y * z + sin * x
+    return m
 
 
 def _reflection(n):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import rotations
+from . import arrays, rotations
 from .pelvis import smooth
 from .placement import Terrain, smoothstep
 
@@ -120,13 +120,16 @@ def swing_lift(needed: np.ndarray, distance_to_plant: np.ndarray, radius: float)
     plants.
     """
     lift = np.zeros(len(needed))
-    for frame in np.flatnonzero(needed > 0):
-        width = min(radius, distance_to_plant[frame])
-        if width <= 0:
-            continue
-        # Only the frames the bump reaches: the cost stays linear in the clip's length.
-        near = np.arange(max(0, int(frame - width)), min(len(needed), int(frame + width) + 1))
-        lift[near] = np.maximum(lift[near], needed[frame] * _bump((near - frame) / width))
+    frames = np.flatnonzero(needed > 0)
+    width = np.minimum(radius, distance_to_plant[frames])
+    frames, width = frames[width > 0], width[width > 0]
+    if frames.size == 0:
+        return lift
+    # Only the frames each bump reaches: the cost stays linear in the clip's length.
+    first = np.maximum(0, (frames - width).astype(int))
+    last = np.minimum(len(needed) - 1, (frames + width).astype(int))
+    bump, near = arrays.concatenated_ranges(first, last - first + 1)
+    np.maximum.at(lift, near, needed[frames[bump]] * _bump((near - frames[bump]) / width[bump]))
     return lift
 
 
