@@ -16,6 +16,11 @@ from .placement import TraceHits
 # Grid cells hold a few triangles each; a grid that would list more pairs than this is
 # coarsened (a few huge triangles among many small ones).
 _MAX_PAIRS = 20_000_000
+_CELLS_PER_TRIANGLE = 12
+_MIN_PAIRS = 250_000  # below this a grid builds in milliseconds: no reason to coarsen it
+# Points traced at once: large enough to amortise numpy's per-call cost, small enough that
+# the per-candidate arrays stay a few tens of megabytes.
+_BATCH = 1 << 16
 # Barycentric slack, so a point on a shared edge hits one side or the other, never neither.
 _EDGE = 1e-9
 
@@ -52,15 +57,17 @@ class VerticalCaster:
         low = self._corners[:, :, :2].min(axis=1)
         high = self._corners[:, :, :2].max(axis=1)
         self._origin = low.min(axis=0)
-        # About one triangle's footprint per cell (the geometric mean of its sides): long thin
-        # triangles then fill a few cells each instead of crowding one.
+        # Cells as wide as a typical triangle's narrow side, so that a trace meets few
+        # triangles; coarser where that would list a triangle in many cells (long thin
+        # triangles in a dense mesh), which costs more to build than it saves.
         extent = np.maximum(high - low, 1e-9)
         cell = max(float(np.median(extent.min(axis=1))), 1e-6)
         while True:
             first = np.floor((low - self._origin) / cell).astype(np.int64)
             last = np.floor((high - self._origin) / cell).astype(np.int64)
             span = last - first + 1
-            if int((span[:, 0] * span[:, 1]).sum()) <= _MAX_PAIRS:
+            pairs = int((span[:, 0] * span[:, 1]).sum())
+            if pairs <= min(_MAX_PAIRS, max(_MIN_PAIRS, _CELLS_PER_TRIANGLE * len(span))):
                 break
             cell *= 2.0
         self._cell = cell
@@ -71,13 +78,21 @@ class VerticalCaster:
         x = first[triangle, 0] + local % width
         y = first[triangle, 1] + local // width
         cells = x * self._shape[1] + y
-        order = np.argsort(cells, kind="stable")
+        order = np.argsort(cells)
         self._members = triangle[order]
         self._start = np.searchsorted(cells[order], np.arange(self._shape[0] * self._shape[1] + 1))
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above`` to ``points - below``, per point."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(points) <= _BATCH:
+            return self._cast_batch(points, above, below)
+        # A long clip's traces in batches: the (point, triangle) candidates of all of them
+        # at once would take gigabytes.
+        parts = [self._cast_batch(points[i:i + _BATCH], above, below) for i in range(0, len(points), _BATCH)]
+        return TraceHits(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("hit", "location", "normal")))
+
+    def _cast_batch(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         count = len(points)
         hit = np.zeros(count, dtype=bool)
         location = points.copy()

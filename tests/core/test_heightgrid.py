@@ -63,3 +63,18 @@ def test_no_terrain_no_hit_and_window_respected():
     caster = VerticalCaster(vertices, triangles)
     hits = caster.cast_down(np.array([[0.0, -0.1, 1.0], [5.0, 0.0, 0.0], [0.0, -0.1, 0.0]]), 0.5, 0.5)
     assert hits.hit.tolist() == [False, False, True]  # 1 m above is beyond the 0.5 m below
+
+
+def test_long_batches_are_traced_in_parts_with_the_same_hits(monkeypatch):
+    from footfall.addon.core import heightgrid
+
+    vertices, triangles = _stairs_mesh()
+    rng = np.random.default_rng(5)
+    points = np.column_stack([rng.uniform(-1.2, 1.2, 5000), rng.uniform(-2.6, 0.6, 5000), rng.uniform(-0.3, 1.5, 5000)])
+    caster = VerticalCaster(vertices, triangles)
+    whole = caster.cast_down(points, 0.6, 1.0)
+    monkeypatch.setattr(heightgrid, "_BATCH", 777)
+    parts = caster.cast_down(points, 0.6, 1.0)
+    for field in ("hit", "location", "normal"):
+        np.testing.assert_array_equal(getattr(parts, field), getattr(whole, field))
+    assert whole.hit.sum() > 4000
