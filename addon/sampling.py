@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import bpy
@@ -139,8 +140,8 @@ def _interpolations(fcurve) -> np.ndarray:
     return values
 
 
-def _curve_keys(fcurve, frames) -> curves.Keys:
-    """The keys of ``fcurve``, with their handles only where ``frames`` need them.
+def _curve_keys(fcurve) -> curves.Keys:
+    """The keys of ``fcurve``; their handles are read only if the evaluation needs them.
 
     Buffers in the keys' own single precision let ``foreach_get`` copy them in bulk.
     """
@@ -152,15 +153,13 @@ def _curve_keys(fcurve, frames) -> curves.Keys:
         points.foreach_get(name, data)
         return data.reshape(count, 2).astype(float)
 
-    co, interpolation = read("co"), _interpolations(fcurve)
+    co = read("co")
     order = np.argsort(co[:, 0], kind="stable")
-    co, interpolation = co[order], interpolation[order]
-    extrapolate_linear = fcurve.extrapolation == 'LINEAR'
-    if curves.needs_handles(co, interpolation, frames, extrapolate_linear):
-        left, right = read("handle_left")[order], read("handle_right")[order]
-    else:
-        left = right = co
-    return curves.Keys(co, left, right, interpolation, extrapolate_linear)
+    return curves.Keys(
+        co[order], _interpolations(fcurve)[order],
+        functools.cache(lambda: (read("handle_left")[order], read("handle_right")[order])),
+        fcurve.extrapolation == 'LINEAR',
+    )
 
 
 def _channel(curves_by_path, path, static, frames) -> np.ndarray:
@@ -169,7 +168,7 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
     out = np.tile(static, (len(frames), 1))
     for index, fcurve in curves_by_path.get(path, {}).items():
         if index < len(static) and len(fcurve.keyframe_points):
-            out[:, index] = curves.evaluate(_curve_keys(fcurve, frames), frames)
+            out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
     return out
 
 

@@ -8,6 +8,7 @@ to it (``BKE_fcurve_correct_bezpart``), then the segment's cubic is solved for t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,16 +21,18 @@ CONSTANT, LINEAR, BEZIER = 0, 1, 2
 class Keys:
     """One F-curve's keys, sorted by frame.
 
-    co, left, right : arrays, shape (K, 2): key and its handles, (frame, value)
+    co : array, shape (K, 2): each key, (frame, value)
     interpolation : array of int, shape (K,): how the segment *after* each key goes
         (CONSTANT, LINEAR or BEZIER)
+    handles : returns the keys' left and right handles, arrays shape (K, 2); called only
+        when a frame lies inside a Bezier segment or beyond a Bezier end key (a clip keyed on
+        every frame and read on its keys needs none)
     extrapolate_linear : bool
     """
 
     co: np.ndarray
-    left: np.ndarray
-    right: np.ndarray
     interpolation: np.ndarray
+    handles: Callable[[], tuple[np.ndarray, np.ndarray]]
     extrapolate_linear: bool = False
 
 
@@ -59,22 +62,6 @@ def _solve_t(x0, x1, x2, x3, x, guess):
     return t
 
 
-def needs_handles(co: np.ndarray, interpolation: np.ndarray, frames: np.ndarray, extrapolate_linear: bool) -> bool:
-    """Whether :func:`evaluate` reads the handles for these frames: some frame lies inside a
-    Bezier segment, or is extrapolated along a Bezier end key. A clip keyed on every frame
-    and read on its keys needs none."""
-    frames = np.asarray(frames, dtype=float)
-    if len(co) > 1:
-        segment = np.clip(np.searchsorted(co[:, 0], frames, side="right") - 1, 0, len(co) - 2)
-        inside = (frames > co[segment, 0]) & (frames < co[segment + 1, 0])
-        if np.any(inside & (interpolation[segment] == BEZIER)):
-            return True
-    return extrapolate_linear and (
-        (interpolation[0] == BEZIER and frames.min() < co[0, 0])
-        or (interpolation[-1] == BEZIER and frames.max() > co[-1, 0])
-    )
-
-
 def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     """The curve's value on each frame, shape ``frames.shape``."""
     co = keys.co
@@ -91,10 +78,11 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     value = np.where(kind == CONSTANT, start[:, 1], value)
     bezier = (kind == BEZIER) & (frames > start[:, 0]) & (frames < end[:, 0])
     if bezier.any():
+        left, right = keys.handles()
         s = segment[bezier]
         p0, p3 = co[s], co[s + 1]
-        h1 = keys.right[s] - p0
-        h2 = keys.left[s + 1] - p3
+        h1 = right[s] - p0
+        h2 = left[s + 1] - p3
         # A handle reaching (in time) past the other key is shortened to it, as Blender does.
         span = (p3[:, 0] - p0[:, 0])[:, None]
         p1 = p0 + h1 * np.minimum(1.0, span / np.maximum(np.abs(h1[:, :1]), 1e-12))
@@ -108,8 +96,9 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     before, after = frames < co[0, 0], frames > co[-1, 0]
     value = np.where(before, co[0, 1], value)
     value = np.where(after, co[-1, 1], value)
-    if keys.extrapolate_linear:
+    if keys.extrapolate_linear and before.any():
         value = np.where(before, co[0, 1] + (frames - co[0, 0]) * _end_slope(keys, first=True), value)
+    if keys.extrapolate_linear and after.any():
         value = np.where(after, co[-1, 1] + (frames - co[-1, 0]) * _end_slope(keys, first=False), value)
     return value
 
@@ -129,6 +118,7 @@ def _end_slope(keys: Keys, first: bool) -> float:
         other = keys.co[1 if first else -2]
         dx = other[0] - key[0]
         return (other[1] - key[1]) / dx if dx != 0 else 0.0
-    handle = keys.left[index] if first else keys.right[index]
+    left, right = keys.handles()
+    handle = left[index] if first else right[index]
     dx = key[0] - handle[0]
     return (key[1] - handle[1]) / dx if dx != 0 else 0.0
