@@ -227,23 +227,45 @@ def _run(case: str, frames: int, repeat: int) -> dict:
 
 
 def _peak_memory(frames: int) -> dict:
-    """A bake of a ``frames``-long clip in a fresh process: its peak resident memory."""
-    code = (
-        "import sys, json, resource; sys.path.insert(0, 'tools'); import bench;"
+    """Peak resident memory of a ``frames``-long bake as a pipeline runs it: one process saves
+    the annotated clip, a fresh one opens it and bakes it with the command line's ``bake``
+    (so building the clip, a bench artefact, is not counted)."""
+    import tempfile
+
+    folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-bench-memory-"))
+    clip, baked = folder / "long.blend", folder / "long_baked.blend"
+    build = (
+        "import sys; sys.path.insert(0, 'tools'); import bench;"
         "bench.blender_env.enable_footfall();"
-        f"obj, _ = bench._annotated_walk(bench.footfall_module(), {frames});"
-        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
-        "seconds, report = bench._footfall_bake(obj);"
-        "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
-        "print('RESULT', json.dumps({'seconds': seconds, 'peak_mb': after / 1024,"
-        " 'peak_before_bake_mb': before / 1024, 'phases_s': report['timings_s']}));"
+        f"bench._annotated_walk(bench.footfall_module(), {frames});"
+        f"bench.blender_env.import_bpy().ops.wm.save_as_mainfile(filepath={str(clip)!r});"
         "bench.blender_env.disable_footfall()"
     )
-    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
-    line = next((l for l in done.stdout.splitlines() if l.startswith("RESULT ")), None)
-    if line is None:
-        return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
-    return json.loads(line[len("RESULT "):])
+    bake = (
+        "import sys, json, resource, time; sys.path.insert(0, 'tools'); import bench;"
+        "footfall = bench.blender_env.enable_footfall(); bpy = bench.blender_env.import_bpy();"
+        f"bpy.ops.wm.open_mainfile(filepath={str(clip)!r});"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss; start = time.perf_counter();"
+        f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
+        f"'--report', {str(folder / 'report.json')!r}]);"
+        "seconds = time.perf_counter() - start;"
+        "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        f"report = json.load(open({str(folder / 'report.json')!r}));"
+        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': round(after / 1024),"
+        " 'peak_after_opening_mb': round(before / 1024), 'phases_s': report.get('timings_s')}));"
+        "bench.blender_env.disable_footfall()"
+    )
+    try:
+        done = subprocess.run([sys.executable, "-c", build], cwd=ROOT, capture_output=True, text=True)
+        if done.returncode != 0:
+            return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
+        done = subprocess.run([sys.executable, "-c", bake], cwd=ROOT, capture_output=True, text=True)
+        line = next((l for l in done.stdout.splitlines() if l.startswith("RESULT ")), None)
+        if line is None:
+            return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
+        return json.loads(line[len("RESULT "):])
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
