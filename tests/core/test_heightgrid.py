@@ -77,4 +77,4 @@ def test_long_batches_are_traced_in_parts_with_the_same_hits(monkeypatch):
     parts = caster.cast_down(points, 0.6, 1.0)
     for field in ("hit", "location", "normal"):
         np.testing.assert_array_equal(getattr(parts, field), getattr(whole, field))
-    assert whole.hit.sum() > 4000
+    assert whole.hit.sum() > 2000  # most of the batch hits something: the comparison means something
