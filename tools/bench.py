@@ -13,7 +13,9 @@ memory, with the bpy version and the machine.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import io
 import json
 import os
 import pathlib
@@ -285,7 +287,8 @@ def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
         for attempt in range(repeat):
             out = folder / f"out-{jobs}-{attempt}"
             start = time.perf_counter()
-            code = footfall.operators.cli.execute(["batch", *shots, "--output-dir", str(out), "--jobs", str(jobs)])
+            with contextlib.redirect_stdout(io.StringIO()):  # its per-file progress lines
+                code = footfall.operators.cli.execute(["batch", *shots, "--output-dir", str(out), "--jobs", str(jobs)])
             runs.append(time.perf_counter() - start)
             assert code == 0, code
         seconds[jobs] = statistics.median(runs)
@@ -334,6 +337,26 @@ def main(argv: list[str]) -> int:
         blender_env.disable_footfall()
     memory = _peak_memory(args.memory_frames)
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
+    if "peak_mb" in memory:
+        print(f"memory: the bake added {memory['peak_mb'] - memory['peak_after_opening_mb']} MB to the "
+              f"{memory['peak_after_opening_mb']} MB Blender held with the file open")
+    # The targets, from this run's numbers.
+    dense_ratio = dense_per_frame / flat["footfall_ms_per_frame"]
+    checks = [  # (what, this run's value, met)
+        ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
+         by_case[("stairs", 2400)]["ratio"], by_case[("stairs", 2400)]["ratio"] >= 12.0),
+        ("Rigify metarig, 2400 frames: at least 100x faster than the constraint bake",
+         by_case[("metarig", 2400)]["ratio"], by_case[("metarig", 2400)]["ratio"] >= 100.0),
+        # Fixed costs make short clips dearer per frame; what must not happen is the reverse.
+        ("2400 frames cost at most 1.5x per frame what 240 do", linear, linear <= 1.5),
+        ("1M triangles cost under 2x per frame what the stairs do", dense_ratio, dense_ratio < 2.0),
+    ]
+    if "peak_mb" in memory:
+        checks.append((f"{args.memory_frames} frames bake with the process's peak under 1 GB (MB)",
+                       memory["peak_mb"], memory["peak_mb"] < 1024))
+    for text, value, met in checks:
+        shown = f"{value:.0f}" if "(MB)" in text else f"x{value:.2f}"
+        print(f"target: {text}: {shown}, {'met' if met else 'NOT MET'}")
     return 0
 
 
