@@ -53,6 +53,7 @@ class VerticalCaster:
         if len(self._corners) == 0:
             self._origin, self._cell, self._shape = np.zeros(2), 1.0, (1, 1)
             self._start, self._members = np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64)
+            self._cell_low, self._cell_high = np.full(1, np.inf), np.full(1, -np.inf)
             return
         low = self._corners[:, :, :2].min(axis=1)
         high = self._corners[:, :, :2].max(axis=1)
@@ -81,6 +82,13 @@ class VerticalCaster:
         order = np.argsort(cells)
         self._members = triangle[order]
         self._start = np.searchsorted(cells[order], np.arange(self._shape[0] * self._shape[1] + 1))
+        # Each cell's height range: a trace whose window misses it meets none of its triangles.
+        occupied = np.flatnonzero(np.diff(self._start) > 0)
+        heights = self._corners[self._members, :, 2]
+        self._cell_low = np.full(self._shape[0] * self._shape[1], np.inf)
+        self._cell_high = np.full(self._shape[0] * self._shape[1], -np.inf)
+        self._cell_low[occupied] = np.minimum.reduceat(heights.min(axis=1), self._start[occupied])
+        self._cell_high[occupied] = np.maximum.reduceat(heights.max(axis=1), self._start[occupied])
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above`` to ``points - below``, per point."""
@@ -103,6 +111,7 @@ class VerticalCaster:
         inside = np.all((index >= 0) & (index < np.array(self._shape)), axis=1)
         cell = np.where(inside, index[:, 0] * self._shape[1] + index[:, 1], 0)
         start = np.where(inside, self._start[cell], 0)
+        inside &= (self._cell_high[cell] >= points[:, 2] - below) & (self._cell_low[cell] <= points[:, 2] + above)
         counts = np.where(inside, self._start[cell + 1] - start, 0)
         query, member = arrays.concatenated_ranges(start, counts)
         triangle = self._members[member]

@@ -56,7 +56,9 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
     fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)
     active = leg.weight > 0
     swinging = ~planted
-    swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, below)
+    # Only points under the ground make a penetration, so the traces need reach no deeper than
+    # the sole itself: the same depths, and the terrain far under a swinging foot is skipped.
+    swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, 0.0)
     depth = np.clip(-np.nan_to_num(swing_clearance, nan=0.0), 0.0, None)
     landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
     landing_error = np.linalg.norm(landed, axis=1)

@@ -82,7 +82,11 @@ def required_raise(
     ends = np.unique(np.concatenate([starts, starts + 1]))
 
     def deficit(points, wanted):
-        hits = terrain.cast_down(points.reshape(-1, 3), above, below)
+        # Only ground above a point's own margin below it can ask for a raise, so the traces
+        # need reach no deeper than the largest margin: the same need, and most cells of the
+        # terrain far under a swinging foot are skipped without looking at their triangles.
+        depth = min(below, float(np.max(wanted, initial=0.0)))
+        hits = terrain.cast_down(points.reshape(-1, 3), above, depth)
         ground = np.where(hits.hit, hits.location[:, 2], -np.inf).reshape(points.shape[:-1])
         return ground + wanted[..., None] - points[..., 2]
 

@@ -78,3 +78,19 @@ def test_long_batches_are_traced_in_parts_with_the_same_hits(monkeypatch):
     for field in ("hit", "location", "normal"):
         np.testing.assert_array_equal(getattr(parts, field), getattr(whole, field))
     assert whole.hit.sum() > 2000  # most of the batch hits something: the comparison means something
+
+
+def test_narrow_windows_skip_cells_but_find_the_same_hits():
+    # Cells whose heights miss a trace's window are skipped; the hits must not change.
+    rng = np.random.default_rng(3)
+    vertices, triangles = _stairs_mesh()
+    points = np.column_stack([rng.uniform(-1.2, 1.2, 4000), rng.uniform(-2.6, 0.6, 4000), rng.uniform(-0.2, 1.4, 4000)])
+    caster = VerticalCaster(vertices, triangles)
+    for above, below in ((0.6, 0.0), (0.6, 0.01), (0.05, 0.05), (0.0, 1.0)):
+        hits = caster.cast_down(points, above, below)
+        expected = _brute_force(vertices, triangles, points, above, below)
+        found = np.isfinite(expected)
+        assert (hits.hit == found).mean() > 0.999
+        both = hits.hit & found
+        assert both.sum() > 100
+        assert np.abs(hits.location[both, 2] - expected[both]).max() < 1e-9
