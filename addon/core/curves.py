@@ -66,6 +66,8 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     """The curve's value on each frame, shape ``frames.shape``."""
     co = keys.co
     frames = np.asarray(frames, dtype=float)
+    if co.shape[0] == frames.shape[0] and np.array_equal(co[:, 0], frames):
+        return co[:, 1].copy()  # a key on every frame (mocap, an earlier bake): its values
     if len(co) == 1:
         slope = _end_slope(keys, first=True) if keys.extrapolate_linear else 0.0
         return co[0, 1] + (frames - co[0, 0]) * slope
