@@ -257,11 +257,13 @@ def _peak_memory(frames: int) -> dict:
         " 'peak_after_opening_mb': round(before / 1024), 'phases_s': report.get('timings_s')}));"
         "bench.blender_env.disable_footfall()"
     )
+    # Fresh preferences too: not the add-ons (Rigify) this process has enabled.
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
     try:
-        done = subprocess.run([sys.executable, "-c", build], cwd=ROOT, capture_output=True, text=True)
+        done = subprocess.run([sys.executable, "-c", build], cwd=ROOT, env=env, capture_output=True, text=True)
         if done.returncode != 0:
             return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
-        done = subprocess.run([sys.executable, "-c", bake], cwd=ROOT, capture_output=True, text=True)
+        done = subprocess.run([sys.executable, "-c", bake], cwd=ROOT, env=env, capture_output=True, text=True)
         line = next((l for l in done.stdout.splitlines() if l.startswith("RESULT ")), None)
         if line is None:
             return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
