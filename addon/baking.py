@@ -281,9 +281,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     compat.assign_action(obj, source, source_slot)
     try:
         bones = rig_module.bones_to_sample(rig)
-        blockers = sampling.fast_path_blockers(obj, bones)
-        sample = sampling.sample_pose if blockers else sampling.sample_pose_from_curves
-        samples, channels = sample(scene, obj, bones, rotated, [rig.pelvis], frames)
+        samples, channels, fk_sampling = sampling.sample_fk(scene, obj, bones, rotated, [rig.pelvis], frames)
         _check_finite(samples)
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
@@ -336,7 +334,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         rays=terrain.rays,
         fps=samples.fps,
         pelvis_bone=rig.pelvis,
-        fk_sampling="depsgraph (" + "; ".join(blockers) + ")" if blockers else "f-curves",
+        fk_sampling=fk_sampling,
         timings_s={k: round(v, 4) for k, v in timings.items()},
         blender=bpy.app.version_string,
     )

@@ -70,17 +70,18 @@ def write_channel(
     fcurve = compat.ensure_fcurve(action, slot, data_path, index, group)
     points = fcurve.keyframe_points
     count = len(points)
-    co = np.empty(count * 2, dtype=np.float32)
-    points.foreach_get("co", co)
-    frame = co[0::2]
-    kept = (frame < frames[0] - 1e-3) | (frame > frames[-1] + 1e-3)
-    if not kept.any():  # the common case, a bake of the whole clip: only what add() leaves out
+    first, last = fcurve.range() if count else (frames[0], frames[-1])
+    if first >= frames[0] - 1e-3 and last <= frames[-1] + 1e-3:
+        # The common case, a bake of the whole clip: no key to keep, only what add() leaves out.
         points.clear()
         points.add(len(frames))
         points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
         for name, value in _EASING_DEFAULTS.items():
             points.foreach_set(name, np.full(len(frames), value, np.float32))
     else:
+        co = np.empty(count * 2, dtype=np.float32)
+        points.foreach_get("co", co)
+        kept = (co[0::2] < frames[0] - 1e-3) | (co[0::2] > frames[-1] + 1e-3)
         existing = {}
         for name, width, dtype in _KEY_PROPERTIES:
             data = np.empty(count * width, dtype=dtype)

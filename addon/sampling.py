@@ -75,7 +75,6 @@ def sample_pose(
 
 # --- The fast path: FK from the F-curves, without stepping the depsgraph -------------------
 
-_SUPPORTED_INTERPOLATION = (curves.CONSTANT, curves.LINEAR, curves.BEZIER)
 _OBJECT_CHANNELS = {"location", "rotation_euler", "rotation_quaternion", "scale"}
 
 
@@ -128,10 +127,12 @@ def fast_path_blockers(obj: bpy.types.Object, bones: list[str]) -> list[str]:
                 reasons.append(f"F-curve modifiers on {path}")
             if fcurve.mute:
                 reasons.append(f"muted F-curve {path}")
-            interpolation = _interpolations(fcurve)
-            if not np.logical_or.reduce([interpolation == kind for kind in _SUPPORTED_INTERPOLATION]).all():
-                reasons.append(f"easing interpolation on {path}")
+    # (Easing interpolations are found while the curves are read, where a frame needs them.)
     return sorted(set(reasons))
+
+
+class _NeedsDepsgraph(Exception):
+    """Raised by the F-curve path where it meets what only the depsgraph evaluates."""
 
 
 def _interpolations(fcurve) -> np.ndarray:
@@ -156,7 +157,8 @@ def _curve_keys(fcurve) -> curves.Keys:
     co = read("co")
     order = np.argsort(co[:, 0], kind="stable")
     return curves.Keys(
-        co[order], _interpolations(fcurve)[order],
+        co[order],
+        functools.cache(lambda: _interpolations(fcurve)[order]),
         functools.cache(lambda: (read("handle_left")[order], read("handle_right")[order])),
         fcurve.extrapolation == 'LINEAR',
     )
@@ -168,7 +170,10 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
     out = np.tile(static, (len(frames), 1))
     for index, fcurve in curves_by_path.get(path, {}).items():
         if index < len(static) and len(fcurve.keyframe_points):
-            out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
+            try:
+                out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
+            except curves.UnsupportedInterpolation as error:
+                raise _NeedsDepsgraph(f"{error} on {path}") from None
     return out
 
 
@@ -189,9 +194,10 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
         matrix3 = rotations.matrix_from_quat(rotation)
     else:
         matrix3 = rotations.euler_to_matrix(rotation, mode)
-    out = np.tile(np.eye(4), (count, 1, 1))
+    out = np.zeros((count, 4, 4))
     out[:, :3, :3] = matrix3 * scale[:, None, :]
     out[:, :3, 3] = location
+    out[:, 3, 3] = 1.0
     return out
 
 
@@ -248,3 +254,24 @@ def sample_pose_from_curves(
         PoseSamples(frames, fps, object_matrix, pose, basis),
         ChannelSamples(rotation_channels, location_channels),
     )
+
+
+def sample_fk(
+    scene: bpy.types.Scene,
+    obj: bpy.types.Object,
+    bones: list[str],
+    rotated: list[str],
+    moved: list[str],
+    frames: np.ndarray,
+) -> tuple[PoseSamples, ChannelSamples, str]:
+    """The FK pose the bake starts from, by the fastest path that is exact for this rig:
+    the F-curves where :func:`fast_path_blockers` finds nothing and every frame falls in a
+    segment they evaluate, else the depsgraph. The third value says which path ran and why.
+    """
+    blockers = fast_path_blockers(obj, bones)
+    if not blockers:
+        try:
+            return (*sample_pose_from_curves(scene, obj, bones, rotated, moved, frames), "f-curves")
+        except _NeedsDepsgraph as reason:
+            blockers = [str(reason)]
+    return (*sample_pose(scene, obj, bones, rotated, moved, frames), "depsgraph (" + "; ".join(blockers) + ")")

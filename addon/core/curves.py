@@ -17,21 +17,27 @@ import numpy as np
 CONSTANT, LINEAR, BEZIER = 0, 1, 2
 
 
+class UnsupportedInterpolation(ValueError):
+    """A frame falls inside a segment whose interpolation (an easing such as Sine or Bounce)
+    this module does not evaluate."""
+
+
 @dataclass(frozen=True)
 class Keys:
     """One F-curve's keys, sorted by frame.
 
     co : array, shape (K, 2): each key, (frame, value)
-    interpolation : array of int, shape (K,): how the segment *after* each key goes
-        (CONSTANT, LINEAR or BEZIER)
-    handles : returns the keys' left and right handles, arrays shape (K, 2); called only
-        when a frame lies inside a Bezier segment or beyond a Bezier end key (a clip keyed on
-        every frame and read on its keys needs none)
+    interpolation : returns an int array, shape (K,): how the segment *after* each key goes
+        (Blender's enum values)
+    handles : returns the keys' left and right handles, arrays shape (K, 2)
     extrapolate_linear : bool
+
+    Interpolation and handles are read only when a frame needs them: a clip keyed on every
+    frame and read on its keys needs neither.
     """
 
     co: np.ndarray
-    interpolation: np.ndarray
+    interpolation: Callable[[], np.ndarray]
     handles: Callable[[], tuple[np.ndarray, np.ndarray]]
     extrapolate_linear: bool = False
 
@@ -76,9 +82,12 @@ def evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
     width = end[:, 0] - start[:, 0]
     t_linear = np.clip((frames - start[:, 0]) / np.where(width > 0, width, 1.0), 0.0, 1.0)
     value = start[:, 1] + t_linear * (end[:, 1] - start[:, 1])
-    kind = keys.interpolation[segment]
+    kind = keys.interpolation()[segment]
+    between = (frames > start[:, 0]) & (frames < end[:, 0])
+    if np.any(between & (kind != CONSTANT) & (kind != LINEAR) & (kind != BEZIER)):
+        raise UnsupportedInterpolation("easing interpolation")
     value = np.where(kind == CONSTANT, start[:, 1], value)
-    bezier = (kind == BEZIER) & (frames > start[:, 0]) & (frames < end[:, 0])
+    bezier = (kind == BEZIER) & between
     if bezier.any():
         left, right = keys.handles()
         s = segment[bezier]
@@ -111,7 +120,7 @@ def _end_slope(keys: Keys, first: bool) -> float:
     neighbour, a Bezier one along its outer handle."""
     index = 0 if first else -1
     key = keys.co[index]
-    kind = keys.interpolation[index]
+    kind = keys.interpolation()[index]
     if kind == CONSTANT:
         return 0.0
     if kind == LINEAR:

@@ -101,6 +101,23 @@ def test_constraints_drivers_and_modifiers_send_the_bake_to_the_depsgraph(footfa
     assert any(b.startswith("F-curve modifiers") for b in blockers)
 
 
+def test_easing_interpolation_sends_the_bake_to_the_depsgraph_only_where_a_frame_needs_it(footfall, sparse_walker):
+    sampling = footfall.addon.sampling
+    from bl_ext.footfall_dev.footfall.addon import compat
+
+    fcurve = next(
+        f for f in compat.action_fcurves(sparse_walker.animation_data.action, compat.assigned_slot(sparse_walker))
+        if f.data_path == 'pose.bones["shin.R"].rotation_quaternion'
+    )
+    fcurve.keyframe_points[2].interpolation = 'SINE'  # frames 13-21 ease
+    fcurve.update()
+    on_keys = np.array([1, 6, 13, 21, 30])
+    *_, path = sampling.sample_fk(bpy.context.scene, sparse_walker, list(BONES), [], [], on_keys)
+    assert path == "f-curves"
+    *_, path = sampling.sample_fk(bpy.context.scene, sparse_walker, list(BONES), [], [], np.arange(1, 31))
+    assert path == 'depsgraph (easing interpolation on pose.bones["shin.R"].rotation_quaternion)'
+
+
 def test_both_paths_bake_the_same_keys(empty_file, footfall, walk_scene_module, monkeypatch):
     from bl_ext.footfall_dev.footfall.addon import compat
 

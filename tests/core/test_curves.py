@@ -14,7 +14,7 @@ def _keys(co, interpolation, left=None, right=None, extrapolate_linear=False):
         calls.append(1)
         return np.asarray(left, dtype=float), np.asarray(right, dtype=float)
 
-    return curves.Keys(co, np.asarray(interpolation), handles, extrapolate_linear), calls
+    return curves.Keys(co, lambda: np.asarray(interpolation), handles, extrapolate_linear), calls
 
 
 def test_bezier_handles_on_the_chord_give_a_straight_line():
@@ -51,3 +51,11 @@ def test_extrapolation_holds_or_follows_the_end_handle():
     # Along the outer handles: slope 1 before the first key, 0 after the last.
     np.testing.assert_allclose(curves.evaluate(linear, frames), [-2.0, 2.0])
     assert calls
+
+
+def test_easing_interpolation_is_refused_only_where_a_frame_needs_it():
+    sine = 3  # Blender's 'SINE'
+    keys, _ = _keys([(0, 0), (4, 2), (8, 0)], [curves.LINEAR, sine, curves.LINEAR])
+    np.testing.assert_allclose(curves.evaluate(keys, np.array([0.0, 2.0, 4.0, 8.0])), [0.0, 1.0, 2.0, 0.0])
+    with pytest.raises(curves.UnsupportedInterpolation):
+        curves.evaluate(keys, np.array([5.0]))
