@@ -209,11 +209,10 @@ def _clamp_hip(swing, thigh, thigh_dir_fk, max_deviation):
     away = np.cross(thigh_dir_fk, new_dir)
     deviation = np.arctan2(np.linalg.norm(away, axis=-1), _dot(thigh_dir_fk, new_dir))
     # A thigh turned right round has no defined plane to turn back in; any will do.
-    axis = np.where(
-        np.linalg.norm(away, axis=-1, keepdims=True) > 1e-9,
-        away,
-        rotations.orthogonal(thigh_dir_fk),
-    )
+    axis = away.copy()
+    unturned = np.linalg.norm(away, axis=-1) <= 1e-9
+    if unturned.any():
+        axis[unturned] = rotations.orthogonal(thigh_dir_fk[unturned])
     back = rotations.axis_angle_matrix(axis, np.minimum(max_deviation - deviation, 0.0))
     return back @ swing
 

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# Columns further from orthogonal than this (|cos| between them) are a shear, not rounding.
+_SHEARED = 1e-5
+
 
 def invert(matrices: np.ndarray) -> np.ndarray:
     """Inverses of ``(..., 3, 3)`` matrices, or of affine ``(..., 4, 4)`` ones (last row
@@ -32,10 +35,15 @@ def invert(matrices: np.ndarray) -> np.ndarray:
     return adjugate / determinant[..., None, None]
 
 
+def column_lengths(matrices: np.ndarray) -> np.ndarray:
+    """The length of each column, shape ``(..., 1, 3)``: a bone basis's scale."""
+    return np.sqrt(np.einsum("...ij,...ij->...j", matrices, matrices))[..., None, :]
+
+
 def column_directions(matrices: np.ndarray) -> np.ndarray:
     """Each matrix with its columns scaled to unit length, shape ``(..., 3, 3)``: the rotation
     of a rotation-times-scale matrix (a bone's basis, ``R @ diag(scale)``)."""
-    lengths = np.sqrt(np.einsum("...ij,...ij->...j", matrices, matrices))[..., None, :]
+    lengths = column_lengths(matrices)
     return matrices / np.where(lengths > 0, lengths, 1.0)
 
 
@@ -53,10 +61,10 @@ def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     # (sheared by a parent's uneven scale) need the SVD.
     columns = column_directions(matrices)
     gram = np.ascontiguousarray(np.swapaxes(columns, -1, -2)) @ columns
-    error = np.abs(gram - np.eye(3)).max(axis=(-2, -1))
+    deviation = np.abs(gram - np.eye(3))
     columns = columns @ (1.5 * np.eye(3) - 0.5 * gram)
-    sheared = error > 1e-5
-    if sheared.any():
+    if deviation.max(initial=0.0) > _SHEARED:
+        sheared = deviation.max(axis=(-2, -1)) > _SHEARED
         u, _, vt = np.linalg.svd(matrices[sheared])
         columns[sheared] = u @ vt
     return columns

@@ -299,8 +299,10 @@ def rotation_between(a, b):
     a = normalize(a)
     b = normalize(b)
     halfway = a + b
-    antiparallel = np.linalg.norm(halfway, axis=-1, keepdims=True) < _ANTIPARALLEL
-    halfway = normalize(np.where(antiparallel, orthogonal(a), halfway))
+    antiparallel = np.linalg.norm(halfway, axis=-1) < _ANTIPARALLEL
+    if antiparallel.any():
+        halfway[antiparallel] = orthogonal(a[antiparallel])
+    halfway = normalize(halfway)
     m = _reflection(halfway) @ _reflection(a)
     degenerate = (np.linalg.norm(a, axis=-1) == 0.0) | (np.linalg.norm(b, axis=-1) == 0.0)
     return np.where(degenerate[..., None, None], np.eye(3), m)

@@ -466,8 +466,7 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
             basis = samples.basis[name]
             if name in new_rotations:
                 basis = basis.copy()
-                scale = np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
-                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * scale
+                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * pose.column_lengths(basis[:, :3, :3])
             parent_pose = parent_pose @ (_relative(rig, name) @ basis)
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
