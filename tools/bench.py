@@ -243,18 +243,20 @@ def _peak_memory(frames: int) -> dict:
         f"bench.blender_env.import_bpy().ops.wm.save_as_mainfile(filepath={str(clip)!r});"
         "bench.blender_env.disable_footfall()"
     )
+    # tracemalloc sees the bake's own arrays (numpy reports to it); ru_maxrss the whole process.
     bake = (
-        "import sys, json, resource, time; sys.path.insert(0, 'tools'); import bench;"
+        "import sys, json, resource, time, tracemalloc; sys.path.insert(0, 'tools'); import bench;"
         "footfall = bench.blender_env.enable_footfall(); bpy = bench.blender_env.import_bpy();"
         f"bpy.ops.wm.open_mainfile(filepath={str(clip)!r});"
-        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss; start = time.perf_counter();"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss; tracemalloc.start(); start = time.perf_counter();"
         f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
         f"'--report', {str(folder / 'report.json')!r}]);"
-        "seconds = time.perf_counter() - start;"
+        "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
         "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
         f"report = json.load(open({str(folder / 'report.json')!r}));"
         "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': round(after / 1024),"
-        " 'peak_after_opening_mb': round(before / 1024), 'phases_s': report.get('timings_s')}));"
+        " 'peak_after_opening_mb': round(before / 1024), 'bake_arrays_peak_mb': round(arrays / 2**20),"
+        " 'phases_s': report.get('timings_s')}));"
         "bench.blender_env.disable_footfall()"
     )
     # Fresh preferences too: not the add-ons (Rigify) this process has enabled.
@@ -341,7 +343,9 @@ def main(argv: list[str]) -> int:
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
     if "peak_mb" in memory:
         print(f"memory: the bake added {memory['peak_mb'] - memory['peak_after_opening_mb']} MB to the "
-              f"{memory['peak_after_opening_mb']} MB Blender held with the file open")
+              f"{memory['peak_after_opening_mb']} MB Blender held with the file open; its own arrays "
+              f"peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: the output "
+              "action, a copy of the source's keys, and the keys being written)")
     # The targets, from this run's numbers.
     dense_ratio = dense_per_frame / flat["footfall_ms_per_frame"]
     checks = [  # (what, this run's value, met)
@@ -356,6 +360,8 @@ def main(argv: list[str]) -> int:
     if "peak_mb" in memory:
         checks.append((f"{args.memory_frames} frames bake with the process's peak under 1 GB (MB)",
                        memory["peak_mb"], memory["peak_mb"] < 1024))
+        checks.append((f"{args.memory_frames} frames bake with the bake's own arrays under 1 GB (MB)",
+                       memory["bake_arrays_peak_mb"], memory["bake_arrays_peak_mb"] < 1024))
     for text, value, met in checks:
         shown = f"{value:.0f}" if "(MB)" in text else f"x{value:.2f}"
         print(f"target: {text}: {shown}, {'met' if met else 'NOT MET'}")
