@@ -3,7 +3,9 @@
 A BVH answers one ray per Python call; a bake asks tens of thousands. For vertical rays a
 2D grid over the triangles' footprints is enough: each cell lists the triangles whose
 footprint reaches it, and a whole batch of points is answered with array operations — the
-highest triangle point under each query point inside its trace window is its hit.
+highest triangle point under each query point inside its trace window is its hit. Each cell
+also knows its height range, so a trace whose window misses it (a foot high over a step)
+costs one comparison, not one per triangle.
 """
 
 from __future__ import annotations
