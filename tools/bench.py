@@ -228,6 +228,20 @@ def _run(case: str, frames: int, repeat: int) -> dict:
     return result
 
 
+def peak_resident_mb() -> int:
+    """This process's peak resident memory so far, MB (Linux's VmHWM; ru_maxrss elsewhere)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024)
+    except OSError:
+        pass
+    import resource
+
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+
+
 def _peak_memory(frames: int) -> dict:
     """Peak resident memory of a ``frames``-long bake as a pipeline runs it: one process saves
     the annotated clip, a fresh one opens it and bakes it with the command line's ``bake``
@@ -243,19 +257,21 @@ def _peak_memory(frames: int) -> dict:
         f"bench.blender_env.import_bpy().ops.wm.save_as_mainfile(filepath={str(clip)!r});"
         "bench.blender_env.disable_footfall()"
     )
-    # tracemalloc sees the bake's own arrays (numpy reports to it); ru_maxrss the whole process.
+    # tracemalloc sees the bake's own arrays (numpy reports to it); the high-water mark of the
+    # process's resident memory, the whole process. (Not ru_maxrss: on Linux a child started
+    # from this big process inherits this process's peak in it.)
     bake = (
-        "import sys, json, resource, time, tracemalloc; sys.path.insert(0, 'tools'); import bench;"
+        "import sys, json, time, tracemalloc; sys.path.insert(0, 'tools'); import bench;"
         "footfall = bench.blender_env.enable_footfall(); bpy = bench.blender_env.import_bpy();"
         f"bpy.ops.wm.open_mainfile(filepath={str(clip)!r});"
-        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss; tracemalloc.start(); start = time.perf_counter();"
+        "before = bench.peak_resident_mb(); tracemalloc.start(); start = time.perf_counter();"
         f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
         f"'--report', {str(folder / 'report.json')!r}]);"
         "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
-        "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "after = bench.peak_resident_mb();"
         f"report = json.load(open({str(folder / 'report.json')!r}));"
-        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': round(after / 1024),"
-        " 'peak_after_opening_mb': round(before / 1024), 'bake_arrays_peak_mb': round(arrays / 2**20),"
+        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': after,"
+        " 'peak_after_opening_mb': before, 'bake_arrays_peak_mb': round(arrays / 2**20),"
         " 'phases_s': report.get('timings_s')}));"
         "bench.blender_env.disable_footfall()"
     )
