@@ -24,9 +24,9 @@ import numpy as np
 from mathutils import Matrix
 
 from . import compat, keys
-from .core import rotations
+from .core import pose as pose_math, rotations
 from .core.errors import RigError
-from .core.solve import UP, evaluate_legs  # noqa: F401  (UP: the world up the core uses)
+from .core.solve import UP, evaluate_legs, to_armature_space
 
 # The leg chain's roles and the ORG bone names Rigify gives them (4.2, 4.5 and 5.0 alike).
 _ORG_ROLES = ("thigh", "shin", "foot", "toe")
@@ -153,7 +153,7 @@ def leg_controls(obj: bpy.types.Object, leg) -> LegControls:
 
 def _armature_lift(solution, samples) -> np.ndarray:
     lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
-    return (np.linalg.inv(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
+    return to_armature_space(samples.object_matrix, lift)
 
 
 def _sample(scene, obj, frames, names) -> dict[str, np.ndarray]:
@@ -233,7 +233,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
     controls = [leg_controls(obj, _leg_bones_type()("?", leg.thigh, leg.shin, leg.foot, leg.toe))
                 for leg in legs]
     lift = _armature_lift(solution, samples)
-    to_armature = np.linalg.inv(samples.object_matrix)
+    to_armature = pose_math.invert(samples.object_matrix)
     solved = {
         name: to_armature @ world
         for name, world in evaluate_legs(rig, samples, solution.rotations, lift).items()
@@ -263,8 +263,8 @@ def control_channels(obj, solution, samples, rig, scene=None):
 
     for leg, control in zip(legs, controls):
         # The foot's offset from its IK control through the foot roll, as animated.
-        offset = np.linalg.inv(before[control.foot_ik]) @ before[control.ik_target]
-        foot_ik_pose = solved[leg.foot] @ np.linalg.inv(offset)
+        offset = pose_math.invert(before[control.foot_ik]) @ before[control.ik_target]
+        foot_ik_pose = solved[leg.foot] @ pose_math.invert(offset)
         basis = _basis(obj, control.foot_ik, foot_ik_pose, after[control.foot_ik + "/parent"])
         channels += _channels_of(control.foot_ik, "location", basis[:, :3, 3])
         path, values = _rotation_channel(obj, control.foot_ik, basis, before)

@@ -299,7 +299,7 @@ def solve_clip(
     pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
     pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
-    armature_lift = (pose.invert(samples.object_matrix[:, :3, :3]) @ lift[..., None])[..., 0]
+    armature_lift = to_armature_space(samples.object_matrix, lift)
 
     # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
     new_rotations, solved = {}, {}
@@ -447,6 +447,11 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
         )
         parent_ik = ik_rotation
     return new_rotations, (solution, hinge_local, hinge)
+
+
+def to_armature_space(object_matrix: np.ndarray, world_offset: np.ndarray) -> np.ndarray:
+    """World offsets ``(N, 3)`` as armature-space offsets, frame by frame."""
+    return (pose.invert(object_matrix[:, :3, :3]) @ world_offset[..., None])[..., 0]
 
 
 def evaluate_legs(rig, samples, new_rotations, armature_lift):
