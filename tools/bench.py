@@ -319,7 +319,7 @@ def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="240 and 2400 frames only, 1 repeat")
     parser.add_argument("--memory-frames", type=int, default=100_000)
     args = parser.parse_args(argv)
