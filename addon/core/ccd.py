@@ -117,7 +117,7 @@ class LegSolution:
 
 def _dot(a, b):
     """Row-wise dot products of (N, 3) arrays, shape (N,)."""
-    return np.sum(a * b, axis=-1)
+    return rotations.dot(a, b)
 
 
 def _apply(m, v):
@@ -140,7 +140,7 @@ def signed_bend(thigh, shin, hinge):
     thigh_across, _ = _across_hinge(thigh, hinge)
     shin_across, _ = _across_hinge(shin, hinge)
     return np.arctan2(
-        _dot(np.cross(thigh_across, shin_across), hinge), _dot(thigh_across, shin_across)
+        _dot(rotations.cross(thigh_across, shin_across), hinge), _dot(thigh_across, shin_across)
     )
 
 
@@ -171,7 +171,7 @@ def _knee_step(thigh, shin, hinge, reach, side, limits):
     """
     thigh_across, thigh_along = _across_hinge(thigh, hinge)
     shin_across, shin_along = _across_hinge(shin, hinge)
-    span = 2.0 * np.linalg.norm(thigh_across, axis=-1) * np.linalg.norm(shin_across, axis=-1)
+    span = 2.0 * rotations.length(thigh_across) * rotations.length(shin_across)
     fixed = _dot(thigh, thigh) + _dot(shin, shin) + 2.0 * thigh_along * shin_along
     cos_bend = np.divide(reach**2 - fixed, span, out=np.ones_like(span), where=span > 0.0)
     wanted = np.arccos(np.clip(cos_bend, -1.0, 1.0))
@@ -206,11 +206,11 @@ def _clamp_hip(swing, thigh, thigh_dir_fk, max_deviation):
         ``thigh_dir_fk x new thigh``.
     """
     new_dir = rotations.normalize(_apply(swing, thigh))
-    away = np.cross(thigh_dir_fk, new_dir)
-    deviation = np.arctan2(np.linalg.norm(away, axis=-1), _dot(thigh_dir_fk, new_dir))
+    away = rotations.cross(thigh_dir_fk, new_dir)
+    deviation = np.arctan2(rotations.length(away), _dot(thigh_dir_fk, new_dir))
     # A thigh turned right round has no defined plane to turn back in; any will do.
     axis = away.copy()
-    unturned = np.linalg.norm(away, axis=-1) <= 1e-9
+    unturned = rotations.length(away) <= 1e-9
     if unturned.any():
         axis[unturned] = rotations.orthogonal(thigh_dir_fk[unturned])
     back = rotations.axis_angle_matrix(axis, np.minimum(max_deviation - deviation, 0.0))
@@ -261,7 +261,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
     hinge_fk = rotations.normalize(hinge_axis)
     thigh_dir_fk = rotations.normalize(thigh_fk)
     to_target = target - hip
-    reach = np.linalg.norm(to_target, axis=-1)
+    reach = rotations.length(to_target)
 
     thigh_rotation = np.broadcast_to(np.eye(3), (frames, 3, 3)).copy()
     shin_rotation = thigh_rotation.copy()
@@ -269,7 +269,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
 
     bend_fk = signed_bend(thigh_fk, shin_fk, hinge_fk)
     side = np.where(bend_fk < 0.0, -1.0, 1.0)
-    error = np.linalg.norm(thigh + shin - to_target, axis=-1)
+    error = rotations.length(thigh + shin - to_target)
     # An FK pose outside the knee limits is solved even where it reaches its target.
     active = (
         (error > settings.tolerance)
@@ -295,7 +295,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         shin = _apply(shin_rotation, shin_fk)
         hinge = _apply(thigh_rotation, hinge_fk)
 
-        previous, error = error, np.linalg.norm(thigh + shin - to_target, axis=-1)
+        previous, error = error, rotations.length(thigh + shin - to_target)
         # A sweep that took a frame further away (a limit pushing back) is undone there; not
         # the first, which may be bringing an FK pose back inside the limits.
         worse = (error > previous) & (sweeps > 1)

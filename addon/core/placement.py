@@ -65,8 +65,8 @@ def smoothstep(x: np.ndarray) -> np.ndarray:
 def limited_tilt(normals: np.ndarray, tilt_limit: float) -> np.ndarray:
     """Rotations ``(K, 3, 3)`` taking UP towards each normal ``(K, 3)``, by at most
     ``tilt_limit`` radians."""
-    axis = np.cross(UP, normals)
-    angle = np.arctan2(np.linalg.norm(axis, axis=-1), normals @ UP)
+    axis = rotations.cross(UP, normals)
+    angle = np.arctan2(rotations.length(axis), normals @ UP)
     return rotations.axis_angle_matrix(axis, np.minimum(angle, tilt_limit))
 
 

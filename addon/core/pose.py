@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import rotations
+
 # Columns further from orthogonal than this (|cos| between them) are a shear, not rounding.
 _SHEARED = 1e-5
 
@@ -30,8 +32,8 @@ def invert(matrices: np.ndarray) -> np.ndarray:
         return out
     a, b, c = matrices[..., 0, :], matrices[..., 1, :], matrices[..., 2, :]
     # The cross products of the rows are the columns of the adjugate.
-    adjugate = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=-1)
-    determinant = np.einsum("...i,...i->...", a, adjugate[..., :, 0])
+    adjugate = np.stack([rotations.cross(b, c), rotations.cross(c, a), rotations.cross(a, b)], axis=-1)
+    determinant = rotations.dot(a, adjugate[..., :, 0])
     return adjugate / determinant[..., None, None]
 
 

@@ -26,6 +26,32 @@ _SLERP_LERP_ANGLE = 1e-6
 _ANTIPARALLEL = 1e-8
 
 
+def dot(a, b):
+    """Dot products along the last axis, shape ``(...)``.
+
+    ``einsum`` rather than ``np.sum(a * b, axis=-1)``: numpy reduces a 3- or 4-long last axis
+    several times slower than it multiplies, and these run over every frame of a clip.
+    """
+    return np.einsum("...i,...i->...", a, b)
+
+
+def length(v):
+    """Euclidean lengths along the last axis, shape ``(...)`` (see :func:`dot`)."""
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
+def cross(a, b):
+    """Cross products of 3-vectors along the last axis, written out (``np.cross`` moves axes
+    and checks shapes on every call)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def normalize(v):
     """Scale vectors to unit length; zero vectors stay zero (never NaN).
 
@@ -39,8 +65,8 @@ def normalize(v):
     unit : array, shape (..., k)
     """
     v = np.asarray(v, dtype=float)
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, length, out=np.zeros_like(v), where=length > 0.0)
+    size = length(v)[..., None]
+    return np.divide(v, size, out=np.zeros_like(v), where=size > 0.0)
 
 
 def orthogonal(v):
@@ -60,7 +86,7 @@ def orthogonal(v):
     """
     v = np.asarray(v, dtype=float)
     least_aligned = np.eye(3)[np.argmin(np.abs(v), axis=-1)]
-    return normalize(np.cross(v, least_aligned))
+    return normalize(cross(v, least_aligned))
 
 
 def quat_multiply(a, b):
@@ -196,7 +222,7 @@ def quat_make_continuous(q, axis=0):
     if axis == q.ndim - 1:
         raise ValueError("quat_make_continuous: axis must be a sequence axis, not the components")
     seq = np.moveaxis(q, axis, 0)
-    dots = np.sum(seq[1:] * seq[:-1], axis=-1, keepdims=True)
+    dots = dot(seq[1:], seq[:-1])[..., None]
     # Each sign change relative to the previous raw quaternion toggles all later signs.
     steps = np.concatenate([np.ones_like(dots[:1]), np.where(dots < 0.0, -1.0, 1.0)])
     return np.moveaxis(seq * np.cumprod(steps, axis=0), 0, axis)
@@ -224,11 +250,11 @@ def quat_slerp(q0, q1, weight):
     q0 = np.asarray(q0, dtype=float)
     q1 = np.asarray(q1, dtype=float)
     w = np.asarray(weight, dtype=float)[..., None]
-    q1 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0.0, -q1, q1)
+    q1 = np.where(dot(q0, q1)[..., None] < 0.0, -q1, q1)
     # The chord form of the angle stays accurate where arccos(dot) would lose it (near 0).
     a = 2.0 * np.arctan2(
-        np.linalg.norm(q0 - q1, axis=-1, keepdims=True),
-        np.linalg.norm(q0 + q1, axis=-1, keepdims=True),
+        length(q0 - q1)[..., None],
+        length(q0 + q1)[..., None],
     )
     tiny = a < _SLERP_LERP_ANGLE
     sin_a = np.where(tiny, 1.0, np.sin(a))
@@ -299,12 +325,12 @@ def rotation_between(a, b):
     a = normalize(a)
     b = normalize(b)
     halfway = a + b
-    antiparallel = np.linalg.norm(halfway, axis=-1) < _ANTIPARALLEL
+    antiparallel = length(halfway) < _ANTIPARALLEL
     if antiparallel.any():
         halfway[antiparallel] = orthogonal(a[antiparallel])
     halfway = normalize(halfway)
     m = _reflection(halfway) @ _reflection(a)
-    degenerate = (np.linalg.norm(a, axis=-1) == 0.0) | (np.linalg.norm(b, axis=-1) == 0.0)
+    degenerate = (length(a) == 0.0) | (length(b) == 0.0)
     return np.where(degenerate[..., None, None], np.eye(3), m)
 
 

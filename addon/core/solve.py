@@ -156,9 +156,9 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
 
     Fixed in the thigh, the axis keeps the animation's bend plane: the knee cannot flip.
     """
-    bend_axis = np.cross(thigh_dir, shin_dir)
+    bend_axis = rotations.cross(thigh_dir, shin_dir)
     local = (pose.invert(thigh_rotation) @ bend_axis[..., None])[..., 0]
-    strength = np.linalg.norm(bend_axis, axis=1)
+    strength = rotations.length(bend_axis)
     best = int(np.argmax(strength))
     if strength[best] < 1e-6:
         # A leg that never bends in the clip: Blender's convention, knees bend about bone X.

@@ -94,7 +94,7 @@ def required_raise(
     frame_need[ends] = np.clip(deficit(sole[ends], margin[ends]).max(axis=1), 0.0, None)
     interval_need = np.maximum(frame_need[starts], frame_need[starts + 1])
 
-    motion = np.linalg.norm(sole[starts + 1, :, :2] - sole[starts, :, :2], axis=2).max(axis=1)
+    motion = rotations.length(sole[starts + 1, :, :2] - sole[starts, :, :2]).max(axis=1)
     pieces = np.clip(np.ceil(motion / spacing), 1, max(substeps, 1)).astype(int)
     inner = np.flatnonzero(pieces > 1)
     if inner.size:
@@ -169,9 +169,9 @@ def path_pitch(ankle: np.ndarray, lift: np.ndarray, limit: float) -> np.ndarray:
     lifted (so never on a planted frame).
     """
     travel = np.gradient(ankle[:, :2], axis=0) if len(ankle) > 1 else np.zeros((len(ankle), 2))
-    run = np.linalg.norm(travel, axis=1)
+    run = rotations.length(travel)
     rise = np.gradient(lift) if len(lift) > 1 else np.zeros(len(lift))
     angle = np.where((run > 1e-6) & (lift > 0), np.arctan2(rise, np.maximum(run, 1e-6)), 0.0)
     direction = np.column_stack([travel, np.zeros(len(travel))])
-    axis = np.cross(direction, [0.0, 0.0, 1.0])
+    axis = rotations.cross(direction, [0.0, 0.0, 1.0])
     return rotations.axis_angle_matrix(axis, np.clip(angle, -limit, limit))
