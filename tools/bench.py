@@ -157,6 +157,7 @@ def _metarig_walk(footfall, frames: int):
 def _footfall_bake(obj):
     bpy = blender_env.import_bpy()
     bpy.context.view_layer.objects.active = obj
+    bpy.context.view_layer.update()  # the scene just built is evaluated before the clock starts
     start = time.perf_counter()
     assert bpy.ops.footfall.bake() == {'FINISHED'}
     elapsed = time.perf_counter() - start
@@ -185,6 +186,7 @@ def _constraint_bake(obj, terrain) -> float:
     obj.select_set(True)
     bpy.ops.object.mode_set(mode='POSE')
     bpy.ops.pose.select_all(action='SELECT')
+    bpy.context.view_layer.update()  # the new constraints are evaluated before the clock starts
     start = time.perf_counter()
     bpy.ops.nla.bake(
         frame_start=scene.frame_start, frame_end=scene.frame_end, only_selected=False,
