@@ -83,14 +83,15 @@ class VerticalCaster:
         cells = x * self._shape[1] + y
         order = np.argsort(cells)
         self._members = triangle[order]
-        self._start = np.searchsorted(cells[order], np.arange(self._shape[0] * self._shape[1] + 1))
+        per_cell = np.bincount(cells, minlength=self._shape[0] * self._shape[1])
+        self._start = np.concatenate([[0], np.cumsum(per_cell)])
         # Each cell's height range: a trace whose window misses it meets none of its triangles.
         occupied = np.flatnonzero(np.diff(self._start) > 0)
-        heights = self._corners[self._members, :, 2]
+        heights = self._corners[:, :, 2]
         self._cell_low = np.full(self._shape[0] * self._shape[1], np.inf)
         self._cell_high = np.full(self._shape[0] * self._shape[1], -np.inf)
-        self._cell_low[occupied] = np.minimum.reduceat(heights.min(axis=1), self._start[occupied])
-        self._cell_high[occupied] = np.maximum.reduceat(heights.max(axis=1), self._start[occupied])
+        self._cell_low[occupied] = np.minimum.reduceat(heights.min(axis=1)[self._members], self._start[occupied])
+        self._cell_high[occupied] = np.maximum.reduceat(heights.max(axis=1)[self._members], self._start[occupied])
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above`` to ``points - below``, per point."""
@@ -153,9 +154,12 @@ def _planes(corners: np.ndarray, twice_area: np.ndarray) -> np.ndarray:
 
     Offsets from a corner keep the numbers triangle-sized far from the origin.
     """
-    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
-    grad_a = np.column_stack([b[:, 1] - c[:, 1], c[:, 0] - b[:, 0]]) / twice_area[:, None]
-    grad_b = np.column_stack([c[:, 1] - a[:, 1], a[:, 0] - c[:, 0]]) / twice_area[:, None]
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = np.moveaxis(corners, 0, -1)
+    planes = np.empty((9, len(corners)))
+    planes[0], planes[1], planes[6] = ax, ay, az
+    planes[2], planes[3] = (by - cy) / twice_area, (cx - bx) / twice_area  # w_a
+    planes[4], planes[5] = (cy - ay) / twice_area, (ax - cx) / twice_area  # w_b
     # z = c_z + w_a (a_z - c_z) + w_b (b_z - c_z), since w_c = 1 - w_a - w_b.
-    grad_z = grad_a * (a[:, 2] - c[:, 2])[:, None] + grad_b * (b[:, 2] - c[:, 2])[:, None]
-    return np.ascontiguousarray(np.column_stack([a[:, :2], grad_a, grad_b, a[:, 2], grad_z]).T)
+    planes[7] = planes[2] * (az - cz) + planes[4] * (bz - cz)
+    planes[8] = planes[3] * (az - cz) + planes[5] * (bz - cz)
+    return planes
