@@ -221,6 +221,10 @@ def _run(case: str, frames: int, repeat: int) -> dict:
         "case": case, "frames": baked, "bones": len(obj.data.bones),
         "triangles": triangles or report["terrain_triangles"],
         "footfall_ms_per_frame": statistics.median(ours) / baked * 1000,
+        # Each repetition less its own terrain build (the one-off cost the 1M case isolates).
+        "footfall_ms_per_frame_without_build": statistics.median(
+            t - r["timings_s"].get("build_terrain", 0.0) for t, r in zip(ours, reports)
+        ) / baked * 1000,
         "phases_ms": {k: round(v * 1000, 1) for k, v in report["timings_s"].items()},
         "fk_sampling": report["fk_sampling"],
     }
@@ -349,10 +353,9 @@ def main(argv: list[str]) -> int:
         dense = by_case[("stairs-1M", 2400)]
         flat = by_case[("stairs", 2400)]
         build = dense["phases_ms"].get("build_terrain", 0.0)
-        dense_per_frame = (dense["footfall_ms_per_frame"] * dense["frames"] - build) / dense["frames"]
+        dense_ratio = dense["footfall_ms_per_frame_without_build"] / flat["footfall_ms_per_frame_without_build"]
         print(f"scaling: 2400 vs 240 frames per-frame time x{linear:.2f}; 1M-triangle terrain "
-              f"x{dense_per_frame / flat['footfall_ms_per_frame']:.2f} per frame without its terrain "
-              f"build ({build:.0f} ms)")
+              f"x{dense_ratio:.2f} per frame without its terrain grid build (about {build:.0f} ms, once per bake)")
         batch = _batch_timing()
         print(f"batch: {json.dumps(batch)}", flush=True)
     finally:
@@ -365,7 +368,6 @@ def main(argv: list[str]) -> int:
               f"peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: the output "
               "action, a copy of the source's keys, and the keys being written)")
     # The targets, from this run's numbers.
-    dense_ratio = dense_per_frame / flat["footfall_ms_per_frame"]
     checks = [  # (what, this run's value, met)
         ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
          by_case[("stairs", 2400)]["ratio"], by_case[("stairs", 2400)]["ratio"] >= 12.0),
