@@ -249,49 +249,61 @@ def peak_resident_mb() -> int:
 
 
 def _peak_memory(frames: int) -> dict:
-    """Peak resident memory of a ``frames``-long bake as a pipeline runs it: one process saves
-    the annotated clip, a fresh one opens it and bakes it with the command line's ``bake``
-    (so building the clip, a bench artefact, is not counted)."""
+    """Peak resident memory of a ``frames``-long bake as a pipeline runs it.
+
+    One process saves the annotated clip (building it is a bench artefact, not counted); a
+    fresh one only opens it (what Blender holds for the file); another bakes it with the
+    command line's ``bake``, from the start, as a batch would.
+    """
     import tempfile
 
     folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-bench-memory-"))
-    clip, baked = folder / "long.blend", folder / "long_baked.blend"
+    clip, baked, report_path = folder / "long.blend", folder / "long_baked.blend", folder / "report.json"
+    prologue = "import sys, json, time, tracemalloc; sys.path.insert(0, 'tools'); import bench;"
     build = (
-        "import sys; sys.path.insert(0, 'tools'); import bench;"
-        "bench.blender_env.enable_footfall();"
+        prologue + "bench.blender_env.enable_footfall();"
         f"bench._annotated_walk(bench.footfall_module(), {frames});"
         f"bench.blender_env.import_bpy().ops.wm.save_as_mainfile(filepath={str(clip)!r});"
+        "bench.blender_env.disable_footfall()"
+    )
+    open_only = (
+        prologue + "bench.blender_env.enable_footfall();"
+        f"bench.blender_env.import_bpy().ops.wm.open_mainfile(filepath={str(clip)!r});"
+        "print('RESULT', json.dumps({'peak_mb': bench.peak_resident_mb()}));"
         "bench.blender_env.disable_footfall()"
     )
     # tracemalloc sees the bake's own arrays (numpy reports to it); the high-water mark of the
     # process's resident memory, the whole process. (Not ru_maxrss: on Linux a child started
     # from this big process inherits this process's peak in it.)
     bake = (
-        "import sys, json, time, tracemalloc; sys.path.insert(0, 'tools'); import bench;"
-        "footfall = bench.blender_env.enable_footfall(); bpy = bench.blender_env.import_bpy();"
-        f"bpy.ops.wm.open_mainfile(filepath={str(clip)!r});"
-        "before = bench.peak_resident_mb(); tracemalloc.start(); start = time.perf_counter();"
+        prologue + "footfall = bench.blender_env.enable_footfall();"
+        "tracemalloc.start(); start = time.perf_counter();"
         f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
-        f"'--report', {str(folder / 'report.json')!r}]);"
+        f"'--report', {str(report_path)!r}]);"
         "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
-        "after = bench.peak_resident_mb();"
-        f"report = json.load(open({str(folder / 'report.json')!r}));"
-        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': after,"
-        " 'peak_after_opening_mb': before, 'bake_arrays_peak_mb': round(arrays / 2**20),"
-        " 'phases_s': report.get('timings_s')}));"
+        f"report = json.load(open({str(report_path)!r}));"
+        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': bench.peak_resident_mb(),"
+        " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s')}));"
         "bench.blender_env.disable_footfall()"
     )
     # Fresh preferences too: not the add-ons (Rigify) this process has enabled.
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
-    try:
-        done = subprocess.run([sys.executable, "-c", build], cwd=ROOT, env=env, capture_output=True, text=True)
-        if done.returncode != 0:
-            return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
-        done = subprocess.run([sys.executable, "-c", bake], cwd=ROOT, env=env, capture_output=True, text=True)
+
+    def run(code):
+        done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
         line = next((l for l in done.stdout.splitlines() if l.startswith("RESULT ")), None)
-        if line is None:
-            return {"error": (done.stderr or done.stdout).strip().splitlines()[-1:]}
-        return json.loads(line[len("RESULT "):])
+        if done.returncode != 0 or (line is None and code is not build):
+            raise RuntimeError((done.stderr or done.stdout).strip().splitlines()[-1:])
+        return json.loads(line[len("RESULT "):]) if line else {}
+
+    try:
+        run(build)
+        opened = run(open_only)
+        result = run(bake)
+        result["peak_with_file_open_mb"] = opened["peak_mb"]
+        return result
+    except RuntimeError as error:
+        return {"error": error.args[0]}
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -363,10 +375,10 @@ def main(argv: list[str]) -> int:
     memory = _peak_memory(args.memory_frames)
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
     if "peak_mb" in memory:
-        print(f"memory: the bake added {memory['peak_mb'] - memory['peak_after_opening_mb']} MB to the "
-              f"{memory['peak_after_opening_mb']} MB Blender held with the file open; its own arrays "
-              f"peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: the output "
-              "action, a copy of the source's keys, and the keys being written)")
+        print(f"memory: the bake's process peaked {memory['peak_mb'] - memory['peak_with_file_open_mb']} MB "
+              f"above the {memory['peak_with_file_open_mb']} MB Blender takes to open the file; the bake's "
+              f"own arrays peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: the output "
+              "action, a copy of the source's keys, the keys being written, the file saved)")
     # The issue's targets, from this run's numbers.
     checks = [  # (what, this run's value, met)
         ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
