@@ -294,6 +294,11 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
         timings["trace"] = terrain.seconds
         timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
+        fps = samples.fps
+        if not controlled:
+            # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds of
+            # megabytes) go before Blender copies the action.
+            samples = None
         yield 0.8, "Writing keys"
         clock = time.perf_counter()
         output = _write_output(obj, source, source_slot, solution, channels, rig, steps, samples)
@@ -332,7 +337,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         terrain=collection.name,
         terrain_triangles=terrain.triangle_count,
         rays=terrain.rays,
-        fps=samples.fps,
+        fps=fps,
         pelvis_bone=rig.pelvis,
         fk_sampling=fk_sampling,
         timings_s={k: round(v, 4) for k, v in timings.items()},
