@@ -92,7 +92,8 @@ def _relevant_curves(obj, bones):
 
 
 def fast_path_blockers(obj: bpy.types.Object, bones: list[str]) -> list[str]:
-    """Why the FK of ``bones`` cannot be computed from the F-curves alone (empty: it can)."""
+    """Why the FK of ``bones`` cannot be computed from the F-curves alone (empty: it can,
+    unless a frame falls inside an easing segment, which :func:`sample_fk` finds on reading)."""
     reasons = []
     animation = obj.animation_data
     if any(not track.mute for track in animation.nla_tracks):
@@ -142,7 +143,8 @@ def _interpolations(fcurve) -> np.ndarray:
 
 
 def _curve_keys(fcurve) -> curves.Keys:
-    """The keys of ``fcurve``; their handles are read only if the evaluation needs them.
+    """The keys of ``fcurve``; their interpolation and handles are read only if the
+    evaluation needs them.
 
     Buffers in the keys' own single precision let ``foreach_get`` copy them in bulk.
     """
@@ -214,7 +216,8 @@ def sample_pose_from_curves(
     frames: np.ndarray,
 ) -> tuple[PoseSamples, ChannelSamples]:
     """The same as :func:`sample_pose`, computed from the F-curves with numpy forward
-    kinematics. Only valid where :func:`fast_path_blockers` finds nothing."""
+    kinematics. Only valid where :func:`fast_path_blockers` finds nothing; raises
+    ``_NeedsDepsgraph`` where a frame falls inside an easing segment."""
     frames = np.asarray(frames)
     by_path = _relevant_curves(obj, bones)
     pose, basis = {}, {}

@@ -201,7 +201,7 @@ def foot_targets(
         ordered = index[by_frame]
         rank = np.empty(len(index), dtype=np.int64)
         rank[by_frame] = np.arange(len(index)) - np.searchsorted(ordered, ordered, side="left")
-        for level in range(int(rank.max()) + 1):
+        for level in range(int(rank.max(initial=-1)) + 1):
             at = rank == level
             quaternion[index[at]] = rotations.quat_multiply(eased[at], quaternion[index[at]])
     weight = np.ones(count)
