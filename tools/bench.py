@@ -7,7 +7,10 @@ shin reaches for it, and Bake Action (visual keying) keys every bone on every fr
     python tools/bench.py [--repeat 3] [--quick]
 
 Prints per-frame times (medians of the repetitions), the ratio, Footfall's phases and peak
-memory, with the bpy version and the machine.
+memory, with the bpy version and the machine. For the 2400-frame clips it also measures both
+results with Footfall's own yardstick (``footfall report``: planted error, sliding, swing
+penetration, knee bend) as Blender plays them. The constraint workflow keeps the animated body
+height, as it is described, so on the stairs its legs cannot reach the upper treads.
 """
 
 from __future__ import annotations
@@ -164,14 +167,18 @@ def _footfall_bake(obj):
     return elapsed, json.loads(obj.footfall.last_report)
 
 
-def _constraint_bake(obj, terrain) -> float:
-    """Blender today: shrink-wrapped IK targets and Bake Action. Returns the bake's seconds."""
+def _constraint_bake(obj, terrain, source) -> float:
+    """Blender today: shrink-wrapped IK targets and Bake Action, from the animator's ``source``
+    action. Returns the bake's seconds; the baked action is left assigned."""
     bpy = blender_env.import_bpy()
+    compat = footfall_module().addon.compat
+    compat.assign_action(obj, source, compat.matching_slot(source, compat.assigned_slot(obj)))
     scene = bpy.context.scene
     fk = obj.copy()  # plays the FK walk for the targets to follow
     scene.collection.objects.link(fk)
-    ground = max((o for o in terrain.all_objects if o.type == 'MESH'), key=lambda o: len(o.data.polygons))
+    ground = _joined_ground(terrain)
     legs = footfall_module().addon.rig.find_legs(obj.data)
+    bones = obj.data.bones
     for leg in legs:
         target = bpy.data.objects.new(f"IK {leg.foot}", None)
         scene.collection.objects.link(target)
@@ -180,6 +187,9 @@ def _constraint_bake(obj, terrain) -> float:
         wrap = target.constraints.new('SHRINKWRAP')
         wrap.target, wrap.shrinkwrap_type = ground, 'PROJECT'
         wrap.project_axis, wrap.use_project_opposite = 'NEG_Z', True
+        # The ankle stays its own height above the ground: its height over the toe tip at rest.
+        tip = bones[leg.toe].tail_local if leg.toe else bones[leg.foot].tail_local
+        wrap.distance = (bones[leg.foot].head_local.z - tip.z) * obj.matrix_world.to_scale().z
         ik = obj.pose.bones[leg.shin].constraints.new('IK')
         ik.target, ik.chain_count = target, 2
     bpy.context.view_layer.objects.active = obj
@@ -197,24 +207,78 @@ def _constraint_bake(obj, terrain) -> float:
     return elapsed
 
 
+def _joined_ground(terrain):
+    """All of the terrain collection's meshes as one object, in world space: Shrinkwrap
+    projects onto a single object, and an animator would join the ground for it."""
+    import numpy as np
+
+    bpy = blender_env.import_bpy()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    vertices, faces = [], []
+    for obj in terrain.all_objects:
+        if obj.type != 'MESH':
+            continue
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        matrix = np.array(evaluated.matrix_world)
+        offset = sum(len(v) for v in vertices)
+        vertices.append([tuple(matrix[:3, :3] @ np.array(v.co) + matrix[:3, 3]) for v in mesh.vertices])
+        faces += [tuple(i + offset for i in polygon.vertices) for polygon in mesh.polygons]
+        evaluated.to_mesh_clear()
+    mesh = bpy.data.meshes.new("ConstraintGround")
+    mesh.from_pydata([v for part in vertices for v in part], [], faces)
+    ground = bpy.data.objects.new("ConstraintGround", mesh)
+    bpy.context.scene.collection.objects.link(ground)  # not in the terrain collection
+    return ground
+
+
 def footfall_module():
     return sys.modules[blender_env.MODULE]
 
 
-def _run(case: str, frames: int, repeat: int) -> dict:
+def _quality(obj, action, source) -> dict:
+    """Footfall's own measure of ``action`` as Blender plays it (``footfall report``), the worst
+    leg's numbers: the same yardstick for both workflows' results."""
+    bpy = blender_env.import_bpy()
+    footfall = footfall_module()
+    measure = importlib.import_module(f"{blender_env.MODULE}.addon.measure")
+    if not action.footfall.baked:  # the constraint bake's action: tell the measure its source
+        action.footfall.baked, action.footfall.source = True, source
+        footfall.addon.step_storage.write_steps(action, footfall.addon.step_storage.read_steps(source))
+    compat = footfall.addon.compat
+    compat.assign_action(obj, action, compat.matching_slot(action, compat.assigned_slot(obj)))
+    legs = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["legs"]
+    worst = lambda key, pick=max: pick(leg[key] for leg in legs.values())  # noqa: E731
+    return {
+        "planted_error_mm": worst("plant_error_mm", lambda v: max(x["max"] or 0.0 for x in v)),
+        "slide_mm_per_frame": worst("slide_mm_per_frame_max"),
+        "swing_penetration_mm": worst("swing_penetration_mm_max"),
+        "swing_penetration_frames": sum(leg["swing_penetration_frames"] for leg in legs.values()),
+        "knee_bend_min_deg": worst("knee_bend_deg", lambda v: min(x["min"] for x in v)),
+    }
+
+
+def _run(case: str, frames: int, repeat: int, measure_quality: bool = False) -> dict:
     """Medians of ``repeat`` Footfall and constraint bakes of one scene, rebuilt each time."""
     footfall = footfall_module()
-    ours, theirs, reports = [], [], []
-    for _ in range(repeat):
+    ours, theirs, reports, quality = [], [], [], {}
+    for attempt in range(repeat):
         obj, terrain = (_metarig_walk if case.startswith("metarig") else _annotated_walk)(footfall, frames)
         triangles = None
         if case.endswith("1M"):
             triangles = _dense_terrain(terrain, 1_000_000, max(1, frames // 24))
+        source = obj.animation_data.action
         elapsed, report = _footfall_bake(obj)
         ours.append(elapsed)
         reports.append(report)
-        if not case.endswith("1M"):
-            theirs.append(_constraint_bake(obj, terrain))
+        if case.endswith("1M"):
+            continue
+        footfall_baked = obj.animation_data.action
+        theirs.append(_constraint_bake(obj, terrain, source))
+        if attempt == repeat - 1 and measure_quality:
+            constraint_baked = obj.animation_data.action
+            quality = {"footfall": _quality(obj, footfall_baked, source),
+                       "constraint": _quality(obj, constraint_baked, source)}
     report = reports[len(reports) // 2]
     baked = report["frames"][1] - report["frames"][0] + 1
     result = {
@@ -231,6 +295,8 @@ def _run(case: str, frames: int, repeat: int) -> dict:
     if theirs:
         result["constraint_ms_per_frame"] = statistics.median(theirs) / baked * 1000
         result["ratio"] = result["constraint_ms_per_frame"] / result["footfall_ms_per_frame"]
+    if quality:
+        result["quality"] = quality
     return result
 
 
@@ -352,7 +418,7 @@ def main(argv: list[str]) -> int:
     try:
         cases = [("stairs", 240), ("stairs", 2400), ("stairs-1M", 2400), ("metarig", 240), ("metarig", 2400)]
         for case, frames in cases:
-            result = _run(case, frames, repeat)
+            result = _run(case, frames, repeat, measure_quality=frames >= 2400)
             result["requested"] = frames
             results.append(result)
             constraint = f"{result['constraint_ms_per_frame']:.3f}" if "ratio" in result else "-"
@@ -360,6 +426,11 @@ def main(argv: list[str]) -> int:
             print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
                   f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>8}  "
                   f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
+            for workflow, numbers in result.get("quality", {}).items():
+                print(f"  quality, {workflow + ' bake:':<18} planted error {numbers['planted_error_mm']:.1f} mm, "
+                      f"slide {numbers['slide_mm_per_frame']:.1f} mm/frame, swing penetration "
+                      f"{numbers['swing_penetration_mm']:.1f} mm on {numbers['swing_penetration_frames']} "
+                      f"frames, knee bend down to {numbers['knee_bend_min_deg']:.1f} deg", flush=True)
         by_case = {(r["case"], r["requested"]): r for r in results}
         linear = by_case[("stairs", 2400)]["footfall_ms_per_frame"] / by_case[("stairs", 240)]["footfall_ms_per_frame"]
         dense = by_case[("stairs-1M", 2400)]
