@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from . import compat
-from .core import curves, rotations
+from .core import curves, pose as pose_math, rotations
 from .core.errors import FootfallError
 from .core.solve import PoseSamples
 
@@ -243,7 +243,7 @@ def sample_pose_from_curves(
         if bone.parent is None:
             pose[name] = rest @ basis[name]
         else:
-            relative = np.linalg.inv(np.array(bone.parent.matrix_local)) @ rest
+            relative = pose_math.rest_relative(rest, np.array(bone.parent.matrix_local))
             pose[name] = pose[bone.parent.name] @ (relative @ basis[name])
     mode = obj.rotation_mode
     object_matrix = _transform(

@@ -40,37 +40,45 @@ def terrain_objects(collection: bpy.types.Collection, armature: bpy.types.Object
     ]
 
 
+def world_triangles(collection: bpy.types.Collection, armature, depsgraph) -> tuple[np.ndarray, np.ndarray]:
+    """The ground of ``collection`` as Blender evaluates it (modifiers applied), in world
+    space: vertices ``(V, 3)`` and triangles ``(T, 3)`` of vertex indices."""
+    vertices, triangles = [], []
+    offset = 0
+    for obj in terrain_objects(collection, armature):
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            mesh.calc_loop_triangles()
+            co = np.empty(len(mesh.vertices) * 3)
+            mesh.vertices.foreach_get("co", co)
+            matrix = np.array(evaluated.matrix_world)
+            vertices.append(co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3])
+            tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+            mesh.loop_triangles.foreach_get("vertices", tris)
+            triangles.append(tris.reshape(-1, 3) + offset)
+            offset += len(mesh.vertices)
+        finally:
+            evaluated.to_mesh_clear()
+    if not vertices:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    return np.concatenate(vertices), np.concatenate(triangles)
+
+
 class TerrainTracer:
     """The terrain of one bake, traced straight down (world -Z), in batches."""
 
     def __init__(self, collection: bpy.types.Collection, armature, depsgraph) -> None:
-        vertices, triangles = [], []
-        for obj in terrain_objects(collection, armature):
-            evaluated = obj.evaluated_get(depsgraph)
-            mesh = evaluated.to_mesh()
-            try:
-                mesh.calc_loop_triangles()
-                count = len(mesh.vertices)
-                co = np.empty(count * 3)
-                mesh.vertices.foreach_get("co", co)
-                matrix = np.array(evaluated.matrix_world)
-                world = co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3]
-                tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
-                mesh.loop_triangles.foreach_get("vertices", tris)
-                offset = sum(len(v) for v in vertices)
-                vertices.append(world)
-                triangles.append(tris.reshape(-1, 3) + offset)
-            finally:
-                evaluated.to_mesh_clear()
-        if not triangles or sum(len(t) for t in triangles) == 0:
+        vertices, triangles = world_triangles(collection, armature, depsgraph)
+        if len(triangles) == 0:
             raise TerrainError(
                 f"Terrain collection '{collection.name}' has no faces to stand on: add the "
                 "ground meshes to it"
             )
-        self.triangle_count = int(sum(len(t) for t in triangles))
+        self.triangle_count = len(triangles)
         self.rays = 0  # traced so far, and the time they took: for the report's phases
         self.seconds = 0.0
-        self._caster = VerticalCaster(np.concatenate(vertices), np.concatenate(triangles))
+        self._caster = VerticalCaster(vertices, triangles)
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         clock = time.perf_counter()

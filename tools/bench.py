@@ -176,7 +176,7 @@ def _constraint_bake(obj, terrain, source) -> float:
     scene = bpy.context.scene
     fk = obj.copy()  # plays the FK walk for the targets to follow
     scene.collection.objects.link(fk)
-    ground = _joined_ground(terrain)
+    ground = _joined_ground(terrain, obj)
     legs = footfall_module().addon.rig.find_legs(obj.data)
     bones = obj.data.bones
     for leg in legs:
@@ -207,26 +207,15 @@ def _constraint_bake(obj, terrain, source) -> float:
     return elapsed
 
 
-def _joined_ground(terrain):
-    """All of the terrain collection's meshes as one object, in world space: Shrinkwrap
+def _joined_ground(terrain, armature):
+    """All of the terrain as one mesh object, in world space, as Footfall traces it: Shrinkwrap
     projects onto a single object, and an animator would join the ground for it."""
-    import numpy as np
-
     bpy = blender_env.import_bpy()
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    vertices, faces = [], []
-    for obj in terrain.all_objects:
-        if obj.type != 'MESH':
-            continue
-        evaluated = obj.evaluated_get(depsgraph)
-        mesh = evaluated.to_mesh()
-        matrix = np.array(evaluated.matrix_world)
-        offset = sum(len(v) for v in vertices)
-        vertices.append([tuple(matrix[:3, :3] @ np.array(v.co) + matrix[:3, 3]) for v in mesh.vertices])
-        faces += [tuple(i + offset for i in polygon.vertices) for polygon in mesh.polygons]
-        evaluated.to_mesh_clear()
+    vertices, triangles = footfall_module().addon.tracing.world_triangles(
+        terrain, armature, bpy.context.evaluated_depsgraph_get()
+    )
     mesh = bpy.data.meshes.new("ConstraintGround")
-    mesh.from_pydata([v for part in vertices for v in part], [], faces)
+    mesh.from_pydata(vertices.tolist(), [], triangles.tolist())
     ground = bpy.data.objects.new("ConstraintGround", mesh)
     bpy.context.scene.collection.objects.link(ground)  # not in the terrain collection
     return ground
@@ -247,14 +236,13 @@ def _quality(obj, action, source) -> dict:
         footfall.addon.step_storage.write_steps(action, footfall.addon.step_storage.read_steps(source))
     compat = footfall.addon.compat
     compat.assign_action(obj, action, compat.matching_slot(action, compat.assigned_slot(obj)))
-    legs = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["legs"]
-    worst = lambda key, pick=max: pick(leg[key] for leg in legs.values())  # noqa: E731
+    legs = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["legs"].values()
     return {
-        "planted_error_mm": worst("plant_error_mm", lambda v: max(x["max"] or 0.0 for x in v)),
-        "slide_mm_per_frame": worst("slide_mm_per_frame_max"),
-        "swing_penetration_mm": worst("swing_penetration_mm_max"),
-        "swing_penetration_frames": sum(leg["swing_penetration_frames"] for leg in legs.values()),
-        "knee_bend_min_deg": worst("knee_bend_deg", lambda v: min(x["min"] for x in v)),
+        "planted_error_mm": max(leg["plant_error_mm"]["max"] or 0.0 for leg in legs),
+        "slide_mm_per_frame": max(leg["slide_mm_per_frame_max"] for leg in legs),
+        "swing_penetration_mm": max(leg["swing_penetration_mm_max"] for leg in legs),
+        "swing_penetration_frames": sum(leg["swing_penetration_frames"] for leg in legs),
+        "knee_bend_min_deg": min(leg["knee_bend_deg"]["min"] for leg in legs),
     }
 
 

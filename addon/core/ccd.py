@@ -115,11 +115,6 @@ class LegSolution:
     iterations: int
 
 
-def _dot(a, b):
-    """Row-wise dot products of (N, 3) arrays, shape (N,)."""
-    return rotations.dot(a, b)
-
-
 def _apply(m, v):
     """Each frame's matrix times its vector: (N, 3, 3) @ (N, 3) -> (N, 3)."""
     return np.einsum("nij,nj->ni", m, v)
@@ -127,7 +122,7 @@ def _apply(m, v):
 
 def _across_hinge(bone, hinge):
     """The part of a bone vector perpendicular to the unit hinge axis, and the part along it."""
-    along = _dot(bone, hinge)
+    along = rotations.dot(bone, hinge)
     return bone - along[:, None] * hinge, along
 
 
@@ -140,7 +135,8 @@ def signed_bend(thigh, shin, hinge):
     thigh_across, _ = _across_hinge(thigh, hinge)
     shin_across, _ = _across_hinge(shin, hinge)
     return np.arctan2(
-        _dot(rotations.cross(thigh_across, shin_across), hinge), _dot(thigh_across, shin_across)
+        rotations.dot(rotations.cross(thigh_across, shin_across), hinge),
+        rotations.dot(thigh_across, shin_across),
     )
 
 
@@ -172,7 +168,7 @@ def _knee_step(thigh, shin, hinge, reach, side, limits):
     thigh_across, thigh_along = _across_hinge(thigh, hinge)
     shin_across, shin_along = _across_hinge(shin, hinge)
     span = 2.0 * rotations.length(thigh_across) * rotations.length(shin_across)
-    fixed = _dot(thigh, thigh) + _dot(shin, shin) + 2.0 * thigh_along * shin_along
+    fixed = rotations.dot(thigh, thigh) + rotations.dot(shin, shin) + 2.0 * thigh_along * shin_along
     cos_bend = np.divide(reach**2 - fixed, span, out=np.ones_like(span), where=span > 0.0)
     wanted = np.arccos(np.clip(cos_bend, -1.0, 1.0))
     # +bend and -bend give the same distance: take the one the limits let through more of,
@@ -207,7 +203,7 @@ def _clamp_hip(swing, thigh, thigh_dir_fk, max_deviation):
     """
     new_dir = rotations.normalize(_apply(swing, thigh))
     away = rotations.cross(thigh_dir_fk, new_dir)
-    deviation = np.arctan2(rotations.length(away), _dot(thigh_dir_fk, new_dir))
+    deviation = np.arctan2(rotations.length(away), rotations.dot(thigh_dir_fk, new_dir))
     # A thigh turned right round has no defined plane to turn back in; any will do.
     axis = away.copy()
     unturned = rotations.length(away) <= 1e-9

@@ -302,10 +302,11 @@ def solve_clip(
     armature_lift = to_armature_space(samples.object_matrix, lift)
 
     # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    to_armature = pose.invert(samples.object_matrix[:, :3, :3])
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
-            leg, rig, samples, world, legs_fk[leg.foot], targets[leg.foot],
+            leg, rig, samples, world, to_armature, legs_fk[leg.foot], targets[leg.foot],
             ik_target[leg.foot], lift, settings,
         )
         new_rotations.update(leg_rotations)
@@ -418,7 +419,7 @@ def _relative(rig: RigRest, name: str) -> np.ndarray:
     return pose.rest_relative(rig.rest[name], rig.rest[parent] if parent else None)
 
 
-def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
+def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lift, settings):
     """CCD for one leg, blended with FK: the new local rotations of thigh, shin and foot."""
     thigh_rotation = world[leg.thigh][:, :3, :3]
     thigh_frame = pose.orthonormalize(thigh_rotation)
@@ -432,7 +433,6 @@ def _solve_leg(leg, rig, samples, world, fk, target, ik_target, lift, settings):
         leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
         leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
     }
-    to_armature = pose.invert(samples.object_matrix[:, :3, :3])
     parent = rig.parent[leg.thigh]
     parent_ik = samples.pose[parent][:, :3, :3] if parent else None  # the pelvis only moves
     new_rotations = {}
