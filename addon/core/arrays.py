@@ -16,5 +16,6 @@ def concatenated_ranges(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndar
     """
     counts = np.asarray(counts, dtype=np.int64)
     owner = np.repeat(np.arange(len(counts)), counts)
-    offset = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
-    return owner, np.asarray(starts, dtype=np.int64)[owner] + offset
+    # Value k of the joined list, in pair i's range: k - (where range i begins) + start i.
+    shift = np.asarray(starts, dtype=np.int64) - (np.cumsum(counts) - counts)
+    return owner, np.arange(int(counts.sum())) + shift[owner]

@@ -107,29 +107,33 @@ class VerticalCaster:
         count = len(points)
         hit = np.zeros(count, dtype=bool)
         location = points.copy()
-        normal = np.tile([0.0, 0.0, 1.0], (count, 1))
+        normal = np.zeros((count, 3))
+        normal[:, 2] = 1.0
         if count == 0 or len(self._members) == 0:
             return TraceHits(hit, location, normal)
-        index = np.floor((points[:, :2] - self._origin) / self._cell).astype(np.int64)
-        inside = np.all((index >= 0) & (index < np.array(self._shape)), axis=1)
-        cell = np.where(inside, index[:, 0] * self._shape[1] + index[:, 1], 0)
-        start = np.where(inside, self._start[cell], 0)
-        inside &= (self._cell_high[cell] >= points[:, 2] - below) & (self._cell_low[cell] <= points[:, 2] + above)
+        # Column by column: numpy reduces a 2-long axis far slower than it compares.
+        x, y, height = points[:, 0], points[:, 1], points[:, 2]
+        column = np.floor((x - self._origin[0]) / self._cell).astype(np.int64)
+        row = np.floor((y - self._origin[1]) / self._cell).astype(np.int64)
+        inside = (column >= 0) & (column < self._shape[0]) & (row >= 0) & (row < self._shape[1])
+        cell = np.where(inside, column * self._shape[1] + row, 0)
+        start = self._start[cell]
+        inside &= (self._cell_high[cell] >= height - below) & (self._cell_low[cell] <= height + above)
         counts = np.where(inside, self._start[cell + 1] - start, 0)
         query, member = arrays.concatenated_ranges(start, counts)
         triangle = self._members[member]
-        # Barycentric weights of a and b and the plane's height, each linear in (x, y) - a.
-        # (Gathered row by row from the (9, T) table: contiguous arrays, not strided columns.)
-        a_x, a_y, wa_x, wa_y, wb_x, wb_y, a_z, z_x, z_y = self._planes[:, triangle]
-        dx = points[:, 0][query] - a_x
-        dy = points[:, 1][query] - a_y
+        # Barycentric weights of a and b and the plane's height, each linear in (x, y) - a,
+        # gathered row by row from the (9, T) table (one gather per row is the fastest).
+        a_x, a_y, wa_x, wa_y, wb_x, wb_y, a_z, z_x, z_y = (row_values[triangle] for row_values in self._planes)
+        dx = x[query] - a_x
+        dy = y[query] - a_y
         w_a = 1.0 + wa_x * dx + wa_y * dy
         w_b = wb_x * dx + wb_y * dy
         z = a_z + z_x * dx + z_y * dy
-        height = points[:, 2][query]
+        query_height = height[query]
         valid = (
             (w_a >= -_EDGE) & (w_b >= -_EDGE) & (w_a + w_b <= 1.0 + _EDGE)
-            & (z <= height + above) & (z >= height - below)
+            & (z <= query_height + above) & (z >= query_height - below)
         )
         if not valid.any():
             return TraceHits(hit, location, normal)
