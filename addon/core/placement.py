@@ -99,7 +99,7 @@ def place_plants(
     shift = origin_lifts[:, None] * UP
     centre = terrain.cast_down(soles.mean(axis=1) + shift, settings.trace_above, settings.trace_below)
     tilts = limited_tilt(centre.normal, settings.tilt_limit)
-    tilted = ankles[:, None] + np.einsum("kij,kpj->kpi", tilts, soles - ankles[:, None])
+    tilted = ankles[:, None] + rotations.rotate_points(tilts, soles - ankles[:, None])
     count, points, _ = tilted.shape
     hits = terrain.cast_down((tilted + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
     hit = hits.hit.reshape(count, points)

@@ -29,15 +29,28 @@ _ANTIPARALLEL = 1e-8
 def dot(a, b):
     """Dot products along the last axis, shape ``(...)``.
 
-    ``einsum`` rather than ``np.sum(a * b, axis=-1)``: numpy reduces a 3- or 4-long last axis
-    several times slower than it multiplies, and these run over every frame of a clip.
+    Written out component by component rather than ``np.sum(a * b, axis=-1)`` or ``einsum``:
+    numpy reduces a 3- or 4-long last axis several times slower than it multiplies, and these
+    run over every frame of a clip.
     """
-    return np.einsum("...i,...i->...", a, b)
+    a = np.asarray(a)
+    b = np.asarray(b)
+    total = a[..., 0] * b[..., 0]
+    for i in range(1, a.shape[-1]):
+        total += a[..., i] * b[..., i]
+    return total
 
 
 def length(v):
     """Euclidean lengths along the last axis, shape ``(...)`` (see :func:`dot`)."""
-    return np.sqrt(np.einsum("...i,...i->...", v, v))
+    return np.sqrt(dot(v, v))
+
+
+def rotate_points(rotations: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Each frame's points turned by its matrix: ``(N, 3, 3)`` and ``(N, P, 3)`` give
+    ``(N, P, 3)``. (A matrix product with the transpose: several times faster than the same
+    ``einsum``.)"""
+    return points @ np.swapaxes(rotations, -1, -2)
 
 
 def cross(a, b):

@@ -373,7 +373,7 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
 
     def lift_clearing(rotation, base_lift, frames_to_check):
         # The planned sole: the FK sole carried with the ankle and turned with the foot.
-        sole = (ankle + base_lift[:, None] * UP)[:, None] + np.einsum("nij,npj->npi", rotation, relative)
+        sole = (ankle + base_lift[:, None] * UP)[:, None] + rotations.rotate_points(rotation, relative)
         needed = trajectory.required_raise(
             trajectory.densify_sole(sole), frames_to_check, margin, terrain, settings.trace_above,
             settings.trace_below, settings.swing_substeps, spacing,
