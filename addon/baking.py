@@ -304,8 +304,9 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         output = _write_output(obj, source, source_slot, solution, channels, rig, steps, samples)
         timings["write_keys"] = time.perf_counter() - clock
 
+        # (Assigning tags the armature: the next depsgraph update shows the baked pose, as
+        # after any change made from Python. Stepping the frame here would evaluate it twice.)
         compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
-        scene.frame_set(scene.frame_current)
         if controlled:
             miss = rigify.verify(obj, solution, frames, scene)
             report["rigify_controls_error_mm"] = round(miss * 1000, 3)
