@@ -78,8 +78,10 @@ def normalize(v):
     unit : array, shape (..., k)
     """
     v = np.asarray(v, dtype=float)
-    size = length(v)[..., None]
-    return np.divide(v, size, out=np.zeros_like(v), where=size > 0.0)
+    size = length(v)
+    # One division per vector, not per component.
+    scale = np.divide(1.0, size, out=np.zeros_like(size), where=size > 0.0)
+    return v * scale[..., None]
 
 
 def orthogonal(v):
@@ -156,16 +158,21 @@ def matrix_from_quat(q):
     m : array, shape (..., 3, 3)
     """
     w, x, y, z = np.moveaxis(normalize(q), -1, 0)
+    # Each product once: the nine entries share them.
+    x2, y2, z2 = x + x, y + y, z + z
+    xx, yy, zz = x * x2, y * y2, z * z2
+    xy, xz, yz = x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
     m = np.empty(w.shape + (3, 3))
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y - w * z)
-    m[..., 0, 2] = 2 * (x * z + w * y)
-    m[..., 1, 0] = 2 * (x * y + w * z)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z - w * x)
-    m[..., 2, 0] = 2 * (x * z - w * y)
-    m[..., 2, 1] = 2 * (y * z + w * x)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    m[..., 0, 0] = 1.0 - (yy + zz)
+    m[..., 0, 1] = xy - wz
+    m[..., 0, 2] = xz + wy
+    m[..., 1, 0] = xy + wz
+    m[..., 1, 1] = 1.0 - (xx + zz)
+    m[..., 1, 2] = yz - wx
+    m[..., 2, 0] = xz - wy
+    m[..., 2, 1] = yz + wx
+    m[..., 2, 2] = 1.0 - (xx + yy)
     return m
 
 
@@ -191,22 +198,26 @@ def quat_from_matrix(m):
     m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
     m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
     trace = m00 + m11 + m22
-    choice = np.argmax(np.stack([m00, m11, m22, trace], -1), axis=-1)
     q = np.empty(m.shape[:-2] + (4,))
     # Row c is 4 * q[c'] * q, where q[c'] is x, y, z or w for c = 0, 1, 2, 3; each frame
-    # computes only its own row (nearly every frame of a clip takes the same one).
+    # computes only its own row.
     rows = (
         lambda k: (m21[k] - m12[k], 1 + 2 * m00[k] - trace[k], m01[k] + m10[k], m02[k] + m20[k]),
         lambda k: (m02[k] - m20[k], m01[k] + m10[k], 1 + 2 * m11[k] - trace[k], m12[k] + m21[k]),
         lambda k: (m10[k] - m01[k], m02[k] + m20[k], m12[k] + m21[k], 1 + 2 * m22[k] - trace[k]),
         lambda k: (1 + trace[k], m21[k] - m12[k], m02[k] - m20[k], m10[k] - m01[k]),
     )
-    for index, row in enumerate(rows):
-        chosen = choice == index
-        if chosen.all():
-            q[...] = np.stack(row(...), -1)
-        elif chosen.any():
-            q[chosen] = np.stack(row(chosen), -1)
+    if np.all((trace >= m00) & (trace >= m11) & (trace >= m22)):
+        # Bones turn less than half a turn from rest almost always: the trace is the largest
+        # on every frame, and no frame needs another row.
+        for component, value in enumerate(rows[3](...)):
+            q[..., component] = value
+    else:
+        choice = np.argmax(np.stack([m00, m11, m22, trace], -1), axis=-1)
+        for index, row in enumerate(rows):
+            chosen = choice == index
+            if chosen.any():
+                q[chosen] = np.stack(row(chosen), -1)
     q = normalize(q)
     # q and -q are the same rotation; a canonical sign makes the result reproducible.
     return np.where(q[..., :1] < 0.0, -q, q)
