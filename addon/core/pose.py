@@ -62,14 +62,33 @@ def orthonormalize(matrices: np.ndarray) -> np.ndarray:
     # the polar iteration, X <- X (3 - X^T X) / 2, squares that error away. Only the others
     # (sheared by a parent's uneven scale) need the SVD.
     columns = column_directions(matrices)
-    gram = np.ascontiguousarray(np.swapaxes(columns, -1, -2)) @ columns
-    deviation = np.abs(gram - np.eye(3))
-    columns = columns @ (1.5 * np.eye(3) - 0.5 * gram)
-    if deviation.max(initial=0.0) > _SHEARED:
-        sheared = deviation.max(axis=(-2, -1)) > _SHEARED
+    c0, c1, c2 = columns[..., :, 0], columns[..., :, 1], columns[..., :, 2]
+    # X^T X is the identity plus the columns' dot products off the diagonal (unit columns), so
+    # the Newton step is X - X (X^T X - I) / 2, written out column by column.
+    d01, d02, d12 = rotations.dot(c0, c1), rotations.dot(c0, c2), rotations.dot(c1, c2)
+    half01, half02, half12 = 0.5 * d01[..., None], 0.5 * d02[..., None], 0.5 * d12[..., None]
+    out = np.empty_like(columns)
+    out[..., :, 0] = c0 - (c1 * half01 + c2 * half02)
+    out[..., :, 1] = c1 - (c0 * half01 + c2 * half12)
+    out[..., :, 2] = c2 - (c0 * half02 + c1 * half12)
+    sheared = np.maximum(np.maximum(np.abs(d01), np.abs(d02)), np.abs(d12)) > _SHEARED
+    if sheared.any():
         u, _, vt = np.linalg.svd(matrices[sheared])
-        columns[sheared] = u @ vt
-    return columns
+        out[sheared] = u @ vt
+    return out
+
+
+def times_constant(matrices: np.ndarray, constant: np.ndarray) -> np.ndarray:
+    """``matrices @ constant`` for a stack ``(..., k, k)`` and one matrix ``(k, m)`` or vector
+    ``(k,)``.
+
+    numpy multiplies a stack one small matrix at a time; the stack's rows times the constant
+    are one product, about five times faster (for a contiguous stack: a view would be copied).
+    """
+    if not matrices.flags.c_contiguous:
+        return matrices @ constant
+    rows = matrices.reshape(-1, matrices.shape[-1]) @ constant
+    return rows.reshape(matrices.shape[:-1] + constant.shape[1:])
 
 
 def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -104,7 +123,7 @@ def local_rotation(
     if parent_pose_rotation is None:
         basis = invert(relative) @ pose_rotation
     else:
-        basis = invert(parent_pose_rotation @ relative) @ pose_rotation
+        basis = invert(times_constant(parent_pose_rotation, relative)) @ pose_rotation
     return orthonormalize(basis)
 
 
@@ -120,5 +139,5 @@ def local_translation_delta(
     expressed in the bone's rest frame.
     """
     relative = rest_relative(rest, parent_rest)[:3, :3]
-    frame = relative if parent_pose_rotation is None else parent_pose_rotation @ relative
+    frame = relative if parent_pose_rotation is None else times_constant(parent_pose_rotation, relative)
     return (invert(frame) @ armature_delta[..., None])[..., 0]
