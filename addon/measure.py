@@ -15,7 +15,7 @@ import numpy as np
 from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
-from .core.solve import LegResult, LegRig, hinge_axis_local
+from .core.solve import LegResult, LegRig, hinge_axis_local, sole_points
 from .core.steps import planted_mask
 
 # Keys of the bake report's legs that need the solve's internals.
@@ -52,10 +52,6 @@ def _sample_world(scene, obj, action, slot, bones, frames) -> tuple[dict, float]
     return world, samples.fps
 
 
-def _sole(world: dict, leg: LegRig) -> np.ndarray:
-    return np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
-
-
 def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegResult:
     """What the bake did to one leg, as far as the file shows it."""
     count = len(planted)
@@ -71,13 +67,13 @@ def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegR
         hip=hip,
         knee=knee,
         ankle=ankle,
-        sole=_sole(baked, leg),
+        sole=sole_points(baked, leg),
         fk_knee=fk_knee,
         fk_hip=fk_hip,
         fk_ankle=fk_ankle,
-        fk_sole=_sole(fk, leg),
-        fk_hinge=pose.orthonormalize(fk[leg.thigh][:, :3, :3]) @ hinge_local,
-        hinge=pose.orthonormalize(baked[leg.thigh][:, :3, :3]) @ hinge_local,
+        fk_sole=sole_points(fk, leg),
+        fk_hinge=pose.times_constant(pose.orthonormalize(fk[leg.thigh][:, :3, :3]), hinge_local),
+        hinge=pose.times_constant(pose.orthonormalize(baked[leg.thigh][:, :3, :3]), hinge_local),
         # Not known from the file; the report leaves out what depends on them.
         weight=np.zeros(count),
         reached=np.ones(count, dtype=bool),

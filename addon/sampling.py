@@ -244,7 +244,7 @@ def sample_pose_from_curves(
             pose[name] = rest @ basis[name]
         else:
             relative = pose_math.rest_relative(rest, np.array(bone.parent.matrix_local))
-            pose[name] = pose[bone.parent.name] @ (relative @ basis[name])
+            pose[name] = pose_math.times_constant(pose[bone.parent.name], relative) @ basis[name]
     mode = obj.rotation_mode
     object_matrix = _transform(
         _channel(by_path, "location", obj.location, frames),

@@ -146,9 +146,9 @@ def _translation(matrices: np.ndarray) -> np.ndarray:
     return matrices[:, :3, 3]
 
 
-def _sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
-    """World sole points, shape (N, P, 3)."""
-    return np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+def sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
+    """World sole points, shape (N, P, 3), from the world matrices of the leg's bones."""
+    return np.stack([pose.times_constant(world[p.bone], p.local)[:, :3] for p in leg.sole], axis=1)
 
 
 def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir: np.ndarray) -> np.ndarray:
@@ -187,7 +187,7 @@ def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
     if not plants:
         return anchors, unsupported
     # Where the FK foot lands is where it plants: the landing the swing is aimed at.
-    references = np.array([int(np.clip(step.plant, first, last)) - first for _, _, step in plants])
+    references = np.array([min(max(step.plant, first), last) - first for _, _, step in plants])
     ankles = np.array([legs_fk[foot]["ankle"][r] for (_, foot, _), r in zip(plants, references)])
     # Heel, ball, toe tip and the points between: a stone under the arch is found too.
     soles = trajectory.densify_sole(
@@ -227,7 +227,7 @@ def _leg_fk(world, leg: LegRig):
         "knee": _translation(shin),
         "ankle": _translation(foot),
         "foot_rotation": foot[:, :3, :3],
-        "sole": _sole_points(world, leg),
+        "sole": sole_points(world, leg),
     }
 
 
@@ -324,13 +324,13 @@ def solve_clip(
             hip=_translation(solved_world[leg.thigh]),
             knee=_translation(solved_world[leg.shin]),
             ankle=_translation(solved_world[leg.foot]),
-            sole=_sole_points(solved_world, leg),
+            sole=sole_points(solved_world, leg),
             fk_knee=fk["knee"],
             fk_hip=fk["hip"],
             fk_ankle=fk["ankle"],
             fk_sole=fk["sole"],
             fk_hinge=fk_hinge,
-            hinge=pose.orthonormalize(solved_world[leg.thigh][:, :3, :3]) @ hinge_local,
+            hinge=pose.times_constant(pose.orthonormalize(solved_world[leg.thigh][:, :3, :3]), hinge_local),
             weight=targets[leg.foot].weight,
             reached=solution.reached,
             swing_lift=swing_lift[leg.foot],
@@ -424,7 +424,7 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
     thigh_rotation = world[leg.thigh][:, :3, :3]
     thigh_frame = pose.orthonormalize(thigh_rotation)
     hinge_local = hinge_axis_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
-    hinge = thigh_frame @ hinge_local
+    hinge = pose.times_constant(thigh_frame, hinge_local)
     solution = ccd.solve_leg(
         fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd
     )
@@ -472,7 +472,7 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
             if name in new_rotations:
                 basis = basis.copy()
                 basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * pose.column_lengths(basis[:, :3, :3])
-            parent_pose = parent_pose @ (_relative(rig, name) @ basis)
+            parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
 
