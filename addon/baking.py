@@ -183,6 +183,8 @@ def _check_editable(obj, source) -> None:
 
 def _check_finite(samples) -> None:
     """NaN or infinite keys make every later number meaningless: name the first one."""
+    if np.isfinite(samples.object_matrix).all() and all(np.isfinite(m).all() for m in samples.pose.values()):
+        return
     for name, matrices in samples.pose.items():
         bad = ~np.isfinite(matrices).all(axis=(1, 2))
         if bad.any():

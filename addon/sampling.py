@@ -181,6 +181,8 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
 
 def _require_finite(name, frames, *channels) -> None:
     """NaN or infinite keys: name the bone and the first frame (numpy would hide them)."""
+    if all(np.isfinite(c).all() for c in channels):
+        return
     bad = ~np.all([np.isfinite(c).all(axis=1) for c in channels], axis=0)
     if bad.any():
         raise FootfallError(

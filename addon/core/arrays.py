@@ -5,6 +5,20 @@ from __future__ import annotations
 import numpy as np
 
 
+def reduce_last_axis(function: np.ufunc, values: np.ndarray) -> np.ndarray:
+    """``function.reduce(values, axis=-1)``, one column at a time: for a short last axis.
+
+    numpy reduces a last axis of a few elements (a sole's points, a window of frames) five to
+    fifteen times slower than it combines whole columns, and a clip is thousands of frames by
+    a few points.
+    """
+    values = np.asarray(values)
+    out = values[..., 0].copy()
+    for column in range(1, values.shape[-1]):
+        function(out, values[..., column], out=out)
+    return out
+
+
 def concatenated_ranges(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``arange(start, start + count)`` for every pair, joined, and which pair each value is
     from: the loop-free form of ``for i: for v in range(starts[i], starts[i] + counts[i])``.

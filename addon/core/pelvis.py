@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import reduce_last_axis
+
 
 def _window(radius: int) -> np.ndarray:
     """A smooth, normalised kernel of ``2 * radius + 1`` taps (a Hann window)."""
@@ -48,7 +50,7 @@ def required_drop(hip: np.ndarray, target: np.ndarray, reach: float) -> tuple[np
     reachable : array, shape (N,), bool
     """
     offset = hip - target
-    horizontal_sq = np.sum(offset[:, :2] ** 2, axis=1)
+    horizontal_sq = offset[:, 0] ** 2 + offset[:, 1] ** 2
     reachable = horizontal_sq <= reach * reach
     vertical_room = np.sqrt(np.clip(reach * reach - horizontal_sq, 0.0, None))
     drop = np.where(reachable, offset[:, 2] - vertical_room, offset[:, 2])
@@ -68,4 +70,4 @@ def drop_envelope(required: np.ndarray, radius_frames: float) -> np.ndarray:
         return required.copy()
     padded = np.pad(required, radius, mode="edge")
     windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * radius + 1)
-    return _filter(windows.max(axis=1), _window(radius))
+    return _filter(reduce_last_axis(np.maximum, windows), _window(radius))

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import reduce_last_axis
 from .ccd import signed_bend
 from .placement import Terrain
+from .rotations import length
 from .solve import ClipSolution, LegResult
 from .trajectory import densify_sole
 
@@ -29,13 +31,13 @@ def sole_clearance(
     query = sole.reshape(-1, 3) + lifted[:, None] * np.array([0.0, 0.0, 1.0])
     hits = terrain.cast_down(query, above, below + lifted.max(initial=0.0))
     height = np.where(hits.hit, sole.reshape(-1, 3)[:, 2] - hits.location[:, 2], np.inf)
-    clearance = height.reshape(count, points).min(axis=1)
+    clearance = reduce_last_axis(np.minimum, height.reshape(count, points))
     return np.where(np.isfinite(clearance), clearance, np.nan)
 
 
 def planted_slide(sole: np.ndarray, planted: np.ndarray) -> np.ndarray:
     """Horizontal motion of the sole between consecutive planted frames, shape (N-1,)."""
-    motion = np.linalg.norm(np.diff(sole[:, :, :2], axis=0), axis=2).max(axis=1)
+    motion = reduce_last_axis(np.maximum, length(np.diff(sole[:, :, :2], axis=0)))
     return np.where(planted[1:] & planted[:-1], motion, 0.0)
 
 
@@ -61,9 +63,9 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
     swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, 0.0)
     depth = np.clip(-np.nan_to_num(swing_clearance, nan=0.0), 0.0, None)
     landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
-    landing_error = np.linalg.norm(landed, axis=1)
-    jump = np.linalg.norm(np.diff(leg.ankle, axis=0), axis=1)
-    fk_jump = np.linalg.norm(np.diff(leg.fk_ankle, axis=0), axis=1)
+    landing_error = length(landed)
+    jump = length(np.diff(leg.ankle, axis=0))
+    fk_jump = length(np.diff(leg.fk_ankle, axis=0))
     return {
         "planted_frames": int(planted.sum()),
         "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],

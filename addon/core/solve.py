@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import ccd, pelvis, placement, pose, rotations, trajectory
+from . import arrays, ccd, pelvis, placement, pose, rotations, trajectory
 from .errors import RigError, StepsError
 from .placement import UP
 from .steps import Step, StepsByFoot, planted_mask
@@ -360,7 +360,7 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
     fk_floor = placement.interpolate_across_swings(
         frames, [a.step for a in anchors], [fk["sole"][a.reference, :, 2].min() for a in anchors]
     )
-    own_clearance = np.clip(fk["sole"][..., 2].min(axis=1) - fk_floor, 0.0, None)
+    own_clearance = np.clip(arrays.reduce_last_axis(np.minimum, fk["sole"][..., 2]) - fk_floor, 0.0, None)
     distance = trajectory.frames_to_plant(planted)
     margin = np.minimum(
         own_clearance,
@@ -368,7 +368,7 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
     )
 
     # Sub-steps every tenth of a foot along the path: the same sampling at any scale.
-    foot_length = np.linalg.norm(fk["sole"][:, -1] - fk["sole"][:, 0], axis=1).max()
+    foot_length = rotations.length(fk["sole"][:, -1] - fk["sole"][:, 0]).max()
     spacing = max(foot_length, 1e-6) / 10
 
     def lift_clearing(rotation, base_lift, frames_to_check):
@@ -401,12 +401,11 @@ def _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, setting
     for leg in rig.legs:
         fk, target = legs_fk[leg.foot], targets[leg.foot]
         length = np.median(
-            np.linalg.norm(fk["knee"] - fk["hip"], axis=1)
-            + np.linalg.norm(fk["ankle"] - fk["knee"], axis=1)
+            rotations.length(fk["knee"] - fk["hip"]) + rotations.length(fk["ankle"] - fk["knee"])
         )
         reach = max(
             settings.max_extension * length,
-            float(np.max(np.linalg.norm(fk["ankle"] - fk["hip"], axis=1))),
+            float(np.max(rotations.length(fk["ankle"] - fk["hip"]))),
         )
         carried_hip = fk["hip"] + body_offset[:, None] * UP
         drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
@@ -484,7 +483,8 @@ def _check_uniform_scale(object_matrix: np.ndarray) -> None:
     linear = object_matrix[:, :3, :3]
     gram = np.swapaxes(linear, -1, -2) @ linear
     squared = np.trace(gram, axis1=-2, axis2=-1) / 3.0
-    if np.any(np.abs(gram - squared[:, None, None] * np.eye(3)).max(axis=(-2, -1)) > 2e-4 * squared):
+    deviation = np.abs(gram - squared[:, None, None] * np.eye(3)).reshape(-1, 9)
+    if np.any(arrays.reduce_last_axis(np.maximum, deviation) > 2e-4 * squared):
         raise RigError(
             "The armature object is scaled unevenly: apply the scale (Ctrl A) or make it uniform"
         )

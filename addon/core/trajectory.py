@@ -91,10 +91,10 @@ def required_raise(
         return ground + wanted[..., None] - points[..., 2]
 
     frame_need = np.zeros(count)
-    frame_need[ends] = np.clip(deficit(sole[ends], margin[ends]).max(axis=1), 0.0, None)
+    frame_need[ends] = np.clip(arrays.reduce_last_axis(np.maximum, deficit(sole[ends], margin[ends])), 0.0, None)
     interval_need = np.maximum(frame_need[starts], frame_need[starts + 1])
 
-    motion = rotations.length(sole[starts + 1, :, :2] - sole[starts, :, :2]).max(axis=1)
+    motion = arrays.reduce_last_axis(np.maximum, rotations.length(sole[starts + 1, :, :2] - sole[starts, :, :2]))
     pieces = np.clip(np.ceil(motion / spacing), 1, max(substeps, 1)).astype(int)
     inner = np.flatnonzero(pieces > 1)
     if inner.size:
@@ -105,10 +105,10 @@ def required_raise(
         samples = first[:, None] * (1 - weights)[..., None, None] + second[:, None] * weights[..., None, None]
         wanted = margin[starts[inner], None] * (1 - weights) + margin[starts[inner] + 1, None] * weights
         used = weights > 0
-        inner_deficit = deficit(samples[used], wanted[used]).max(axis=1)
+        inner_deficit = arrays.reduce_last_axis(np.maximum, deficit(samples[used], wanted[used]))
         per_interval = np.full(used.shape, -np.inf)
         per_interval[used] = inner_deficit
-        interval_need[inner] = np.maximum(interval_need[inner], per_interval.max(axis=1))
+        interval_need[inner] = np.maximum(interval_need[inner], arrays.reduce_last_axis(np.maximum, per_interval))
     interval_need = np.clip(interval_need, 0.0, None)
     np.maximum.at(needed, starts, interval_need)
     np.maximum.at(needed, starts + 1, interval_need)
@@ -153,7 +153,7 @@ def speed_weight(
     """
     if len(pelvis) < 2:
         return np.ones(len(pelvis))
-    step = np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps
+    step = rotations.length(np.diff(pelvis[:, :2], axis=0)) * fps
     speed = smooth(np.concatenate([step[:1], step]), fps * 0.25)
     return 1.0 - (1.0 - run_weight) * smoothstep(
         (speed - walk_speed) / max(run_speed - walk_speed, 1e-9)
