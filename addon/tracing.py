@@ -81,8 +81,14 @@ class TerrainTracer:
         self._caster = VerticalCaster(vertices, triangles)
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
+        return self._timed(self._caster.cast_down, points, above, below)
+
+    def heights(self, points: np.ndarray, above: float, below: float) -> np.ndarray:
+        return self._timed(self._caster.heights, points, above, below)
+
+    def _timed(self, trace, points, above, below):
         clock = time.perf_counter()
-        hits = self._caster.cast_down(points, above, below)
+        result = trace(points, above, below)
         self.rays += len(points)
         self.seconds += time.perf_counter() - clock
-        return hits
+        return result

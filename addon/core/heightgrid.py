@@ -96,21 +96,41 @@ class VerticalCaster:
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above`` to ``points - below``, per point."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
-        if len(points) <= _BATCH:
-            return self._cast_batch(points, above, below)
-        # A long clip's traces in batches: the (point, triangle) candidates of all of them
-        # at once would take gigabytes.
-        parts = [self._cast_batch(points[i:i + _BATCH], above, below) for i in range(0, len(points), _BATCH)]
-        return TraceHits(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("hit", "location", "normal")))
-
-    def _cast_batch(self, points: np.ndarray, above: float, below: float) -> TraceHits:
-        count = len(points)
-        hit = np.zeros(count, dtype=bool)
+        hit = np.zeros(len(points), dtype=bool)
         location = points.copy()
-        normal = np.zeros((count, 3))
+        normal = np.zeros((len(points), 3))
         normal[:, 2] = 1.0
-        if count == 0 or len(self._members) == 0:
-            return TraceHits(hit, location, normal)
+        for offset, query, triangle, z in self._best_hits(points, above, below):
+            hit[offset + query] = True
+            location[offset + query, 2] = z
+            normal[offset + query] = self._normals[triangle]
+        return TraceHits(hit, location, normal)
+
+    def heights(self, points: np.ndarray, above: float, below: float) -> np.ndarray:
+        """The height of the first hit going down from each point, as :meth:`cast_down`
+        finds it, shape (N,); ``-inf`` where there is no ground in the window. (Only the
+        height: most traces need nothing else.)"""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        ground = np.full(len(points), -np.inf)
+        for offset, query, _, z in self._best_hits(points, above, below):
+            ground[offset + query] = z
+        return ground
+
+    def _best_hits(self, points: np.ndarray, above: float, below: float):
+        """``(offset, query, triangle, z)`` per batch of points: the points of the batch
+        (from ``offset``) that hit, the triangle each hits first and the hit's height.
+
+        A long clip's traces go in batches: the (point, triangle) candidates of all of them at
+        once would take gigabytes.
+        """
+        if len(self._members) == 0:
+            return
+        for offset in range(0, len(points), _BATCH):
+            found = self._batch_hits(points[offset:offset + _BATCH], above, below)
+            if found is not None:
+                yield (offset, *found)
+
+    def _batch_hits(self, points: np.ndarray, above: float, below: float):
         # Column by column: numpy reduces a 2-long axis far slower than it compares.
         x, y, height = points[:, 0], points[:, 1], points[:, 2]
         column = np.floor((x - self._origin[0]) / self._cell).astype(np.int64)
@@ -136,7 +156,7 @@ class VerticalCaster:
             & (z <= query_height + above) & (z >= query_height - below)
         )
         if not valid.any():
-            return TraceHits(hit, location, normal)
+            return None
         query, triangle, z = query[valid], triangle[valid], z[valid]
         # The highest valid point per query. The pairs are grouped by query: each group's
         # maximum, then the first pair that reaches it.
@@ -145,10 +165,7 @@ class VerticalCaster:
         top = np.repeat(np.maximum.reduceat(z, first_of_group), group_size)
         best = np.flatnonzero(z == top)
         best = best[np.concatenate([[True], query[best[1:]] != query[best[:-1]]])]
-        hit[query[best]] = True
-        location[query[best], 2] = z[best]
-        normal[query[best]] = self._normals[triangle[best]]
-        return TraceHits(hit, location, normal)
+        return query[best], triangle[best], z[best]
 
 
 def _planes(corners: np.ndarray, twice_area: np.ndarray) -> np.ndarray:

@@ -39,6 +39,9 @@ class Terrain(Protocol):
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above * UP`` to ``points - below * UP``."""
 
+    def heights(self, points: np.ndarray, above: float, below: float) -> np.ndarray:
+        """The height of that first hit, shape (N,); ``-inf`` where nothing is hit."""
+
 
 @dataclass(frozen=True)
 class Anchor:
@@ -101,10 +104,10 @@ def place_plants(
     tilts = limited_tilt(centre.normal, settings.tilt_limit)
     tilted = ankles[:, None] + rotations.rotate_points(tilts, soles - ankles[:, None])
     count, points, _ = tilted.shape
-    hits = terrain.cast_down((tilted + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
-    hit = hits.hit.reshape(count, points)
+    ground = terrain.heights((tilted + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    hit = np.isfinite(ground).reshape(count, points)
     # Lowest point touching, none inside: on a step edge the part over the lower tread hangs.
-    rise = np.where(hit, hits.location[:, 2].reshape(count, points) - tilted[..., 2], -np.inf)
+    rise = ground.reshape(count, points) - tilted[..., 2]
     placed = centre.hit & hit.any(axis=1)
     return placed, np.where(placed, rise.max(axis=1), 0.0), tilts
 

@@ -29,8 +29,7 @@ def sole_clearance(
     origin = (sole if trace_from is None else trace_from).reshape(-1, 3)
     lifted = np.maximum(origin[:, 2] - sole.reshape(-1, 3)[:, 2], 0.0)
     query = sole.reshape(-1, 3) + lifted[:, None] * np.array([0.0, 0.0, 1.0])
-    hits = terrain.cast_down(query, above, below + lifted.max(initial=0.0))
-    height = np.where(hits.hit, sole.reshape(-1, 3)[:, 2] - hits.location[:, 2], np.inf)
+    height = sole.reshape(-1, 3)[:, 2] - terrain.heights(query, above, below + lifted.max(initial=0.0))
     clearance = reduce_last_axis(np.minimum, height.reshape(count, points))
     return np.where(np.isfinite(clearance), clearance, np.nan)
 

@@ -86,8 +86,7 @@ def required_raise(
         # need reach no deeper than the largest margin: the same need, and most cells of the
         # terrain far under a swinging foot are skipped without looking at their triangles.
         depth = min(below, float(np.max(wanted, initial=0.0)))
-        hits = terrain.cast_down(points.reshape(-1, 3), above, depth)
-        ground = np.where(hits.hit, hits.location[:, 2], -np.inf).reshape(points.shape[:-1])
+        ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
         return ground + wanted[..., None] - points[..., 2]
 
     frame_need = np.zeros(count)

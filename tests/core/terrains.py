@@ -21,6 +21,10 @@ class HeightField:
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         return placement.TraceHits(hit, np.column_stack([points[:, :2], z]), normal)
 
+    def heights(self, points, above, below):
+        hits = self.cast_down(points, above, below)
+        return np.where(hits.hit, hits.location[:, 2], -np.inf)
+
 
 def stairs(rise=0.16, run=0.30, start=-0.5):
     """Steps up towards -Y from ``y = start``, every ``run`` metres."""

@@ -77,6 +77,7 @@ def test_long_batches_are_traced_in_parts_with_the_same_hits(monkeypatch):
     parts = caster.cast_down(points, 0.6, 1.0)
     for field in ("hit", "location", "normal"):
         np.testing.assert_array_equal(getattr(parts, field), getattr(whole, field))
+    np.testing.assert_array_equal(caster.heights(points, 0.6, 1.0), np.where(whole.hit, whole.location[:, 2], -np.inf))
     assert whole.hit.sum() > 2000  # most of the batch hits something: the comparison means something
 
 
@@ -94,3 +95,5 @@ def test_narrow_windows_skip_cells_but_find_the_same_hits():
         both = hits.hit & found
         assert both.sum() > 100
         assert np.abs(hits.location[both, 2] - expected[both]).max() < 1e-9
+        # The heights alone: the same hits, -inf where there is none.
+        np.testing.assert_array_equal(caster.heights(points, above, below), np.where(hits.hit, hits.location[:, 2], -np.inf))
