@@ -157,7 +157,8 @@ def _curve_keys(fcurve) -> curves.Keys:
         return data.reshape(count, 2).astype(float)
 
     co = read("co")
-    order = np.argsort(co[:, 0], kind="stable")
+    # Blender keeps keys in order (FCurve.update sorts them); a script may not have.
+    order = slice(None) if np.all(co[1:, 0] >= co[:-1, 0]) else np.argsort(co[:, 0], kind="stable")
     return curves.Keys(
         co[order],
         functools.cache(lambda: _interpolations(fcurve)[order]),
@@ -199,7 +200,8 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
     else:
         matrix3 = rotations.euler_to_matrix(rotation, mode)
     out = np.zeros((count, 4, 4))
-    out[:, :3, :3] = matrix3 * scale[:, None, :]
+    # (Most bones are never scaled: no product for them.)
+    out[:, :3, :3] = matrix3 if np.all(scale == 1.0) else matrix3 * scale[:, None, :]
     out[:, :3, 3] = location
     out[:, 3, 3] = 1.0
     return out
