@@ -382,8 +382,13 @@ def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, setti
 
     lift = lift_clearing(target.rotation, np.zeros(len(frames)), ~planted)
     pitch = trajectory.path_pitch(ankle, lift, settings.tilt_limit)
-    # Pitching the foot moves its toe or heel: clear the terrain again where it pitched.
-    pitched = lift > 0
+    # Pitching the foot moves its toe or heel: clear the terrain again where that moves a sole
+    # point by more than a thousandth of the foot (most raised frames barely pitch). A turn
+    # R moves a point at r by at most |R - I| |r|, and |R - I|^2 = 2 (3 - trace R).
+    trace = pitch[:, 0, 0] + pitch[:, 1, 1] + pitch[:, 2, 2]
+    turn = np.sqrt(np.clip(2.0 * (3.0 - trace), 0.0, None))
+    reach = rotations.length(relative).max()
+    pitched = turn * reach > 1e-3 * foot_length
     pitched[1:] |= pitched[:-1]
     pitched[:-1] |= pitched[1:]
     lift = lift + lift_clearing(pitch @ target.rotation, lift, pitched & ~planted)
