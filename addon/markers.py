@@ -21,6 +21,7 @@ Editor updates its step without any button; the *Sync from Markers* operator run
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 
@@ -38,6 +39,7 @@ def marker_name(foot: str, kind: str, number: int, suggested: bool) -> str:
     return f"{foot} {kind} {number}" + ("?" if suggested else "")
 
 
+@functools.lru_cache(maxsize=4096)  # the same names come back on every check
 def parse_marker_name(name: str):
     """``(foot, kind, number, suggested)`` of a step marker's name, or None for other names."""
     match = _NAME.match(name)
@@ -84,14 +86,22 @@ def steps_from_markers(markers: list[tuple[str, int]]) -> list[StoredStep]:
     return steps
 
 
+@functools.lru_cache(maxsize=64)
+def _parse_synced(text: str):
+    """The last sync's signature (``Action.footfall.synced``), parsed; None if unreadable.
+    Cached by its text: the depsgraph handler reads it on every update of the action.
+    (Callers only read it.)"""
+    try:
+        return json.loads(text) if text else None
+    except ValueError:
+        return None
+
+
 def _known_feet(action: bpy.types.Action) -> set[str]:
     """Feet this action has steps for, now or at the last sync: only their markers are step
     markers, so the animator's own markers ("Box lift 1") are never touched."""
     feet = {step.foot for step in action.footfall.steps}
-    try:
-        last = json.loads(action.footfall.synced) if action.footfall.synced else None
-    except ValueError:
-        last = None
+    last = _parse_synced(action.footfall.synced)
     if last is not None:
         feet.update(entry[0] for entry in last["steps"])
     return feet
@@ -129,10 +139,7 @@ def sync(action: bpy.types.Action) -> str | None:
     """
     steps = step_storage.stored_steps(action)
     markers = _step_markers(action)
-    try:
-        last = json.loads(action.footfall.synced) if action.footfall.synced else None
-    except ValueError:
-        last = None
+    last = _parse_synced(action.footfall.synced)
     changed = None
     if last is not None and markers != [tuple(m) for m in last["markers"]]:
         # The animator moved, renamed or deleted markers: the steps follow them.
@@ -152,11 +159,8 @@ def sync(action: bpy.types.Action) -> str | None:
 def _needs_sync(action: bpy.types.Action) -> bool:
     if not action.footfall.steps and not action.footfall.synced:
         return False
-    try:
-        last = json.loads(action.footfall.synced) if action.footfall.synced else None
-    except ValueError:
-        return True
-    if last is None:
+    last = _parse_synced(action.footfall.synced)
+    if last is None:  # never synced, or a signature that cannot be read
         return True
     steps = _steps_signature(step_storage.stored_steps(action))
     return steps != last["steps"] or _step_markers(action) != [tuple(m) for m in last["markers"]]
