@@ -204,13 +204,17 @@ def _clamp_hip(swing, thigh, thigh_dir_fk, max_deviation):
     new_dir = rotations.normalize(_apply(swing, thigh))
     away = rotations.cross(thigh_dir_fk, new_dir)
     deviation = np.arctan2(rotations.length(away), rotations.dot(thigh_dir_fk, new_dir))
+    outside = deviation > max_deviation  # most frames stay inside the cone: left as they are
+    if not outside.any():
+        return swing
+    axis = away[outside]
     # A thigh turned right round has no defined plane to turn back in; any will do.
-    axis = away.copy()
-    unturned = rotations.length(away) <= 1e-9
+    unturned = rotations.length(axis) <= 1e-9
     if unturned.any():
-        axis[unturned] = rotations.orthogonal(thigh_dir_fk[unturned])
-    back = rotations.axis_angle_matrix(axis, np.minimum(max_deviation - deviation, 0.0))
-    return back @ swing
+        axis[unturned] = rotations.orthogonal(thigh_dir_fk[outside][unturned])
+    clamped = swing.copy()
+    clamped[outside] = rotations.axis_angle_matrix(axis, max_deviation - deviation[outside]) @ swing[outside]
+    return clamped
 
 
 def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
