@@ -306,8 +306,9 @@ def _peak_memory(frames: int) -> dict:
     """Peak resident memory of a ``frames``-long bake as a pipeline runs it.
 
     One process saves the annotated clip (building it is a bench artefact, not counted); a
-    fresh one only opens it (what Blender holds for the file); another bakes it with the
-    command line's ``bake``, from the start, as a batch would.
+    fresh one only opens it (what Blender holds for the file: the action, and the depsgraph's
+    evaluated copy of it); another bakes it with the command line's ``bake``, from the start,
+    as a batch would.
     """
     import tempfile
 
@@ -321,9 +322,9 @@ def _peak_memory(frames: int) -> dict:
         "bench.blender_env.disable_footfall()"
     )
     open_only = (
-        prologue + "bench.blender_env.enable_footfall();"
+        prologue + "bench.blender_env.enable_footfall(); before = bench.peak_resident_mb();"
         f"bench.blender_env.import_bpy().ops.wm.open_mainfile(filepath={str(clip)!r});"
-        "print('RESULT', json.dumps({'peak_mb': bench.peak_resident_mb()}));"
+        "print('RESULT', json.dumps({'peak_mb': bench.peak_resident_mb(), 'before_open_mb': before}));"
         "bench.blender_env.disable_footfall()"
     )
     # tracemalloc sees the bake's own arrays (numpy reports to it); the high-water mark of the
@@ -355,6 +356,7 @@ def _peak_memory(frames: int) -> dict:
         opened = run(open_only)
         result = run(bake)
         result["peak_with_file_open_mb"] = opened["peak_mb"]
+        result["blender_alone_mb"] = opened["before_open_mb"]
         return result
     except RuntimeError as error:
         return {"error": error.args[0]}
@@ -434,10 +436,16 @@ def main(argv: list[str]) -> int:
     memory = _peak_memory(args.memory_frames)
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
     if "peak_mb" in memory:
-        print(f"memory: the bake's process peaked {memory['peak_mb'] - memory['peak_with_file_open_mb']} MB "
-              f"above the {memory['peak_with_file_open_mb']} MB Blender takes to open the file; the bake's "
-              f"own arrays peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: the output "
-              "action, a copy of the source's keys, the keys being written, the file saved)")
+        opened, alone = memory["peak_with_file_open_mb"], memory["blender_alone_mb"]
+        # Opening adds the action and the depsgraph's evaluated copy of it; the output action is
+        # one more copy of its keys, whatever the bake does.
+        floor = opened + (opened - alone) // 2
+        print(f"memory: Blender alone takes {alone} MB; opening the clip takes the process to {opened} MB "
+              f"(its action, and the depsgraph's evaluated copy of it); with one more copy of those keys "
+              f"for the output action, no bake of this clip can peak under about {floor} MB")
+        print(f"memory: the bake's process peaked {memory['peak_mb'] - opened} MB above the opened file; "
+              f"the bake's own arrays peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: "
+              "the output action, the keys being written, the file saved)")
     # The issue's targets, from this run's numbers.
     checks = [  # (what, this run's value, met)
         ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
