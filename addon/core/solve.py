@@ -485,6 +485,8 @@ def _check_uniform_scale(object_matrix: np.ndarray) -> None:
     """Refuse a stretched armature object: its bones' angles are not what they look like, and
     the leg solve in world space would not map back onto rotations."""
     # Uniform scale s: M^T M is s^2 times the identity (its eigenvalues are the squared scales).
+    if (object_matrix == object_matrix[0]).all():  # an armature object that does not move
+        object_matrix = object_matrix[:1]
     linear = object_matrix[:, :3, :3]
     gram = np.swapaxes(linear, -1, -2) @ linear
     squared = np.trace(gram, axis1=-2, axis2=-1) / 3.0
