@@ -276,6 +276,27 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         | (bend_fk < limits.knee_min_bend)
         | (bend_fk > limits.knee_max_bend)
     )
+    if active.any() and not active.all():
+        # Frames are independent: solve only those that need it (on a walk carried over the
+        # terrain, most already reach their targets) and keep the others as they are.
+        moving = np.flatnonzero(active)
+        part = solve_leg(hip[moving], knee[moving], ankle[moving], target[moving], hinge_axis[moving], settings)
+        thigh_rotation[moving], shin_rotation[moving] = part.thigh_rotation, part.shin_rotation
+        solved_knee, solved_ankle = hip + thigh, hip + thigh + shin
+        solved_knee[moving], solved_ankle[moving] = part.knee, part.ankle
+        error[moving] = part.error
+        knee_bend = bend_fk.copy()
+        knee_bend[moving] = part.knee_bend
+        return LegSolution(
+            thigh_rotation=thigh_rotation,
+            shin_rotation=shin_rotation,
+            knee=solved_knee,
+            ankle=solved_ankle,
+            error=error,
+            reached=error <= settings.tolerance,
+            knee_bend=knee_bend,
+            iterations=part.iterations,
+        )
     sweeps = 0
     while sweeps < settings.max_iterations and active.any():
         sweeps += 1

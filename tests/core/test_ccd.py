@@ -144,6 +144,25 @@ def test_fk_pose_on_its_target_is_left_untouched():
     assert solution.reached.all()
 
 
+def test_frames_on_their_targets_leave_the_others_solved_as_alone():
+    # The solver skips frames already on target; the rest must come out exactly as if they
+    # were solved on their own, and the skipped ones untouched.
+    rng = np.random.default_rng(2)
+    hip, knee, ankle, hinge = make_legs(rng, 400)
+    target = near_targets(rng, ankle, 0.3)
+    on_target = rng.random(400) < 0.7
+    target[on_target] = ankle[on_target]
+    mixed = ccd.solve_leg(hip, knee, ankle, target, hinge)
+    moving = ~on_target
+    alone = ccd.solve_leg(hip[moving], knee[moving], ankle[moving], target[moving], hinge[moving])
+    for field in ("thigh_rotation", "shin_rotation", "knee", "ankle", "error", "reached", "knee_bend"):
+        np.testing.assert_array_equal(getattr(mixed, field)[moving], getattr(alone, field))
+    assert mixed.iterations == alone.iterations >= 1
+    np.testing.assert_array_equal(mixed.thigh_rotation[on_target], np.broadcast_to(np.eye(3), (on_target.sum(), 3, 3)))
+    np.testing.assert_allclose(mixed.ankle[on_target], ankle[on_target], atol=1e-12)
+    assert mixed.reached[on_target].all()
+
+
 def test_straight_fk_leg_bends_to_reach_a_nearer_target_regression():
     # A straight knee sits on its limit: a stepped knee would stall there.
     rng = np.random.default_rng(2)
