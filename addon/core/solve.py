@@ -432,24 +432,30 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
     solution = ccd.solve_leg(
         fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd
     )
-    ik_world_rotation = {
-        leg.thigh: solution.thigh_rotation @ thigh_rotation,
-        leg.shin: solution.shin_rotation @ world[leg.shin][:, :3, :3],
-        leg.foot: target.rotation @ world[leg.foot][:, :3, :3],
-    }
     parent = rig.parent[leg.thigh]
     parent_ik = samples.pose[parent][:, :3, :3] if parent else None  # the pelvis only moves
+    changed = np.zeros(len(samples.frames), dtype=bool)
     new_rotations = {}
-    for name in (leg.thigh, leg.shin, leg.foot):
+    for name, turn in ((leg.thigh, solution.thigh_rotation), (leg.shin, solution.shin_rotation),
+                       (leg.foot, target.rotation)):
+        # World-space turns of the bone: it keeps its FK rotation on every frame where neither
+        # it nor a bone above it turned (most frames of the thigh and shin on a carried walk).
+        changed |= arrays.reduce_last_axis(np.logical_or, (turn != np.eye(3)).reshape(-1, 9))
+        rows = np.flatnonzero(changed)
         parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
-        ik_rotation = to_armature @ ik_world_rotation[name]
-        fk_local = pose.column_directions(samples.basis[name][:, :3, :3])
-        ik_local = pose.local_rotation(ik_rotation, parent_ik, rig.rest[name], parent_rest)
-        # Part 5: slerp per joint from FK to IK by the leg's weight.
-        new_rotations[name] = rotations.quat_slerp(
-            rotations.quat_from_matrix(fk_local), rotations.quat_from_matrix(ik_local), target.weight
+        ik_rotation = to_armature[rows] @ (turn[rows] @ world[name][rows, :3, :3])
+        ik_local = pose.local_rotation(
+            ik_rotation, None if parent_ik is None else parent_ik[rows], rig.rest[name], parent_rest
         )
-        parent_ik = ik_rotation
+        fk_quaternion = rotations.quat_from_matrix(pose.column_directions(samples.basis[name][:, :3, :3]))
+        # Part 5: slerp per joint from FK to IK by the leg's weight.
+        new_rotations[name] = fk_quaternion.copy()
+        new_rotations[name][rows] = rotations.quat_slerp(
+            fk_quaternion[rows], rotations.quat_from_matrix(ik_local), target.weight[rows]
+        )
+        # The next bone's parent as solved: this bone's FK pose where it did not turn.
+        parent_ik = samples.pose[name][:, :3, :3].copy()
+        parent_ik[rows] = ik_rotation
     return new_rotations, (solution, hinge_local, hinge)
 
 
