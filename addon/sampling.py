@@ -66,9 +66,13 @@ def sample_pose(
     for name in bones:
         if obj.data.bones[name].use_connect:
             basis[name][:, :3, 3] = 0.0  # Blender ignores a connected bone's location
+    basis_rotation = {
+        name: rotations.quat_from_matrix(pose_math.column_directions(basis[name][:, :3, :3]))
+        for name in rotated
+    }
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(np.asarray(frames), fps, object_matrix, pose, basis),
+        PoseSamples(np.asarray(frames), fps, object_matrix, pose, basis, basis_rotation),
         ChannelSamples(rotation, location),
     )
 
@@ -210,6 +214,16 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
     return out
 
 
+def _basis_rotation(rotation, mode) -> np.ndarray:
+    """Unit quaternions of a rotation channel's values, as Blender turns the bone: a quaternion
+    channel normalised (all zeros is no turn), an Euler channel composed in its order."""
+    if mode != 'QUATERNION':
+        return rotations.quat_from_matrix(rotations.euler_to_matrix(rotation, mode))
+    unit = rotations.normalize(rotation)
+    unit[rotations.length(unit) == 0.0] = (1.0, 0.0, 0.0, 0.0)
+    return unit
+
+
 def _rotation_path(mode):
     return "rotation_quaternion" if mode == 'QUATERNION' else "rotation_euler"
 
@@ -227,7 +241,7 @@ def sample_pose_from_curves(
     ``_NeedsDepsgraph`` where a frame falls inside an easing segment."""
     frames = np.asarray(frames)
     by_path = _relevant_curves(obj, bones)
-    pose, basis = {}, {}
+    pose, basis, basis_rotation = {}, {}, {}
     rotation_channels, location_channels = {}, {}
     order = sorted(bones, key=lambda name: len(obj.data.bones[name].parent_recursive))
     for name in order:
@@ -241,6 +255,7 @@ def sample_pose_from_curves(
         _require_finite(name, frames, location, rotation, scale)
         if name in rotated:
             rotation_channels[name] = rotation
+            basis_rotation[name] = _basis_rotation(rotation, mode)
         if name in moved:
             location_channels[name] = location
         if bone.use_connect:
@@ -261,7 +276,7 @@ def sample_pose_from_curves(
     )
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(frames, fps, object_matrix, pose, basis),
+        PoseSamples(frames, fps, object_matrix, pose, basis, basis_rotation),
         ChannelSamples(rotation_channels, location_channels),
     )
 

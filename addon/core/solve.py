@@ -88,6 +88,8 @@ class PoseSamples:
     pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
     basis : bone name -> the local transform its channels give, as Blender applies it
         (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4)
+    basis_rotation : bone name -> the rotation of ``basis`` as unit quaternions (w, x, y, z),
+        shape (N, 4), for the bones the bake turns
     """
 
     frames: np.ndarray
@@ -95,6 +97,7 @@ class PoseSamples:
     object_matrix: np.ndarray
     pose: dict[str, np.ndarray]
     basis: dict[str, np.ndarray]
+    basis_rotation: dict[str, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -447,7 +450,7 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
         ik_local = pose.local_rotation(
             ik_rotation, None if parent_ik is None else parent_ik[rows], rig.rest[name], parent_rest
         )
-        fk_quaternion = rotations.quat_from_matrix(pose.column_directions(samples.basis[name][:, :3, :3]))
+        fk_quaternion = samples.basis_rotation[name]
         # Part 5: slerp per joint from FK to IK by the leg's weight.
         new_rotations[name] = fk_quaternion.copy()
         new_rotations[name][rows] = rotations.quat_slerp(

@@ -86,7 +86,12 @@ def test_fast_path_matches_the_depsgraph(footfall, sparse_walker):
         np.testing.assert_allclose(fast.pose[name], slow.pose[name], atol=1e-5, err_msg=name)
     for name in rotated:
         np.testing.assert_allclose(fast_channels.rotation[name], slow_channels.rotation[name], atol=1e-5)
+        # The basis rotation, Euler and quaternion bones alike (q and -q are the same turn).
+        same_turn = np.abs(np.sum(fast.basis_rotation[name] * slow.basis_rotation[name], axis=1))
+        np.testing.assert_allclose(same_turn, 1.0, atol=1e-5, err_msg=name)
     np.testing.assert_allclose(fast_channels.location["hips"], slow_channels.location["hips"], atol=1e-5)
+    # A quaternion keyed all zeros turns nothing, as Blender takes it.
+    np.testing.assert_array_equal(sampling._basis_rotation(np.zeros((2, 4)), 'QUATERNION'), [[1, 0, 0, 0]] * 2)
 
 
 def test_constraints_drivers_and_modifiers_send_the_bake_to_the_depsgraph(footfall, sparse_walker):
