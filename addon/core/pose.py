@@ -92,7 +92,10 @@ def times_constant(matrices: np.ndarray, constant: np.ndarray) -> np.ndarray:
 
 
 def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """World matrices ``(N, 4, 4)`` from object matrices and armature-space pose matrices."""
+    """World matrices ``(N, 4, 4)`` from object matrices and armature-space pose matrices
+    (``pose`` itself, not a copy, for an armature object at the origin, unturned, unscaled)."""
+    if (object_matrix == np.eye(4)).all():
+        return pose
     return object_matrix @ pose
 
 
