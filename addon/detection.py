@@ -16,6 +16,7 @@ from . import baking, compat, sampling
 from . import rig as rig_module
 from .core import contacts, pose
 from .core.errors import FrameRangeError
+from .core.solve import sole_points
 from .core.steps import StepsByFoot
 
 
@@ -67,7 +68,7 @@ def sample_feet(
     ankle, sole = {}, {}
     for leg in rig.legs:
         ankle[leg.foot] = world[leg.foot][:, :3, 3]
-        sole[leg.foot] = np.stack([(world[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
+        sole[leg.foot] = sole_points(world, leg)
     return FootPaths(samples.frames, samples.fps, ankle, sole)
 
 
