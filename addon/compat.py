@@ -63,6 +63,9 @@ def ensure_fcurve(action: bpy.types.Action, slot, data_path: str, index: int, gr
 
 def assign_action(obj: bpy.types.Object, action: bpy.types.Action, slot) -> None:
     """Make ``obj`` play ``action`` through ``slot`` (ignored before slotted actions)."""
-    obj.animation_data.action = action
-    if SLOTTED_ACTIONS and slot is not None:
-        obj.animation_data.action_slot = slot
+    animation = obj.animation_data
+    # Assigning tags the depsgraph's relations for a rebuild: not for what is already there.
+    if animation.action != action:
+        animation.action = action
+    if SLOTTED_ACTIONS and slot is not None and animation.action_slot != slot:
+        animation.action_slot = slot

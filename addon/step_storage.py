@@ -89,15 +89,11 @@ def unaccepted_steps(action: bpy.types.Action) -> list[StoredStep]:
     return [step for step in stored_steps(action) if step.suggested]
 
 
-def open_steps(action: bpy.types.Action) -> list[StoredStep]:
-    """Steps with a plant marked and no lift yet."""
-    return [step for step in stored_steps(action) if step.is_open]
-
-
 def require_confirmed(action: bpy.types.Action) -> None:
     """Raise StepsError while ``action`` has suggested steps not yet accepted, or open steps:
     the bake must never use a suggestion silently (method.md, part 3)."""
-    pending = unaccepted_steps(action)
+    stored = stored_steps(action)  # read once: a long clip has hundreds
+    pending = [step for step in stored if step.suggested]
     if pending:
         listed = ", ".join(step.label() for step in pending[:4]) + (", ..." if len(pending) > 4 else "")
         raise StepsError(
@@ -105,7 +101,7 @@ def require_confirmed(action: bpy.types.Action) -> None:
             f"{'s' if len(pending) > 1 else ''} not accepted yet ({listed}): check them and "
             "press Accept in the Footfall panel, or delete them"
         )
-    unfinished = open_steps(action)
+    unfinished = [step for step in stored if step.is_open]
     if unfinished:
         step = unfinished[0]
         raise StepsError(
