@@ -195,7 +195,9 @@ def foot_targets(
         anchor_rotation = np.array([a.rotation for a in anchors]) @ fk_foot_rotation[references]
         relative = anchor_rotation[owner] @ pose.invert(fk_foot_rotation)[nearest]
         anchor_ankle = np.array([a.ankle for a in anchors]) - np.array([a.lift for a in anchors])[:, None] * UP
-        np.add.at(correction, index, influence[:, None] * (anchor_ankle[owner] - fk_ankle[nearest]))
+        shift = influence[:, None] * (anchor_ankle[owner] - fk_ankle[nearest])
+        for axis in range(3):  # summed per frame (bincount: many times faster than np.add.at)
+            correction[:, axis] = np.bincount(index, weights=shift[:, axis], minlength=count)
         eased = rotations.quat_slerp(
             np.array([1.0, 0.0, 0.0, 0.0]), rotations.quat_from_matrix(relative), influence
         )

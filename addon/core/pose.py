@@ -91,10 +91,16 @@ def times_constant(matrices: np.ndarray, constant: np.ndarray) -> np.ndarray:
     return rows.reshape(matrices.shape[:-1] + constant.shape[1:])
 
 
+def at_origin(object_matrix: np.ndarray) -> bool:
+    """True for an armature object at the world origin, unturned and unscaled on every frame:
+    its world space is its armature space."""
+    return bool((object_matrix == np.eye(4)).all())
+
+
 def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """World matrices ``(N, 4, 4)`` from object matrices and armature-space pose matrices
-    (``pose`` itself, not a copy, for an armature object at the origin, unturned, unscaled)."""
-    if (object_matrix == np.eye(4)).all():
+    (``pose`` itself, not a copy, for an armature object :func:`at_origin`)."""
+    if at_origin(object_matrix):
         return pose
     return object_matrix @ pose
 

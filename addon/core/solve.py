@@ -160,13 +160,12 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
     Fixed in the thigh, the axis keeps the animation's bend plane: the knee cannot flip.
     """
     bend_axis = rotations.cross(thigh_dir, shin_dir)
-    local = (pose.invert(thigh_rotation) @ bend_axis[..., None])[..., 0]
     strength = rotations.length(bend_axis)
     best = int(np.argmax(strength))
     if strength[best] < 1e-6:
         # A leg that never bends in the clip: Blender's convention, knees bend about bone X.
         return np.array([1.0, 0.0, 0.0])
-    axis = local[best]
+    axis = np.linalg.solve(thigh_rotation[best], bend_axis[best])  # in the thigh's frame
     return axis / np.linalg.norm(axis)
 
 
@@ -305,7 +304,8 @@ def solve_clip(
     armature_lift = to_armature_space(samples.object_matrix, lift)
 
     # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
-    to_armature = pose.invert(samples.object_matrix[:, :3, :3])
+    # (None for an armature object at the origin: its armature space is world space.)
+    to_armature = None if pose.at_origin(samples.object_matrix) else pose.invert(samples.object_matrix[:, :3, :3])
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
@@ -446,7 +446,9 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
         changed |= arrays.reduce_last_axis(np.logical_or, (turn != np.eye(3)).reshape(-1, 9))
         rows = np.flatnonzero(changed)
         parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
-        ik_rotation = to_armature[rows] @ (turn[rows] @ world[name][rows, :3, :3])
+        ik_rotation = turn[rows] @ world[name][rows, :3, :3]
+        if to_armature is not None:
+            ik_rotation = to_armature[rows] @ ik_rotation
         ik_local = pose.local_rotation(
             ik_rotation, None if parent_ik is None else parent_ik[rows], rig.rest[name], parent_rest
         )
@@ -464,6 +466,8 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
 
 def to_armature_space(object_matrix: np.ndarray, world_offset: np.ndarray) -> np.ndarray:
     """World offsets ``(N, 3)`` as armature-space offsets, frame by frame."""
+    if pose.at_origin(object_matrix):
+        return world_offset
     return (pose.invert(object_matrix[:, :3, :3]) @ world_offset[..., None])[..., 0]
 
 
