@@ -199,7 +199,7 @@ def _require_finite(name, frames, *channels) -> None:
 def _transform(location, rotation, mode, scale) -> np.ndarray:
     """``T @ R @ S`` matrices ``(N, 4, 4)`` from channel values, as Blender composes them."""
     count = len(location)
-    if count > 1 and all((channel == channel[0]).all() for channel in (location, rotation, scale)):
+    if count > 1 and all((channel == channel[0]).all() for channel in (rotation, location, scale)):
         # Channels that never change (most often the armature object's): one matrix, repeated.
         return np.repeat(_transform(location[:1], rotation[:1], mode, scale[:1]), count, axis=0)
     if mode == 'QUATERNION':
