@@ -23,6 +23,8 @@ def invert(matrices: np.ndarray) -> np.ndarray:
     which a few array products over all of them at once are many times faster.
     """
     matrices = np.asarray(matrices, dtype=float)
+    if matrices.ndim == 2:  # one matrix (a rest pose): a single LAPACK call is quicker
+        return np.linalg.inv(matrices)
     if matrices.shape[-1] == 4:
         linear = invert(matrices[..., :3, :3])
         out = np.zeros(matrices.shape)
