@@ -26,7 +26,7 @@ from mathutils import Matrix
 from . import compat, keys
 from .core import pose as pose_math, rotations
 from .core.errors import RigError
-from .core.solve import UP, evaluate_legs, to_armature_space
+from .core.solve import UP, evaluate_legs, to_armature_space, world_to_armature
 
 # The leg chain's roles and the ORG bone names Rigify gives them (4.2, 4.5 and 5.0 alike).
 _ORG_ROLES = ("thigh", "shin", "foot", "toe")
@@ -153,7 +153,7 @@ def leg_controls(obj: bpy.types.Object, leg) -> LegControls:
 
 def _armature_lift(solution, samples) -> np.ndarray:
     lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
-    return to_armature_space(samples.object_matrix, lift)
+    return to_armature_space(lift, world_to_armature(samples.object_matrix))
 
 
 def _sample(scene, obj, frames, names) -> dict[str, np.ndarray]:

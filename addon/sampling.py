@@ -66,10 +66,7 @@ def sample_pose(
     for name in bones:
         if obj.data.bones[name].use_connect:
             basis[name][:, :3, 3] = 0.0  # Blender ignores a connected bone's location
-    basis_rotation = {
-        name: rotations.quat_from_matrix(pose_math.column_directions(basis[name][:, :3, :3]))
-        for name in rotated
-    }
+    basis_rotation = {name: _rotation_of(basis[name]) for name in rotated}
     fps = scene.render.fps / scene.render.fps_base
     return (
         PoseSamples(np.asarray(frames), fps, object_matrix, pose, basis, basis_rotation),
@@ -214,11 +211,17 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
     return out
 
 
-def _basis_rotation(rotation, mode) -> np.ndarray:
-    """Unit quaternions of a rotation channel's values, as Blender turns the bone: a quaternion
-    channel normalised (all zeros is no turn), an Euler channel composed in its order."""
+def _rotation_of(basis: np.ndarray) -> np.ndarray:
+    """Unit quaternions of the rotation of bone basis matrices ``(N, 4, 4)`` (their scale
+    taken out)."""
+    return rotations.quat_from_matrix(pose_math.column_directions(basis[:, :3, :3]))
+
+
+def _basis_rotation(rotation, mode, basis) -> np.ndarray:
+    """Unit quaternions of a bone's basis rotation, as Blender turns the bone: a quaternion
+    channel normalised (all zeros is no turn); otherwise read off the composed ``basis``."""
     if mode != 'QUATERNION':
-        return rotations.quat_from_matrix(rotations.euler_to_matrix(rotation, mode))
+        return _rotation_of(basis)
     unit = rotations.normalize(rotation)
     unit[rotations.length(unit) == 0.0] = (1.0, 0.0, 0.0, 0.0)
     return unit
@@ -253,14 +256,14 @@ def sample_pose_from_curves(
         rotation = _channel(by_path, prefix + rotation_path, getattr(pose_bone, rotation_path), frames)
         scale = _channel(by_path, prefix + "scale", pose_bone.scale, frames)
         _require_finite(name, frames, location, rotation, scale)
-        if name in rotated:
-            rotation_channels[name] = rotation
-            basis_rotation[name] = _basis_rotation(rotation, mode)
         if name in moved:
             location_channels[name] = location
         if bone.use_connect:
             location = np.zeros_like(location)  # Blender ignores a connected bone's location
         basis[name] = _transform(location, rotation, mode, scale)
+        if name in rotated:
+            rotation_channels[name] = rotation
+            basis_rotation[name] = _basis_rotation(rotation, mode, basis[name])
         rest = np.array(bone.matrix_local)
         if bone.parent is None:
             pose[name] = rest @ basis[name]

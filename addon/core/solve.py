@@ -301,11 +301,10 @@ def solve_clip(
     pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
     pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
-    armature_lift = to_armature_space(samples.object_matrix, lift)
+    to_armature = world_to_armature(samples.object_matrix)
+    armature_lift = to_armature_space(lift, to_armature)
 
     # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
-    # (None for an armature object at the origin: its armature space is world space.)
-    to_armature = None if pose.at_origin(samples.object_matrix) else pose.invert(samples.object_matrix[:, :3, :3])
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
@@ -464,11 +463,18 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
     return new_rotations, (solution, hinge_local, hinge)
 
 
-def to_armature_space(object_matrix: np.ndarray, world_offset: np.ndarray) -> np.ndarray:
-    """World offsets ``(N, 3)`` as armature-space offsets, frame by frame."""
-    if pose.at_origin(object_matrix):
+def world_to_armature(object_matrix: np.ndarray) -> np.ndarray | None:
+    """The turn from world into armature space on each frame, ``(N, 3, 3)``; None for an
+    armature object at the origin, whose armature space is world space."""
+    return None if pose.at_origin(object_matrix) else pose.invert(object_matrix[:, :3, :3])
+
+
+def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) -> np.ndarray:
+    """World offsets ``(N, 3)`` as armature-space offsets, frame by frame
+    (``to_armature`` from :func:`world_to_armature`)."""
+    if to_armature is None:
         return world_offset
-    return (pose.invert(object_matrix[:, :3, :3]) @ world_offset[..., None])[..., 0]
+    return (to_armature @ world_offset[..., None])[..., 0]
 
 
 def evaluate_legs(rig, samples, new_rotations, armature_lift):

@@ -91,7 +91,7 @@ def test_fast_path_matches_the_depsgraph(footfall, sparse_walker):
         np.testing.assert_allclose(same_turn, 1.0, atol=1e-5, err_msg=name)
     np.testing.assert_allclose(fast_channels.location["hips"], slow_channels.location["hips"], atol=1e-5)
     # A quaternion keyed all zeros turns nothing, as Blender takes it.
-    np.testing.assert_array_equal(sampling._basis_rotation(np.zeros((2, 4)), 'QUATERNION'), [[1, 0, 0, 0]] * 2)
+    np.testing.assert_array_equal(sampling._basis_rotation(np.zeros((2, 4)), 'QUATERNION', None), [[1, 0, 0, 0]] * 2)
 
 
 def test_constraints_drivers_and_modifiers_send_the_bake_to_the_depsgraph(footfall, sparse_walker):
