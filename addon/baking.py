@@ -6,13 +6,14 @@ Nothing in the file changes until everything is computed; the keys go into a new
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
-from . import compat, keys, rig as rig_module, rigify, sampling, step_storage, tracing
+from . import compat, keys, memory, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import quality, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
@@ -283,7 +284,12 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     compat.assign_action(obj, source, source_slot)
     try:
         bones = rig_module.bones_to_sample(rig)
-        samples, channels, fk_sampling = sampling.sample_fk(scene, obj, bones, rotated, [rig.pelvis], frames)
+        # (Rigify's controls are found by stepping the rig as the source action plays it.)
+        long_clip = len(frames) >= memory.LONG_CLIP_FRAMES
+        samples, channels, fk_sampling = sampling.sample_fk(
+            scene, obj, bones, rotated, [rig.pelvis], frames,
+            release_evaluated=long_clip and bpy.app.background and not controlled,
+        )
         _check_finite(samples)
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
@@ -293,18 +299,25 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         yield 0.4, "Solving the legs"
         clock = time.perf_counter()
         solution = solve_clip(samples, rig, steps, terrain, settings)
+        fps = samples.fps
+        if not controlled:
+            # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
+            # of megabytes) go before the report measures the legs.
+            samples = None
         report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
         timings["trace"] = terrain.seconds
         timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
-        fps = samples.fps
         if not controlled:
-            # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds of
-            # megabytes) go before Blender copies the action.
-            samples = None
+            # ... and the legs' measured paths before Blender copies the action.
+            solution = dataclasses.replace(solution, legs={})
+        if long_clip:
+            memory.release_freed_memory()
         yield 0.8, "Writing keys"
         clock = time.perf_counter()
         output = _write_output(obj, source, source_slot, solution, channels, rig, steps, samples)
         timings["write_keys"] = time.perf_counter() - clock
+        if long_clip:
+            memory.release_freed_memory()
 
         # (Assigning tags the armature: the next depsgraph update shows the baked pose, as
         # after any change made from Python. Stepping the frame here would evaluate it twice.)

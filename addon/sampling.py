@@ -66,10 +66,16 @@ def sample_pose(
     for name in bones:
         if obj.data.bones[name].use_connect:
             basis[name][:, :3, 3] = 0.0  # Blender ignores a connected bone's location
-    basis_rotation = {name: _rotation_of(basis[name]) for name in rotated}
+    turned = {name: basis.pop(name) for name in rotated}
+    basis = {name: matrices for name, matrices in basis.items() if _below(obj, name, rotated)}
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(np.asarray(frames), fps, object_matrix, pose, basis, basis_rotation),
+        PoseSamples(
+            np.asarray(frames), fps, object_matrix, pose, basis,
+            {name: _rotation_of(matrices) for name, matrices in turned.items()},
+            {name: matrices[:, :3, 3].copy() for name, matrices in turned.items()},
+            {name: pose_math.column_lengths(matrices[:, :3, :3]) for name, matrices in turned.items()},
+        ),
         ChannelSamples(rotation, location),
     )
 
@@ -79,12 +85,12 @@ def sample_pose(
 _OBJECT_CHANNELS = {"location", "rotation_euler", "rotation_quaternion", "scale"}
 
 
-def _relevant_curves(obj, bones):
-    """``{data_path: {index: fcurve}}`` of the assigned action for the object and ``bones``."""
-    slot = compat.assigned_slot(obj)
+def _relevant_curves(action, slot, bones):
+    """``{data_path: {index: fcurve}}`` of ``action`` (through ``slot``) for the object and
+    ``bones``."""
     wanted = {f'pose.bones["{name}"]' for name in bones}
     curves = {}
-    for fcurve in compat.action_fcurves(obj.animation_data.action, slot):
+    for fcurve in compat.action_fcurves(action, slot):
         path = fcurve.data_path
         owner, _, channel = path.rpartition(".")
         if (owner in wanted or not owner) and fcurve.array_index >= 0:
@@ -120,7 +126,7 @@ def fast_path_blockers(obj: bpy.types.Object, bones: list[str]) -> list[str]:
             reasons.append(f"axis-angle rotation on '{name}'")
         if not bone.use_inherit_rotation or bone.inherit_scale != 'FULL' or not bone.use_local_location:
             reasons.append(f"inheritance options of '{name}'")
-    for path, by_index in _relevant_curves(obj, bones).items():
+    for path, by_index in _relevant_curves(animation.action, compat.assigned_slot(obj), bones).items():
         owner, _, channel = path.rpartition(".")
         if not owner and channel not in _OBJECT_CHANNELS:
             reasons.append(f"object animation of '{channel}'")
@@ -169,10 +175,14 @@ def _curve_keys(fcurve) -> curves.Keys:
 
 
 def _channel(curves_by_path, path, static, frames) -> np.ndarray:
-    """One vector channel over the frames: its F-curves where animated, else its value."""
+    """One vector channel over the frames: its F-curves where animated, else its value (a
+    read-only view of it, which takes no memory per frame)."""
     static = np.array(static, dtype=float)
+    animated = curves_by_path.get(path, {})
+    if not any(index < len(static) and len(f.keyframe_points) for index, f in animated.items()):
+        return np.broadcast_to(static, (len(frames), len(static)))
     out = np.tile(static, (len(frames), 1))
-    for index, fcurve in curves_by_path.get(path, {}).items():
+    for index, fcurve in animated.items():
         if index < len(static) and len(fcurve.keyframe_points):
             try:
                 out[:, index] = curves.evaluate(_curve_keys(fcurve), frames)
@@ -197,8 +207,9 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
     """``T @ R @ S`` matrices ``(N, 4, 4)`` from channel values, as Blender composes them."""
     count = len(location)
     if count > 1 and all((channel == channel[0]).all() for channel in (rotation, location, scale)):
-        # Channels that never change (most often the armature object's): one matrix, repeated.
-        return np.repeat(_transform(location[:1], rotation[:1], mode, scale[:1]), count, axis=0)
+        # Channels that never change (most often the armature object's): one matrix, repeated
+        # as a read-only view that takes no memory per frame.
+        return np.broadcast_to(_transform(location[:1], rotation[:1], mode, scale[:1]), (count, 4, 4))
     if mode == 'QUATERNION':
         matrix3 = rotations.matrix_from_quat(rotation)
     else:
@@ -209,6 +220,19 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
     out[:, :3, 3] = location
     out[:, 3, 3] = 1.0
     return out
+
+
+def _below(obj, name: str, rotated: list[str]) -> bool:
+    """Whether bone ``name`` hangs below one of the ``rotated`` bones."""
+    return any(parent.name in rotated for parent in obj.data.bones[name].parent_recursive)
+
+
+def _column_lengths(scale: np.ndarray) -> np.ndarray:
+    """The column lengths ``(N, 1, 3)`` of the basis that scale channel values ``(N, 3)`` give
+    (a view where the channel is one value, broadcast)."""
+    if scale.strides[0] == 0:
+        return np.broadcast_to(np.abs(scale[:1])[:, None, :], (len(scale), 1, 3))
+    return np.abs(scale)[:, None, :]
 
 
 def _rotation_of(basis: np.ndarray) -> np.ndarray:
@@ -238,13 +262,18 @@ def sample_pose_from_curves(
     rotated: list[str],
     moved: list[str],
     frames: np.ndarray,
+    action: bpy.types.Action | None = None,
+    slot=None,
 ) -> tuple[PoseSamples, ChannelSamples]:
     """The same as :func:`sample_pose`, computed from the F-curves with numpy forward
-    kinematics. Only valid where :func:`fast_path_blockers` finds nothing; raises
-    ``_NeedsDepsgraph`` where a frame falls inside an easing segment."""
+    kinematics, of ``action`` through ``slot`` (by default the ones ``obj`` plays). Only
+    valid where :func:`fast_path_blockers` finds nothing; raises ``_NeedsDepsgraph`` where a
+    frame falls inside an easing segment."""
     frames = np.asarray(frames)
-    by_path = _relevant_curves(obj, bones)
-    pose, basis, basis_rotation = {}, {}, {}
+    if action is None:
+        action, slot = obj.animation_data.action, compat.assigned_slot(obj)
+    by_path = _relevant_curves(action, slot, bones)
+    pose, basis, basis_rotation, basis_location, basis_scale = {}, {}, {}, {}, {}
     rotation_channels, location_channels = {}, {}
     order = sorted(bones, key=lambda name: len(obj.data.bones[name].parent_recursive))
     for name in order:
@@ -258,18 +287,22 @@ def sample_pose_from_curves(
         _require_finite(name, frames, location, rotation, scale)
         if name in moved:
             location_channels[name] = location
-        if bone.use_connect:
-            location = np.zeros_like(location)  # Blender ignores a connected bone's location
-        basis[name] = _transform(location, rotation, mode, scale)
+        if bone.use_connect:  # Blender ignores a connected bone's location
+            location = np.broadcast_to(np.zeros(3), location.shape)
+        composed = _transform(location, rotation, mode, scale)
         if name in rotated:
             rotation_channels[name] = rotation
-            basis_rotation[name] = _basis_rotation(rotation, mode, basis[name])
+            basis_rotation[name] = _basis_rotation(rotation, mode, composed)
+            basis_location[name] = location
+            basis_scale[name] = _column_lengths(scale)
+        elif _below(obj, name, rotated):
+            basis[name] = composed
         rest = np.array(bone.matrix_local)
         if bone.parent is None:
-            pose[name] = rest @ basis[name]
+            pose[name] = rest @ composed
         else:
             relative = pose_math.rest_relative(rest, np.array(bone.parent.matrix_local))
-            pose[name] = pose_math.times_constant(pose[bone.parent.name], relative) @ basis[name]
+            pose[name] = pose_math.times_constant(pose[bone.parent.name], relative) @ composed
     mode = obj.rotation_mode
     object_matrix = _transform(
         _channel(by_path, "location", obj.location, frames),
@@ -279,7 +312,7 @@ def sample_pose_from_curves(
     )
     fps = scene.render.fps / scene.render.fps_base
     return (
-        PoseSamples(frames, fps, object_matrix, pose, basis, basis_rotation),
+        PoseSamples(frames, fps, object_matrix, pose, basis, basis_rotation, basis_location, basis_scale),
         ChannelSamples(rotation_channels, location_channels),
     )
 
@@ -291,15 +324,30 @@ def sample_fk(
     rotated: list[str],
     moved: list[str],
     frames: np.ndarray,
+    release_evaluated: bool = False,
 ) -> tuple[PoseSamples, ChannelSamples, str]:
     """The FK pose the bake starts from, by the fastest path that is exact for this rig:
     the F-curves where :func:`fast_path_blockers` finds nothing and every frame falls in a
     segment they evaluate, else the depsgraph. The third value says which path ran and why.
+
+    With ``release_evaluated`` (for a headless bake, where nothing draws the armature), the
+    F-curve path first takes the action off the armature and lets the depsgraph drop its
+    evaluated copy of it, as large as the action itself (300 MB for a 100,000-frame clip),
+    before the samples take their own memory; the armature then plays no action until the
+    caller gives it one.
     """
     blockers = fast_path_blockers(obj, bones)
     if not blockers:
+        action, slot = obj.animation_data.action, compat.assigned_slot(obj)
+        if release_evaluated:
+            compat.assign_action(obj, None, None)
+            bpy.context.evaluated_depsgraph_get()  # evaluates the armature without it
         try:
-            return (*sample_pose_from_curves(scene, obj, bones, rotated, moved, frames), "f-curves")
+            return (
+                *sample_pose_from_curves(scene, obj, bones, rotated, moved, frames, action, slot),
+                "f-curves",
+            )
         except _NeedsDepsgraph as reason:
+            compat.assign_action(obj, action, slot)
             blockers = [str(reason)]
     return (*sample_pose(scene, obj, bones, rotated, moved, frames), "depsgraph (" + "; ".join(blockers) + ")")

@@ -87,9 +87,12 @@ class PoseSamples:
     object_matrix : array, shape (N, 4, 4), the armature object's world matrix
     pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
     basis : bone name -> the local transform its channels give, as Blender applies it
-        (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4)
-    basis_rotation : bone name -> the rotation of ``basis`` as unit quaternions (w, x, y, z),
-        shape (N, 4), for the bones the bake turns
+        (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4), for
+        the bones below those the bake turns (a toe: the bake moves it, not its channels)
+    basis_rotation, basis_location, basis_scale : bone name -> that transform of a bone the
+        bake turns, in parts (a long clip's (N, 4, 4) stacks are large): its rotation as unit
+        quaternions (w, x, y, z), shape (N, 4); its translation, (N, 3); the length of each
+        of its columns, (N, 1, 3)
     """
 
     frames: np.ndarray
@@ -98,6 +101,8 @@ class PoseSamples:
     pose: dict[str, np.ndarray]
     basis: dict[str, np.ndarray]
     basis_rotation: dict[str, np.ndarray]
+    basis_location: dict[str, np.ndarray]
+    basis_scale: dict[str, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -313,28 +318,23 @@ def solve_clip(
         )
         new_rotations.update(leg_rotations)
 
-    solved_world = evaluate_legs(rig, samples, new_rotations, armature_lift)
     results = {}
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
-        solution, hinge_local, fk_hinge = solved[leg.foot]
+        reached, hinge_local, fk_hinge = solved[leg.foot]
         foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
         results[leg.foot] = LegResult(
             planted=planted_mask(foot_steps, frames),
             unsupported=tuple(unsupported[leg.foot]),
             target=ik_target[leg.foot],
-            hip=_translation(solved_world[leg.thigh]),
-            knee=_translation(solved_world[leg.shin]),
-            ankle=_translation(solved_world[leg.foot]),
-            sole=sole_points(solved_world, leg),
+            **_solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local),
             fk_knee=fk["knee"],
             fk_hip=fk["hip"],
             fk_ankle=fk["ankle"],
             fk_sole=fk["sole"],
             fk_hinge=fk_hinge,
-            hinge=pose.times_constant(pose.orthonormalize(solved_world[leg.thigh][:, :3, :3]), hinge_local),
             weight=targets[leg.foot].weight,
-            reached=solution.reached,
+            reached=reached,
             swing_lift=swing_lift[leg.foot],
             landing_frames=np.array([a.reference for a in anchors[leg.foot]], dtype=int),
             landing_points=np.array([a.ankle for a in anchors[leg.foot]]).reshape(-1, 3),
@@ -350,6 +350,22 @@ def solve_clip(
     return ClipSolution(
         frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results
     )
+
+
+def _solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local) -> dict:
+    """The joints, sole and knee hinge of one leg as baked, for its :class:`LegResult`.
+
+    One leg at a time, and only these paths kept: for a long clip the (N, 4, 4) stacks of
+    every leg bone would be the largest thing the solve holds.
+    """
+    world = evaluate_legs(rig, samples, new_rotations, armature_lift, legs=(leg,))
+    return {  # (copies: views would keep the stacks)
+        "hip": _translation(world[leg.thigh]).copy(),
+        "knee": _translation(world[leg.shin]).copy(),
+        "ankle": _translation(world[leg.foot]).copy(),
+        "sole": sole_points(world, leg),
+        "hinge": pose.times_constant(pose.orthonormalize(world[leg.thigh][:, :3, :3]), hinge_local),
+    }
 
 
 def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, settings):
@@ -460,7 +476,7 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
         # The next bone's parent as solved: this bone's FK pose where it did not turn.
         parent_ik = samples.pose[name][:, :3, :3].copy()
         parent_ik[rows] = ik_rotation
-    return new_rotations, (solution, hinge_local, hinge)
+    return new_rotations, (solution.reached, hinge_local, hinge)
 
 
 def world_to_armature(object_matrix: np.ndarray) -> np.ndarray | None:
@@ -477,12 +493,13 @@ def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) 
     return (to_armature @ world_offset[..., None])[..., 0]
 
 
-def evaluate_legs(rig, samples, new_rotations, armature_lift):
-    """World matrices of every leg bone as Blender will evaluate the keys: the same
-    composition, ``parent_pose @ rest_relative @ basis``, with the new rotations."""
+def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None):
+    """World matrices of every bone of ``legs`` (by default all the rig's) as Blender will
+    evaluate the keys: the same composition, ``parent_pose @ rest_relative @ basis``, with
+    the new rotations."""
     count = len(samples.frames)
     solved_world = {}
-    for leg in rig.legs:
+    for leg in rig.legs if legs is None else legs:
         parent = rig.parent[leg.thigh]
         if parent is None:
             parent_pose = np.tile(np.eye(4), (count, 1, 1))
@@ -491,10 +508,14 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift):
             if _is_descendant(rig, parent, rig.pelvis):
                 parent_pose[:, :3, 3] += armature_lift
         for name in leg.bones:
-            basis = samples.basis[name]
-            if name in new_rotations:
-                basis = basis.copy()
-                basis[:, :3, :3] = rotations.matrix_from_quat(new_rotations[name]) * pose.column_lengths(basis[:, :3, :3])
+            if name in samples.basis:
+                basis = samples.basis[name]
+            else:
+                basis = np.zeros((count, 4, 4))
+                rotation = new_rotations.get(name, samples.basis_rotation[name])
+                basis[:, :3, :3] = rotations.matrix_from_quat(rotation) * samples.basis_scale[name]
+                basis[:, :3, 3] = samples.basis_location[name]
+                basis[:, 3, 3] = 1.0
             parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
