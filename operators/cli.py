@@ -32,6 +32,7 @@ import threading
 import time
 import traceback
 
+import _bpy
 import bpy
 
 from ..addon import baking, batch
@@ -411,6 +412,18 @@ def _bake_open_file(args, steps) -> baking.BakeOutcome:
 
 # --- The commands ---------------------------------------------------------------------------
 
+def _save_copy(path: str) -> None:
+    """Save the open file to ``path`` as it is in memory.
+
+    Through ``_bpy.ops.call``, not ``bpy.ops``: ``bpy.ops`` evaluates the view layer before
+    and after every operator (``bpy/ops.py``), and here that would evaluate the baked action,
+    and the source action it points to, only to exit: a copy of each, 300 MB apiece for a
+    100,000-frame clip. Nothing a headless run writes needs the evaluated pose; opening
+    the file evaluates it.
+    """
+    _bpy.ops.call("wm.save_as_mainfile", {"filepath": path, "copy": True, "compress": False})
+
+
 def _bake(args) -> int:
     _check_input(args.input)
     _check_written([args.input], {"--output": args.output, "--report": args.report})
@@ -418,10 +431,7 @@ def _bake(args) -> int:
     _open(args.input)
     outcome = _bake_open_file(args, steps)
     report_text = json.dumps(outcome.report, indent=2) + "\n"
-    _write(
-        args.output,
-        lambda path: bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, compress=False),
-    )
+    _write(args.output, _save_copy)
     if args.report is not None:
         _write(args.report, lambda path: pathlib.Path(path).write_text(report_text))
     print(f"footfall: {outcome.summary()} -> {args.output}", flush=True)
