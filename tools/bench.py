@@ -327,20 +327,22 @@ def _peak_memory(frames: int) -> dict:
         "print('RESULT', json.dumps({'peak_mb': bench.peak_resident_mb(), 'before_open_mb': before}));"
         "bench.blender_env.disable_footfall()"
     )
-    # tracemalloc sees the bake's own arrays (numpy reports to it); the high-water mark of the
-    # process's resident memory, the whole process. (Not ru_maxrss: on Linux a child started
-    # from this big process inherits this process's peak in it.)
-    bake = (
-        prologue + "footfall = bench.blender_env.enable_footfall();"
-        "tracemalloc.start(); start = time.perf_counter();"
-        f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
-        f"'--report', {str(report_path)!r}]);"
-        "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
-        f"report = json.load(open({str(report_path)!r}));"
-        "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': bench.peak_resident_mb(),"
-        " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s')}));"
-        "bench.blender_env.disable_footfall()"
-    )
+    # The high-water mark of the process's resident memory, the whole process, as a pipeline
+    # runs it; then, in another process, tracemalloc sees the bake's own arrays (numpy reports
+    # to it; its own records cost memory too, so it stays out of the first run). (Not
+    # ru_maxrss: on Linux a child started from this big process inherits this process's peak.)
+    def bake(traced):
+        return (
+            prologue + "footfall = bench.blender_env.enable_footfall();"
+            + ("tracemalloc.start();" if traced else "") + "start = time.perf_counter();"
+            f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
+            f"'--report', {str(report_path)!r}]);"
+            "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
+            f"report = json.load(open({str(report_path)!r}));"
+            "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': bench.peak_resident_mb(),"
+            " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s')}));"
+            "bench.blender_env.disable_footfall()"
+        )
     # Fresh preferences too: not the add-ons (Rigify) this process has enabled.
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
 
@@ -354,7 +356,8 @@ def _peak_memory(frames: int) -> dict:
     try:
         run(build)
         opened = run(open_only)
-        result = run(bake)
+        result = run(bake(traced=False))
+        result["bake_arrays_peak_mb"] = run(bake(traced=True))["bake_arrays_peak_mb"]
         result["peak_with_file_open_mb"] = opened["peak_mb"]
         result["blender_alone_mb"] = opened["before_open_mb"]
         return result
@@ -437,15 +440,11 @@ def main(argv: list[str]) -> int:
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
     if "peak_mb" in memory:
         opened, alone = memory["peak_with_file_open_mb"], memory["blender_alone_mb"]
-        # Opening adds the action and the depsgraph's evaluated copy of it; the output action is
-        # one more copy of its keys, whatever the bake does.
-        floor = opened + (opened - alone) // 2
         print(f"memory: Blender alone takes {alone} MB; opening the clip takes the process to {opened} MB "
-              f"(its action, and the depsgraph's evaluated copy of it); with one more copy of those keys "
-              f"for the output action, no bake of this clip can peak under about {floor} MB")
-        print(f"memory: the bake's process peaked {memory['peak_mb'] - opened} MB above the opened file; "
-              f"the bake's own arrays peaked at {memory['bake_arrays_peak_mb']} MB (the rest is Blender's: "
-              "the output action, the keys being written, the file saved)")
+              "(its action, and the depsgraph's evaluated copy of it, which a headless bake lets go)")
+        print(f"memory: the bake's process peaked at {memory['peak_mb']} MB: Blender, the action, the "
+              f"output action (one more copy of its keys) and the bake's own arrays, which peaked at "
+              f"{memory['bake_arrays_peak_mb']} MB")
     # The targets, from this run's numbers.
     checks = [  # (what, this run's value, met)
         ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
