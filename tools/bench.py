@@ -47,9 +47,11 @@ def _annotated_walk(footfall, frames: int, terrain: str = "stairs"):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = _walk_scene().build_walk_scene(terrain, cycles=max(1, frames // 24), verify=False)
     obj = scene.armature
-    footfall.addon.step_storage.write_steps(
-        obj.animation_data.action, footfall.addon.core.steps.from_pairs(scene.steps)
-    )
+    action = obj.animation_data.action
+    footfall.addon.step_storage.write_steps(action, footfall.addon.core.steps.from_pairs(scene.steps))
+    # As annotating leaves an action: its step markers in step with its steps. (Headless, no
+    # depsgraph update has run the sync yet, and the first one after the bake would.)
+    footfall.addon.markers.sync(action)
     obj.footfall.terrain = scene.terrain
     bpy.context.view_layer.objects.active = obj
     return obj, scene.terrain
