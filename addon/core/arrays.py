@@ -19,6 +19,13 @@ def reduce_last_axis(function: np.ufunc, values: np.ndarray) -> np.ndarray:
     return out
 
 
+def first_if_repeated(values: np.ndarray) -> np.ndarray:
+    """``values[:1]`` where ``values`` is one row repeated as a broadcast view (stride 0 along
+    its first axis: a channel that never changes), else ``values``: what a check of every
+    frame need only look at once."""
+    return values[:1] if values.ndim and values.strides[0] == 0 else values
+
+
 def concatenated_ranges(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``arange(start, start + count)`` for every pair, joined, and which pair each value is
     from: the loop-free form of ``for i: for v in range(starts[i], starts[i] + counts[i])``.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import rotations
+from . import arrays, rotations
 
 # Columns further from orthogonal than this (|cos| between them) are a shear, not rounding.
 _SHEARED = 1e-5
@@ -96,7 +96,7 @@ def times_constant(matrices: np.ndarray, constant: np.ndarray) -> np.ndarray:
 def at_origin(object_matrix: np.ndarray) -> bool:
     """True for an armature object at the world origin, unturned and unscaled on every frame:
     its world space is its armature space."""
-    return bool((object_matrix == np.eye(4)).all())
+    return bool((arrays.first_if_repeated(object_matrix) == np.eye(4)).all())
 
 
 def to_world(object_matrix: np.ndarray, pose: np.ndarray) -> np.ndarray:

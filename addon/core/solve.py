@@ -512,8 +512,9 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None):
                 basis = samples.basis[name]
             else:
                 basis = np.zeros((count, 4, 4))
-                rotation = new_rotations.get(name, samples.basis_rotation[name])
-                basis[:, :3, :3] = rotations.matrix_from_quat(rotation) * samples.basis_scale[name]
+                rotation = rotations.matrix_from_quat(new_rotations.get(name, samples.basis_rotation[name]))
+                scale = arrays.first_if_repeated(samples.basis_scale[name])
+                basis[:, :3, :3] = rotation if (scale == 1.0).all() else rotation * scale
                 basis[:, :3, 3] = samples.basis_location[name]
                 basis[:, 3, 3] = 1.0
             parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
@@ -525,6 +526,7 @@ def _check_uniform_scale(object_matrix: np.ndarray) -> None:
     """Refuse a stretched armature object: its bones' angles are not what they look like, and
     the leg solve in world space would not map back onto rotations."""
     # Uniform scale s: M^T M is s^2 times the identity (its eigenvalues are the squared scales).
+    object_matrix = arrays.first_if_repeated(object_matrix)
     if (object_matrix == object_matrix[0]).all():  # an armature object that does not move
         object_matrix = object_matrix[:1]
     linear = object_matrix[:, :3, :3]
