@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import compat, keys, memory, rig as rig_module, rigify, sampling, step_storage, tracing
+from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import quality, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
@@ -220,6 +220,9 @@ def _write_output(obj, source, slot, solution, channels, rig, steps, samples) ->
         output.footfall.baked = True
         output.footfall.source = source
         step_storage.write_steps(output, steps)
+        # Its markers as the timeline shows the steps, in the file however it is saved (the
+        # command line's save runs no depsgraph update, whose handler would sync them).
+        markers.mark_steps(output)
         output_slot = compat.matching_slot(output, slot)
         frames = solution.frames
         if rigify.is_generated_rigify(obj):  # the controls an animator edits, not the ORG chain

@@ -150,10 +150,23 @@ def sync(action: bpy.types.Action) -> str | None:
     if sorted(wanted) != markers:
         _write_markers(action, wanted)
         changed = changed or "markers"
+    _record_synced(action, steps, wanted)
+    return changed
+
+
+def mark_steps(action: bpy.types.Action) -> None:
+    """Write ``action``'s step markers from its steps, whatever its markers say (a baked
+    action: its steps are what was baked)."""
+    steps = step_storage.stored_steps(action)
+    wanted = expected_markers(steps)
+    _write_markers(action, wanted)
+    _record_synced(action, steps, wanted)
+
+
+def _record_synced(action, steps, wanted) -> None:
     synced = json.dumps({"steps": _steps_signature(steps), "markers": sorted(wanted)})
     if action.footfall.synced != synced:
         action.footfall.synced = synced
-    return changed
 
 
 def _needs_sync(action: bpy.types.Action) -> bool:

@@ -67,6 +67,13 @@ def test_steps_json_and_frames_override_the_file(footfall, input_blend, tmp_path
     for foot, leg in data["legs"].items():
         step = first[foot]
         assert leg["planted_frames"] == min(step["lift"], 31) - max(step["plant"], 2)
+    # The saved output's step markers are its steps' (linked, so no load handler syncs them).
+    with bpy.data.libraries.load(str(tmp_path / "out.blend"), link=True) as (_, linked):
+        linked.actions = ["Walk.footfall"]
+    baked = linked.actions[0]
+    wanted = footfall.addon.markers.expected_markers(footfall.addon.step_storage.stored_steps(baked))
+    assert len(baked.footfall.steps) == 2
+    assert sorted((m.name, m.frame) for m in baked.pose_markers) == sorted(wanted)
 
 
 @pytest.mark.parametrize(
