@@ -1,7 +1,9 @@
 """The bake, Blender side: validate, sample, trace, solve (in the core), write, report.
 
-Nothing in the file changes until everything is computed; the keys go into a new action
-``<source>.footfall`` (replacing an earlier bake), the source action is kept untouched.
+Nothing in the file changes until everything is computed (but for a long headless bake's
+armature, which plays no action while it bakes, and plays it again if the bake fails); the
+keys go into a new action ``<source>.footfall`` (replacing an earlier bake), the source action
+is kept untouched.
 """
 
 from __future__ import annotations
@@ -305,7 +307,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         fps = samples.fps
         if not controlled:
             # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
-            # of megabytes) go before the report measures the legs.
+            # of megabytes; the FK joint paths the legs' results hold stay) go before the
+            # report measures the legs.
             samples = None
         report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
         timings["trace"] = terrain.seconds

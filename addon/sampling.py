@@ -23,7 +23,7 @@ class ChannelSamples:
     """
 
     rotation: dict[str, np.ndarray]  # (N, 4) quaternion or (N, 3) euler, by rotation mode
-    location: dict[str, np.ndarray]  # (N, 3)
+    location: dict[str, np.ndarray]  # (N, 3); read-only, like PoseSamples' arrays
 
 
 def sample_pose(
@@ -40,7 +40,10 @@ def sample_pose(
     count = len(frames)
     object_matrix = np.empty((count, 4, 4))
     pose = {name: np.empty((count, 4, 4)) for name in bones}
-    basis = {name: np.empty((count, 4, 4)) for name in bones}
+    # The bake reads the basis only of the bones it turns and of those below them.
+    basis = {
+        name: np.empty((count, 4, 4)) for name in bones if name in rotated or _below(obj, name, rotated)
+    }
     rotation = {
         name: np.empty((count, 4 if obj.pose.bones[name].rotation_mode == 'QUATERNION' else 3))
         for name in rotated
@@ -50,24 +53,21 @@ def sample_pose(
         (out, obj.pose.bones[name], "rotation_quaternion" if out.shape[1] == 4 else "rotation_euler")
         for name, out in rotation.items()
     ] + [(out, obj.pose.bones[name], "location") for name, out in location.items()]
-    matrices = [(pose[name], basis[name], obj.pose.bones[name]) for name in bones]
+    channels += [(out, obj.pose.bones[name], "matrix") for name, out in pose.items()]
+    channels += [(out, obj.pose.bones[name], "matrix_basis") for name, out in basis.items()]
     current = scene.frame_current, scene.frame_subframe
     try:
         for index, frame in enumerate(frames):
             scene.frame_set(int(frame))
             object_matrix[index] = obj.matrix_world
-            for out, out_basis, pose_bone in matrices:
-                out[index] = pose_bone.matrix
-                out_basis[index] = pose_bone.matrix_basis
             for out, pose_bone, attribute in channels:
                 out[index] = getattr(pose_bone, attribute)
     finally:
         scene.frame_set(current[0], subframe=current[1])
-    for name in bones:
+    for name, matrices in basis.items():
         if obj.data.bones[name].use_connect:
-            basis[name][:, :3, 3] = 0.0  # Blender ignores a connected bone's location
+            matrices[:, :3, 3] = 0.0  # Blender ignores a connected bone's location
     turned = {name: basis.pop(name) for name in rotated}
-    basis = {name: matrices for name, matrices in basis.items() if _below(obj, name, rotated)}
     fps = scene.render.fps / scene.render.fps_base
     return (
         PoseSamples(
@@ -332,22 +332,25 @@ def sample_fk(
 
     With ``release_evaluated`` (for a headless bake, where nothing draws the armature), the
     F-curve path first takes the action off the armature and lets the depsgraph drop its
-    evaluated copy of it, as large as the action itself (300 MB for a 100,000-frame clip),
-    before the samples take their own memory; the armature then plays no action until the
-    caller gives it one.
+    evaluated copy of it (unless something else plays it), as large as the action itself
+    (300 MB for a 100,000-frame clip), before the samples take their own memory. Once
+    sampled, the armature plays no action until the caller gives it one; on any error it
+    plays its action again.
     """
     blockers = fast_path_blockers(obj, bones)
     if not blockers:
         action, slot = obj.animation_data.action, compat.assigned_slot(obj)
-        if release_evaluated:
-            compat.assign_action(obj, None, None)
-            bpy.context.evaluated_depsgraph_get()  # evaluates the armature without it
+        sampled = None
         try:
-            return (
-                *sample_pose_from_curves(scene, obj, bones, rotated, moved, frames, action, slot),
-                "f-curves",
-            )
+            if release_evaluated:
+                compat.assign_action(obj, None, None)
+                bpy.context.evaluated_depsgraph_get()  # evaluates the armature without it
+            sampled = sample_pose_from_curves(scene, obj, bones, rotated, moved, frames, action, slot)
         except _NeedsDepsgraph as reason:
-            compat.assign_action(obj, action, slot)
             blockers = [str(reason)]
+        finally:
+            if sampled is None:  # the depsgraph samples it next, or an error: it plays again
+                compat.assign_action(obj, action, slot)
+        if sampled is not None:
+            return (*sampled, "f-curves")
     return (*sample_pose(scene, obj, bones, rotated, moved, frames), "depsgraph (" + "; ".join(blockers) + ")")

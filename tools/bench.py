@@ -340,6 +340,7 @@ def _peak_memory(frames: int) -> dict:
             f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
             f"'--report', {str(report_path)!r}]);"
             "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
+            "assert code == 0, code;"
             f"report = json.load(open({str(report_path)!r}));"
             "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': bench.peak_resident_mb(),"
             " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s')}));"

@@ -93,6 +93,8 @@ class PoseSamples:
         bake turns, in parts (a long clip's (N, 4, 4) stacks are large): its rotation as unit
         quaternions (w, x, y, z), shape (N, 4); its translation, (N, 3); the length of each
         of its columns, (N, 1, 3)
+
+    Read only: a value that never changes may be one row broadcast over the frames.
     """
 
     frames: np.ndarray
@@ -508,7 +510,7 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None):
             if _is_descendant(rig, parent, rig.pelvis):
                 parent_pose[:, :3, 3] += armature_lift
         for name in leg.bones:
-            if name in samples.basis:
+            if name not in samples.basis_rotation:
                 basis = samples.basis[name]
             else:
                 basis = np.zeros((count, 4, 4))

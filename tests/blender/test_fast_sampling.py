@@ -89,6 +89,13 @@ def test_fast_path_matches_the_depsgraph(footfall, sparse_walker):
         # The basis rotation, Euler and quaternion bones alike (q and -q are the same turn).
         same_turn = np.abs(np.sum(fast.basis_rotation[name] * slow.basis_rotation[name], axis=1))
         np.testing.assert_allclose(same_turn, 1.0, atol=1e-5, err_msg=name)
+        for part in ("basis_location", "basis_scale"):
+            fast_part, slow_part = getattr(fast, part)[name], getattr(slow, part)[name]
+            np.testing.assert_allclose(fast_part, slow_part, atol=1e-5, err_msg=f"{part} {name}")
+    # The full basis only of the bones below the turned ones: here the toes (toe.L scaled).
+    assert set(fast.basis) == set(slow.basis) == {"toe.L", "toe.R"}
+    for name in fast.basis:
+        np.testing.assert_allclose(fast.basis[name], slow.basis[name], atol=1e-5, err_msg=name)
     np.testing.assert_allclose(fast_channels.location["hips"], slow_channels.location["hips"], atol=1e-5)
     # A quaternion keyed all zeros turns nothing, as Blender takes it.
     np.testing.assert_array_equal(sampling._basis_rotation(np.zeros((2, 4)), 'QUATERNION', None), [[1, 0, 0, 0]] * 2)

@@ -32,8 +32,9 @@ def _keys(footfall, action):
 
 
 def _playing(obj):
-    """The action the armature plays, and the one its evaluated copy plays."""
-    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    """The action the armature plays, and the one its evaluated copy plays as last evaluated
+    (the depsgraph as it is: not evaluated again here)."""
+    evaluated = obj.evaluated_get(bpy.context.view_layer.depsgraph)
     return obj.animation_data.action, evaluated.animation_data.action
 
 
@@ -65,6 +66,7 @@ def test_a_long_headless_bake_plays_no_action_while_it_works_and_bakes_the_same_
     assert obj.animation_data.action == output and output.name == "Walk.footfall"
     if footfall.addon.compat.SLOTTED_ACTIONS:
         assert obj.animation_data.action_slot == output.slots[0]
+    bpy.context.evaluated_depsgraph_get()
     assert _playing(obj)[1].name == output.name  # evaluated again once the bake is done
     baked = _keys(footfall, output)
     assert baked.keys() == expected.keys()
@@ -87,6 +89,7 @@ def test_a_cancelled_long_headless_bake_puts_the_source_action_back(
     if slot is not None:
         assert obj.animation_data.action_slot == slot
     assert set(bpy.data.actions) == actions
+    bpy.context.evaluated_depsgraph_get()
     assert _playing(obj)[1].name == source.name
 
 
@@ -104,3 +107,21 @@ def test_a_rig_sampled_through_the_depsgraph_keeps_its_action(
         while True:
             next(phases)
     assert finished.value.value.report["fk_sampling"].startswith("depsgraph")
+
+
+def test_keys_refused_while_sampling_leave_the_armature_playing_its_action(
+    empty_file, footfall, walk_scene_module
+):
+    compat = footfall.addon.compat
+    obj, source = _annotated_stairs(footfall, walk_scene_module)
+    slot = compat.assigned_slot(obj)
+    fcurve = next(
+        f for f in compat.action_fcurves(source, slot) if f.data_path == 'pose.bones["shin.L"].rotation_quaternion'
+    )
+    fcurve.keyframe_points[20].co[1] = float("nan")
+    bones = ["hips", "thigh.L", "shin.L", "foot.L", "toe.L"]
+    with pytest.raises(footfall.addon.core.errors.FootfallError, match="not a number"):
+        footfall.addon.sampling.sample_fk(
+            bpy.context.scene, obj, bones, bones[1:4], ["hips"], np.arange(1, 60), release_evaluated=True
+        )
+    assert obj.animation_data.action == source and compat.assigned_slot(obj) == slot
