@@ -214,17 +214,21 @@ def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, 
     return rotations.euler_make_compatible(euler, reference, mode), "rotation_euler"
 
 
-def _write_output(obj, source, slot, solution, channels, rig, steps, samples) -> bpy.types.Action:
-    """Copy the source into the output action and key the solved channels into it."""
+def _write_output(obj, source, slot, solution, channels, rig, new_steps, samples) -> bpy.types.Action:
+    """Copy the source into the output action and key the solved channels into it.
+
+    ``new_steps``: steps given for this bake (None: the source's, which the copy carries with
+    its step markers)."""
     output = source.copy()
     try:
         output.use_fake_user = False
         output.footfall.baked = True
         output.footfall.source = source
-        step_storage.write_steps(output, steps)
-        # Its markers as the timeline shows the steps, in the file however it is saved (the
-        # command line's save runs no depsgraph update, whose handler would sync them).
-        markers.mark_steps(output)
+        if new_steps is not None:
+            step_storage.write_steps(output, new_steps)
+            # Its markers as the timeline shows these steps, in the file however it is saved
+            # (the command line's save runs no depsgraph update, whose handler would sync them).
+            markers.mark_steps(output)
         output_slot = compat.matching_slot(output, slot)
         frames = solution.frames
         if rigify.is_generated_rigify(obj):  # the controls an animator edits, not the ORG chain
@@ -320,7 +324,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             memory.release_freed_memory()
         yield 0.8, "Writing keys"
         clock = time.perf_counter()
-        output = _write_output(obj, source, source_slot, solution, channels, rig, steps, samples)
+        output = _write_output(obj, source, source_slot, solution, channels, rig, request.steps, samples)
         timings["write_keys"] = time.perf_counter() - clock
         if long_clip:
             memory.release_freed_memory()
