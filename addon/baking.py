@@ -162,6 +162,29 @@ def _check_rotation_modes(obj, names) -> None:
             )
 
 
+def _check_unmirrored(obj, action, slot, names) -> None:
+    """Refuse a bone the bake turns that is scaled below zero, set or keyed: a mirror. Blender
+    applies the signed scale after the rotation, so no rotation keys could give the solved
+    turn."""
+    scale_paths = {f'pose.bones["{name}"].scale': name for name in names}
+    for name in names:
+        if min(obj.pose.bones[name].scale) < 0.0:
+            raise RigError(_MIRRORED.format(name=name))
+    for fcurve in compat.action_fcurves(action, slot):
+        name = scale_paths.get(fcurve.data_path)
+        if name is not None and len(fcurve.keyframe_points):
+            co = np.empty(len(fcurve.keyframe_points) * 2, dtype=np.float32)
+            fcurve.keyframe_points.foreach_get("co", co)
+            if co[1::2].min() < 0.0:
+                raise RigError(_MIRRORED.format(name=name))
+
+
+_MIRRORED = (
+    "Bone '{name}' has a negative scale (a mirror), which Footfall cannot turn: give the "
+    "thighs, shins and feet positive scale"
+)
+
+
 def _check_editable(obj, source) -> None:
     """Refuse what a bake cannot change, or would bake wrongly."""
     if obj.library is not None or obj.override_library is not None and obj.override_library.is_system_override:
@@ -285,6 +308,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             "in the Action editor"
         )
     source_slot = compat.matching_slot(source, slot)
+    _check_unmirrored(obj, source, source_slot, rotated)
 
     yield 0.0, "Sampling the animation"
     clock = time.perf_counter()

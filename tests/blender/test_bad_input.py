@@ -214,6 +214,18 @@ def test_undoing_a_rebake_brings_back_the_earlier_bake(walk):
     assert file_state() == first
 
 
+def test_a_mirrored_leg_bone_is_refused(walk):
+    shin = walk.armature.pose.bones["shin.L"]
+    shin.scale = (-1.0, 1.0, 1.0)
+    shin.keyframe_insert("scale", frame=20)
+    shin.scale = (1.0, 1.0, 1.0)  # the keys mirror it, whatever the current value
+    _refused(r"Bone 'shin\.L' has a negative scale \(a mirror\)")
+    shin.keyframe_insert("scale", frame=20)  # keyed back to positive
+    walk.armature.pose.bones["foot.R"].scale = (1.0, -1.0, 1.0)  # set, not keyed
+    with pytest.raises(RuntimeError, match=r"Bone 'foot\.R' has a negative scale"):
+        bpy.ops.footfall.bake()
+
+
 def test_nan_keys_are_refused_with_bone_and_frame(walk):
     from bl_ext.footfall_dev.footfall.addon import compat
 
