@@ -128,6 +128,15 @@ def test_easing_interpolation_sends_the_bake_to_the_depsgraph_only_where_a_frame
     assert path == "f-curves"
     *_, path = sampling.sample_fk(bpy.context.scene, sparse_walker, list(BONES), [], [], np.arange(1, 31))
     assert path == 'depsgraph (easing interpolation on pose.bones["shin.R"].rotation_quaternion)'
+    # A headless long bake takes the action off first: it plays again for the depsgraph.
+    action, slot = sparse_walker.animation_data.action, compat.assigned_slot(sparse_walker)
+    slow, _, path = sampling.sample_fk(
+        bpy.context.scene, sparse_walker, list(BONES), [], [], np.arange(1, 31), release_evaluated=True
+    )
+    assert path.startswith("depsgraph (easing")
+    assert sparse_walker.animation_data.action == action and compat.assigned_slot(sparse_walker) == slot
+    fk, _ = sampling.sample_pose(bpy.context.scene, sparse_walker, list(BONES), [], [], np.arange(1, 31))
+    np.testing.assert_array_equal(slow.pose["toe.R"], fk.pose["toe.R"])  # the animation, not the rest pose
 
 
 def test_both_paths_bake_the_same_keys(empty_file, footfall, walk_scene_module, monkeypatch):
