@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from . import compat
-from .core import curves, pose as pose_math, rotations
+from .core import arrays, curves, pose as pose_math, rotations
 from .core.errors import FootfallError
 from .core.solve import PoseSamples
 
@@ -214,12 +214,7 @@ def _transform(location, rotation, mode, scale) -> np.ndarray:
         matrix3 = rotations.matrix_from_quat(rotation)
     else:
         matrix3 = rotations.euler_to_matrix(rotation, mode)
-    out = np.zeros((count, 4, 4))
-    # (Most bones are never scaled: no product for them.)
-    out[:, :3, :3] = matrix3 if np.all(scale == 1.0) else matrix3 * scale[:, None, :]
-    out[:, :3, 3] = location
-    out[:, 3, 3] = 1.0
-    return out
+    return pose_math.compose_basis(matrix3, location, scale[:, None, :])
 
 
 def _below(obj, name: str, rotated: list[str]) -> bool:
@@ -229,10 +224,8 @@ def _below(obj, name: str, rotated: list[str]) -> bool:
 
 def _column_lengths(scale: np.ndarray) -> np.ndarray:
     """The column lengths ``(N, 1, 3)`` of the basis that scale channel values ``(N, 3)`` give
-    (a view where the channel is one value, broadcast)."""
-    if scale.strides[0] == 0:
-        return np.broadcast_to(np.abs(scale[:1])[:, None, :], (len(scale), 1, 3))
-    return np.abs(scale)[:, None, :]
+    (still a broadcast view where the channel is one)."""
+    return np.broadcast_to(np.abs(arrays.first_if_repeated(scale))[:, None, :], (len(scale), 1, 3))
 
 
 def _rotation_of(basis: np.ndarray) -> np.ndarray:

@@ -93,6 +93,19 @@ def times_constant(matrices: np.ndarray, constant: np.ndarray) -> np.ndarray:
     return rows.reshape(matrices.shape[:-1] + constant.shape[1:])
 
 
+def compose_basis(rotation: np.ndarray, location: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``T @ R @ S`` as Blender composes a bone's (or object's) basis, ``(N, 4, 4)``, from
+    rotation matrices ``(N, 3, 3)``, locations ``(N, 3)`` and scales ``(N, 1, 3)``, which may
+    be one value broadcast over the frames."""
+    out = np.zeros(rotation.shape[:-2] + (4, 4))
+    # (Most bones are never scaled: no product for them.)
+    unscaled = (arrays.first_if_repeated(scale) == 1.0).all()
+    out[..., :3, :3] = rotation if unscaled else rotation * scale
+    out[..., :3, 3] = location
+    out[..., 3, 3] = 1.0
+    return out
+
+
 def at_origin(object_matrix: np.ndarray) -> bool:
     """True for an armature object at the world origin, unturned and unscaled on every frame:
     its world space is its armature space."""

@@ -513,12 +513,11 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None):
             if name not in samples.basis_rotation:
                 basis = samples.basis[name]
             else:
-                basis = np.zeros((count, 4, 4))
-                rotation = rotations.matrix_from_quat(new_rotations.get(name, samples.basis_rotation[name]))
-                scale = arrays.first_if_repeated(samples.basis_scale[name])
-                basis[:, :3, :3] = rotation if (scale == 1.0).all() else rotation * scale
-                basis[:, :3, 3] = samples.basis_location[name]
-                basis[:, 3, 3] = 1.0
+                basis = pose.compose_basis(
+                    rotations.matrix_from_quat(new_rotations.get(name, samples.basis_rotation[name])),
+                    samples.basis_location[name],
+                    samples.basis_scale[name],
+                )
             parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
             solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
     return solved_world
