@@ -2,16 +2,17 @@
 
 Pose markers belong to the action, so they travel with it (into other files, onto other
 armatures, into the baked copy) and show in the Dope Sheet's Action Editor. Each step gets a
-plant and a lift marker, named after its foot and its number among that foot's steps::
+plant and a lift marker, and a strike and a roll marker where it marks them, named after its
+foot and its number among that foot's steps::
 
-    foot.L plant 1    foot.L lift 1    foot.R plant 1 ...
+    foot.L strike 1   foot.L plant 1    foot.L roll 1    foot.L lift 1    foot.R plant 1 ...
     foot.L plant 3?                      (a suggestion, not accepted yet)
 
 An open step (plant marked, no lift yet) has only its plant marker. Markers with other names
 are the animator's own and are never touched.
 
 Moving a marker moves the step; deleting a step's plant marker deletes the step, deleting
-its lift marker opens it again. Which of the two sides changed is told by the signature of
+its lift marker opens it again, deleting its strike or roll marker removes that event. Which of the two sides changed is told by the signature of
 both as last synced (``Action.footfall.synced``): markers changed since then win, otherwise
 changed steps rewrite the markers. :func:`sync` runs after every Footfall edit, from a
 depsgraph handler when an action is updated (a marker moved), after loading a file, and in
@@ -31,7 +32,7 @@ from bpy.app.handlers import persistent
 from . import step_storage
 from .step_storage import StoredStep
 
-_NAME = re.compile(r"^(?P<foot>.+) (?P<kind>plant|lift) (?P<number>\d+)(?P<suggested>\?)?$")
+_NAME = re.compile(r"^(?P<foot>.+) (?P<kind>strike|plant|roll|lift) (?P<number>\d+)(?P<suggested>\?)?$")
 
 
 def marker_name(foot: str, kind: str, number: int, suggested: bool) -> str:
@@ -56,7 +57,11 @@ def expected_markers(steps: list[StoredStep]) -> list[tuple[str, int]]:
         by_foot.setdefault(step.foot, []).append(step)
     for foot, foot_steps in sorted(by_foot.items()):
         for number, step in enumerate(sorted(foot_steps, key=lambda s: (s.plant, s.lift)), 1):
+            if step.strike is not None:
+                markers.append((marker_name(foot, "strike", number, step.suggested), step.strike))
             markers.append((marker_name(foot, "plant", number, step.suggested), step.plant))
+            if step.roll is not None:
+                markers.append((marker_name(foot, "roll", number, step.suggested), step.roll))
             if not step.is_open:
                 markers.append((marker_name(foot, "lift", number, step.suggested), step.lift))
     return markers
@@ -82,7 +87,9 @@ def steps_from_markers(markers: list[tuple[str, int]]) -> list[StoredStep]:
         if "plant" not in entry:
             continue
         lift = entry.get("lift", entry["plant"])
-        steps.append(StoredStep(foot, entry["plant"], lift, entry["suggested"]))
+        steps.append(StoredStep(
+            foot, entry["plant"], lift, entry["suggested"], strike=entry.get("strike"), roll=entry.get("roll")
+        ))
     return steps
 
 
@@ -117,7 +124,7 @@ def _step_markers(action: bpy.types.Action) -> list[tuple[str, int]]:
 
 
 def _steps_signature(steps: list[StoredStep]) -> list:
-    return sorted([s.foot, s.plant, s.lift, s.suggested] for s in steps)
+    return sorted([s.foot, s.plant, s.lift, s.suggested, s.strike, s.roll] for s in steps)
 
 
 def _write_markers(action: bpy.types.Action, wanted: list[tuple[str, int]]) -> None:

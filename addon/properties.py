@@ -20,11 +20,24 @@ from .core.solve import BakeSettings
 
 
 class FOOTFALL_PG_step(bpy.types.PropertyGroup):
-    """One planted interval of one foot: frames plant <= f < lift."""
+    """One contact of one foot: frames strike <= f < lift, flat from plant until roll."""
 
     foot: StringProperty(name="Foot", description="Foot bone this step belongs to")
-    plant: IntProperty(name="Plant", description="First frame the foot stands still on the ground")
-    lift: IntProperty(name="Lift", description="First frame after the foot leaves the ground")
+    plant: IntProperty(name="Plant", description="First frame the foot stands flat and still on the ground")
+    lift: IntProperty(name="Lift", description="First frame the toes are off the ground (toe-off)")
+    has_strike: BoolProperty(
+        name="Has Strike", description="The step marks its heel strike (otherwise it belongs to the swing)"
+    )
+    strike: IntProperty(
+        name="Strike", description="First frame the heel touches down: until the plant the foot "
+        "turns down about the heel"
+    )
+    has_roll: BoolProperty(
+        name="Has Roll", description="The step marks its heel-off (otherwise the foot is flat until the lift)"
+    )
+    roll: IntProperty(
+        name="Roll", description="First frame the heel rises: until the lift the foot turns about the ball"
+    )
     suggested: BoolProperty(
         name="Suggested",
         description="Found by Detect Steps and not yet accepted: the bake refuses it until "

@@ -12,20 +12,15 @@ from .core.errors import StepsError
 
 def read_steps(action: bpy.types.Action) -> core_steps.StepsByFoot:
     """The action's steps, sorted and validated (raises StepsError)."""
-    pairs = {}
-    for item in action.footfall.steps:
-        pairs.setdefault(item.foot, []).append((item.plant, item.lift))
-    return core_steps.from_pairs(pairs)
+    by_foot = {}
+    for step in stored_steps(action):
+        by_foot.setdefault(step.foot, []).append(step.as_step())
+    return core_steps.from_steps(by_foot)
 
 
 def write_steps(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> None:
     """Replace the action's steps."""
-    stored = action.footfall.steps
-    stored.clear()
-    for foot, foot_steps in sorted(steps.items()):
-        for step in foot_steps:
-            item = stored.add()
-            item.foot, item.plant, item.lift = foot, step.plant, step.lift
+    write_stored(action, [StoredStep.of(foot, step) for foot, foot_steps in steps.items() for step in foot_steps])
 
 
 # --- Steps as the animator edits them: unvalidated, open, suggested ----------------------
@@ -34,30 +29,52 @@ def write_steps(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> None
 @dataclass(frozen=True)
 class StoredStep:
     """A step as stored, before validation: it may be open (marked plant, no lift yet: ``lift
-    == plant``), reversed or overlapping. ``index`` is its position in ``action.footfall.steps``
-    (-1 for a step not stored yet)."""
+    == plant``), out of order or overlapping. ``index`` is its position in
+    ``action.footfall.steps`` (-1 for a step not stored yet); ``strike`` and ``roll`` are None
+    where not marked."""
 
     foot: str
     plant: int
     lift: int
     suggested: bool = False
     index: int = -1
+    strike: int | None = None
+    roll: int | None = None
+
+    @classmethod
+    def of(cls, foot: str, step: core_steps.Step, suggested: bool = False) -> "StoredStep":
+        return cls(foot, step.plant, step.lift, suggested, strike=step.strike, roll=step.roll)
+
+    def as_step(self) -> core_steps.Step:
+        return core_steps.Step(self.plant, self.lift, self.strike, self.roll)
 
     @property
     def is_open(self) -> bool:
         return self.lift == self.plant
 
+    @property
+    def contact(self) -> int:
+        """First frame of contact: the strike, or the plant without one."""
+        return self.plant if self.strike is None else self.strike
+
     def contains(self, frame: int) -> bool:
-        return self.plant <= frame < self.lift
+        return self.contact <= frame < self.lift
 
     def label(self) -> str:
         return f"{self.foot} {self.plant}-" + ("?" if self.is_open else str(self.lift))
+
+    def key(self) -> tuple:
+        """What identifies the step's annotation (not its place in the list)."""
+        return self.foot, self.plant, self.lift, self.strike, self.roll
 
 
 def stored_steps(action: bpy.types.Action) -> list[StoredStep]:
     """Every stored step of ``action``, as stored (nothing validated)."""
     return [
-        StoredStep(item.foot, item.plant, item.lift, item.suggested, index)
+        StoredStep(
+            item.foot, item.plant, item.lift, item.suggested, index,
+            item.strike if item.has_strike else None, item.roll if item.has_roll else None,
+        )
         for index, item in enumerate(action.footfall.steps)
     ]
 
@@ -67,7 +84,7 @@ def write_stored(
 ) -> None:
     """Replace the action's steps with ``steps`` (StoredStep), sorted by foot and plant.
 
-    ``active`` (matched by foot, plant and lift) becomes the list's active step.
+    ``active`` (matched by its annotation) becomes the list's active step.
     """
     ordered = sorted(steps, key=lambda s: (s.foot, s.plant, s.lift))
     stored = action.footfall.steps
@@ -77,9 +94,9 @@ def write_stored(
         item.foot, item.plant, item.lift, item.suggested = (
             step.foot, int(step.plant), int(step.lift), bool(step.suggested)
         )
-        if active is not None and (step.foot, step.plant, step.lift) == (
-            active.foot, active.plant, active.lift
-        ):
+        item.has_strike, item.strike = step.strike is not None, int(step.strike or 0)
+        item.has_roll, item.roll = step.roll is not None, int(step.roll or 0)
+        if active is not None and step.key() == active.key():
             action.footfall.active_step = index
     action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
 
@@ -119,12 +136,12 @@ def add_suggestions(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> 
     for foot, foot_steps in steps.items():
         for step in foot_steps:
             overlaps = any(
-                other.foot == foot and step.plant < max(other.lift, other.plant + 1)
-                and other.plant < step.lift
+                other.foot == foot and step.contact < max(other.lift, other.plant + 1)
+                and other.contact < step.lift
                 for other in kept
             )
             if not overlaps:
-                added.append(StoredStep(foot, step.plant, step.lift, suggested=True))
+                added.append(StoredStep.of(foot, step, suggested=True))
     write_stored(action, kept + added)
     return added
 
@@ -136,7 +153,8 @@ def add_suggestions(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> 
 class StepProblem:
     """One thing that keeps the bake from using the steps.
 
-    kind : 'OPEN', 'REVERSED', 'OVERLAP', 'OUTSIDE', 'UNKNOWN_FOOT', 'SUGGESTED' or 'NO_STEPS'
+    kind : 'OPEN', 'REVERSED', 'STRIKE_ORDER', 'ROLL_ORDER', 'OVERLAP', 'OUTSIDE',
+        'UNKNOWN_FOOT', 'SUGGESTED' or 'NO_STEPS'
     index : the stored step to fix (-1 for NO_STEPS)
     fixes : values of ``footfall.fix_step``'s ``fix`` that repair it
     """
@@ -184,8 +202,20 @@ def step_problems(
                     "REVERSED", foot, f"{foot} {step.plant}-{step.lift}: lift before plant",
                     step.index, ("SWAP", "DELETE"),
                 ))
+            elif step.strike is not None and step.strike > step.plant:
+                problems.append(StepProblem(
+                    "STRIKE_ORDER", foot,
+                    f"{step.label()}: strike ({step.strike}) after the plant", step.index,
+                    ("CLEAR_STRIKE", "DELETE"),
+                ))
+            elif step.roll is not None and not step.plant <= step.roll <= step.lift:
+                problems.append(StepProblem(
+                    "ROLL_ORDER", foot,
+                    f"{step.label()}: roll ({step.roll}) outside plant to lift", step.index,
+                    ("CLEAR_ROLL", "DELETE"),
+                ))
             elif frame_range is not None and (
-                step.plant < frame_range[0] or step.lift - 1 > frame_range[1]
+                step.contact < frame_range[0] or step.lift - 1 > frame_range[1]
             ):
                 problems.append(StepProblem(
                     "OUTSIDE", foot,
@@ -199,7 +229,7 @@ def step_problems(
                 ))
         proper = [s for s in ordered if s.lift > s.plant]
         for before, after in zip(proper, proper[1:]):
-            if after.plant < before.lift:
+            if after.contact < before.lift:
                 problems.append(StepProblem(
                     "OVERLAP", foot, f"{before.label()} overlaps {after.plant}-{after.lift}",
                     before.index, ("TRIM", "MERGE"),

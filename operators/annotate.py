@@ -10,6 +10,8 @@ the current frame there (closing it, or moving its lift). Every edit is one undo
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
@@ -45,13 +47,13 @@ def plan_plant(steps: list[StoredStep], foot: str, frame: int):
     own = _of_foot(steps, foot)
     inside = next((s for s in own if s.plant < frame < s.lift), None)
     if inside is not None:
-        new = StoredStep(foot, frame, inside.lift)
+        new = _within(replace(inside, plant=frame, suggested=False), None)
         return _replace(steps, inside, new), new, f"Moved the plant of {foot} to frame {frame}"
     if any(s.plant == frame and not s.suggested for s in own):
         raise StepsError(f"{foot} already plants at frame {frame}")
     same = next((s for s in own if s.plant == frame), None)
     if same is not None:  # a suggestion planted here: marking it accepts it
-        new = StoredStep(foot, same.plant, same.lift)
+        new = replace(same, suggested=False)
         return _replace(steps, same, new), new, f"Accepted the step of {foot} at frame {frame}"
     opened = next((s for s in reversed(own) if s.is_open), None)
     new = StoredStep(foot, frame, frame)
@@ -71,7 +73,7 @@ def plan_lift(steps: list[StoredStep], foot: str, frame: int):
     if not before:
         raise StepsError(f"{foot} has no plant before frame {frame}: mark the plant first")
     step = before[-1]
-    new = StoredStep(foot, step.plant, frame)
+    new = _within(replace(step, lift=frame, suggested=False), None)
     verb = "closed" if step.is_open else "moved the lift of"
     return _replace(steps, step, new), new, f"{foot}: {verb} the step {step.plant}-{frame}"
 
@@ -108,6 +110,16 @@ def jump_target(steps: list[StoredStep], frame: int, direction: str, event: str)
     return candidates[0] if direction == 'NEXT' else candidates[-1]
 
 
+def _within(step: StoredStep, first: int | None) -> StoredStep:
+    """``step`` with a strike after its plant or before ``first``, or a roll outside plant to
+    lift, dropped: an edit of the plant or lift never leaves the events out of order."""
+    if step.strike is not None and (step.strike > step.plant or first is not None and step.strike < first):
+        step = replace(step, strike=None)
+    if step.roll is not None and not step.plant <= step.roll <= step.lift:
+        step = replace(step, roll=None)
+    return step
+
+
 def fixed(steps: list[StoredStep], index: int, fix: str, frame_range) -> list[StoredStep]:
     """``steps`` with the stored step ``index`` repaired by ``fix`` (see StepProblem.fixes)."""
     step = next((s for s in steps if s.index == index), None)
@@ -116,26 +128,32 @@ def fixed(steps: list[StoredStep], index: int, fix: str, frame_range) -> list[St
     if fix == 'DELETE':
         return _replace(steps, step, None)
     if fix == 'ACCEPT':
-        return _replace(steps, step, StoredStep(step.foot, step.plant, step.lift))
+        return _replace(steps, step, replace(step, suggested=False))
     if fix == 'SWAP':
-        return _replace(steps, step, StoredStep(step.foot, step.lift, step.plant, step.suggested))
+        return _replace(steps, step, replace(step, plant=step.lift, lift=step.plant, strike=None, roll=None))
+    if fix == 'CLEAR_STRIKE':
+        return _replace(steps, step, replace(step, strike=None))
+    if fix == 'CLEAR_ROLL':
+        return _replace(steps, step, replace(step, roll=None))
     if fix == 'CLAMP':
         first, last = frame_range
         plant, lift = max(step.plant, first), min(step.lift, last + 1)
-        new = StoredStep(step.foot, plant, lift, step.suggested) if lift > plant else None
+        new = _within(replace(step, plant=plant, lift=lift), first) if lift > plant else None
         return _replace(steps, step, new)
     if fix in {'TRIM', 'MERGE'}:
         own = _of_foot([s for s in steps if s.lift > s.plant], step.foot)
-        later = [s for s in own if s is not step and step.plant <= s.plant < step.lift]
+        later = [s for s in own if s is not step and step.plant <= s.contact < step.lift]
         if not later:
             raise StepsError(f"{step.label()} overlaps no other step")
         if fix == 'TRIM':
-            lift = later[0].plant
-            new = StoredStep(step.foot, step.plant, lift, step.suggested) if lift > step.plant else None
+            lift = later[0].contact
+            new = _within(replace(step, lift=lift), None) if lift > step.plant else None
             return _replace(steps, step, new)
-        lift = max(s.lift for s in later + [step])
+        last_step = max(later + [step], key=lambda s: s.lift)
         merged = [s for s in steps if s is not step and s not in later]
-        return merged + [StoredStep(step.foot, step.plant, lift, any(s.suggested for s in later + [step]))]
+        return merged + [replace(
+            step, lift=last_step.lift, roll=last_step.roll, suggested=any(s.suggested for s in later + [step])
+        )]
     raise StepsError(f"Unknown fix '{fix}'")
 
 
@@ -368,7 +386,7 @@ class FOOTFALL_OT_accept_steps(_ArmatureOperator, bpy.types.Operator):
         if not chosen:
             raise StepsError("No suggested step to accept")
         accepted = [
-            StoredStep(s.foot, s.plant, s.lift) if s in chosen else s for s in steps
+            replace(s, suggested=False) if s in chosen else s for s in steps
         ]
         _commit(action, accepted)
         return f"Accepted {len(chosen)} step{'s' if len(chosen) > 1 else ''}"
@@ -387,6 +405,8 @@ class FOOTFALL_OT_fix_step(_ArmatureOperator, bpy.types.Operator):
         items=(
             ('DELETE', "Delete", "Delete the step"),
             ('SWAP', "Swap", "Swap plant and lift"),
+            ('CLEAR_STRIKE', "Clear Strike", "Remove the step's strike: the heel strike belongs to the swing"),
+            ('CLEAR_ROLL', "Clear Roll", "Remove the step's roll: the foot is flat until the lift"),
             ('CLAMP', "Clamp", "Cut the step to the action's frames"),
             ('TRIM', "Trim", "End the step where the next one plants"),
             ('MERGE', "Merge", "Join the overlapping steps into one"),

@@ -74,3 +74,71 @@ def test_legs_are_found_and_stored_for_editing(walker):
     assert bpy.ops.footfall.store_legs() == {'FINISHED'}
     legs = [(l.thigh, l.shin, l.foot, l.toe) for l in walker.armature.footfall.legs]
     assert legs == [("thigh.L", "shin.L", "foot.L", "toe.L"), ("thigh.R", "shin.R", "foot.R", "toe.R")]
+
+
+CYCLE_DOCUMENT = {"format": "footfall.steps", "version": 2,
+                  "feet": {"foot.L": [{"strike": 10, "plant": 12, "roll": 26, "lift": 30},
+                                      {"plant": 40, "lift": 45}],
+                           "foot.R": [{"plant": 18, "roll": 24, "lift": 28}]}}
+
+
+def _cycle(action):
+    return sorted(
+        ((s.foot, s.strike if s.has_strike else None, s.plant, s.roll if s.has_roll else None, s.lift)
+         for s in action.footfall.steps),
+        key=lambda step: (step[0], step[2]),
+    )
+
+
+CYCLE_STORED = [("foot.L", 10, 12, 26, 30), ("foot.L", None, 40, None, 45), ("foot.R", None, 18, 24, 28)]
+
+
+def _markers(action):
+    return sorted((m.name, m.frame) for m in action.pose_markers)
+
+
+def test_heel_toe_cycle_imports_shows_as_markers_and_exports_as_version_2(walker, tmp_path):
+    action = walker.armature.animation_data.action
+    source = tmp_path / "cycle.json"
+    source.write_text(json.dumps(CYCLE_DOCUMENT))
+    assert bpy.ops.footfall.import_steps(filepath=str(source)) == {'FINISHED'}
+    assert _cycle(action) == CYCLE_STORED
+    assert _markers(action) == sorted([
+        ("foot.L strike 1", 10), ("foot.L plant 1", 12), ("foot.L roll 1", 26), ("foot.L lift 1", 30),
+        ("foot.L plant 2", 40), ("foot.L lift 2", 45),
+        ("foot.R plant 1", 18), ("foot.R roll 1", 24), ("foot.R lift 1", 28),
+    ])
+    target = tmp_path / "out.json"
+    assert bpy.ops.footfall.export_steps(filepath=str(target)) == {'FINISHED'}
+    assert json.loads(target.read_text()) == CYCLE_DOCUMENT
+
+
+def test_heel_toe_cycle_follows_its_markers(walker, tmp_path, footfall):
+    action = walker.armature.animation_data.action
+    source = tmp_path / "cycle.json"
+    source.write_text(json.dumps(CYCLE_DOCUMENT))
+    bpy.ops.footfall.import_steps(filepath=str(source))
+    action.pose_markers["foot.L roll 1"].frame = 27  # dragged in the Action Editor
+    action.pose_markers.remove(action.pose_markers["foot.R roll 1"])
+    footfall.addon.markers.sync(action)
+    assert _cycle(action) == [("foot.L", 10, 12, 27, 30), ("foot.L", None, 40, None, 45),
+                              ("foot.R", None, 18, None, 28)]
+
+
+def test_heel_toe_cycle_survives_save_reload_and_undo(walker, tmp_path):
+    source = tmp_path / "cycle.json"
+    source.write_text(json.dumps(CYCLE_DOCUMENT))
+    bpy.ops.footfall.import_steps(filepath=str(source))
+    path = tmp_path / "cycle.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    action = bpy.data.objects["Walker"].animation_data.action
+    assert _cycle(action) == CYCLE_STORED
+    assert action.pose_markers["foot.L roll 1"].frame == 26
+    bpy.context.view_layer.objects.active = bpy.data.objects["Walker"]
+    bpy.ops.ed.undo_push(message="before")
+    assert bpy.ops.footfall.fix_step('EXEC_DEFAULT', True, index=0, fix='CLEAR_STRIKE') == {'FINISHED'}
+    assert _cycle(bpy.data.objects["Walker"].animation_data.action)[0] == ("foot.L", None, 12, 26, 30)
+    bpy.ops.ed.undo()
+    assert _cycle(bpy.data.objects["Walker"].animation_data.action) == CYCLE_STORED
