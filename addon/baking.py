@@ -99,7 +99,7 @@ def describe_rig(obj: bpy.types.Object):
     which its controls place through constraints)."""
     return rig_module.rig_rest(
         obj, leg_bones(obj), obj.footfall.sole_height,
-        allow_constraints=rigify.is_generated_rigify(obj),
+        allow_constraints=rigify.is_generated_rigify(obj), sole_width=obj.footfall.sole_width,
     )
 
 
@@ -299,7 +299,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     collection = terrain_collection(obj, request)
     steps = _steps(source, request, legs)
     settings = obj.footfall.bake_settings()
-    rotated = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
+    # The toes too, solved on the ground; not a Rigify rig's, whose foot controls carry them.
+    rotated = [name for leg in rig.legs for name in (leg.bones if not controlled else leg.bones[:3])]
     _check_rotation_modes(obj, rotated)
     assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
     if compat.SLOTTED_ACTIONS and slot is None:

@@ -14,9 +14,9 @@ import numpy as np
 
 from . import baking, compat, sampling
 from . import rig as rig_module
-from .core import contacts, pose
+from .core import contacts, footprint, pose
 from .core.errors import FrameRangeError
-from .core.solve import sole_points
+from .core.solve import LegFK
 from .core.steps import StepsByFoot
 
 
@@ -25,14 +25,23 @@ class FootPaths:
     """Where each foot goes in world space, frame by frame.
 
     frames : array, shape (N,)
-    ankle : foot bone name -> (N, 3), the foot bone's head
-    sole : foot bone name -> (N, P, 3), heel, ball and toe tip (see :func:`rig.rig_rest`)
+    legs : foot bone name -> the leg as animated (:class:`.core.solve.LegFK`: joints, foot
+        and toe rotations, footprint)
     """
 
     frames: np.ndarray
     fps: float
-    ankle: dict[str, np.ndarray]
-    sole: dict[str, np.ndarray]
+    legs: dict[str, LegFK]
+
+    @property
+    def ankle(self) -> dict[str, np.ndarray]:
+        """Foot bone name -> (N, 3), the foot bone's head."""
+        return {foot: leg.ankle for foot, leg in self.legs.items()}
+
+    @property
+    def sole(self) -> dict[str, np.ndarray]:
+        """Foot bone name -> (N, 9, 3), the footprint (see :func:`rig.rig_rest`)."""
+        return {foot: leg.sole for foot, leg in self.legs.items()}
 
 
 def action_frames(action: bpy.types.Action) -> np.ndarray:
@@ -65,11 +74,7 @@ def sample_feet(
         name: pose.to_world(samples.object_matrix, matrices)
         for name, matrices in samples.pose.items()
     }
-    ankle, sole = {}, {}
-    for leg in rig.legs:
-        ankle[leg.foot] = world[leg.foot][:, :3, 3]
-        sole[leg.foot] = sole_points(world, leg)
-    return FootPaths(samples.frames, samples.fps, ankle, sole)
+    return FootPaths(samples.frames, samples.fps, {leg.foot: LegFK.of(world, rig, leg) for leg in rig.legs})
 
 
 def suggest_steps(
@@ -94,4 +99,7 @@ def suggest_steps(
     if frames.size < 2 or np.any(np.diff(frames) != 1):
         raise FrameRangeError("Detect steps over at least two consecutive frames")
     paths = sample_feet(scene, obj, frames, action=source)
-    return contacts.detect_steps(paths.sole, paths.frames, paths.fps, settings)
+    # Heel, ball and toe tip along the foot's middle: how the foot moves, whatever its width.
+    centre = [footprint.HEEL, footprint.BALL, footprint.TIP]
+    soles = {foot: sole[:, centre] for foot, sole in paths.sole.items()}
+    return contacts.detect_steps(soles, paths.frames, paths.fps, settings)

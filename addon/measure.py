@@ -16,11 +16,12 @@ from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
 from .core.solve import LegResult, LegRig, hinge_axis_local, sole_points
-from .core.steps import planted_mask
+from .core.steps import contact_mask, contact_phases
 
 # Keys of the bake report's legs that need the solve's internals.
 NOT_MEASURED = (
-    "unsupported_steps", "unreachable_frames", "swing_lift_mm_max", "landing_error_mm_max"
+    "unsupported_steps", "unreachable_frames", "unreachable", "swing_lift_mm_max",
+    "swing_delay_frames_max", "landing_error_mm_max",
 )
 
 
@@ -52,16 +53,17 @@ def _sample_world(scene, obj, action, slot, bones, frames) -> tuple[dict, float]
     return world, samples.fps
 
 
-def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegResult:
+def _leg_result(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) -> LegResult:
     """What the bake did to one leg, as far as the file shows it."""
-    count = len(planted)
+    count = len(frames)
     hip, knee, ankle = (baked[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
     fk_hip, fk_knee, fk_ankle = (fk[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
     # The knee's hinge, fixed in the thigh, found from the FK pose as the bake finds it.
     hinge_local = hinge_axis_local(pose.orthonormalize(fk[leg.thigh][:, :3, :3]), fk_knee - fk_hip,
                                fk_ankle - fk_knee)
     return LegResult(
-        planted=planted,
+        planted=contact_mask(steps, frames),
+        phases=contact_phases(steps, frames),
         unsupported=(),
         target=ankle,
         hip=hip,
@@ -78,6 +80,7 @@ def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegR
         weight=np.zeros(count),
         reached=np.ones(count, dtype=bool),
         swing_lift=np.zeros(count),
+        swing_delay=np.zeros(count),
         landing_frames=np.zeros(0, dtype=int),
         landing_points=np.zeros((0, 3)),
     )
@@ -104,9 +107,8 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
     settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:
-        planted = planted_mask(steps.get(leg.foot, ()), frames)
-        result = _leg_result(leg, fk, baked, planted)
-        numbers = quality.leg_report(result, terrain, settings.trace_above, settings.trace_below)
+        result = _leg_result(leg, fk, baked, steps.get(leg.foot, ()), frames)
+        numbers = quality.leg_report(result, terrain, settings.trace_above, settings.trace_below, frames)
         legs_report[leg.foot] = {k: v for k, v in numbers.items() if k not in NOT_MEASURED}
     lift = baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]
     return {

@@ -107,10 +107,9 @@ def _landings(context, obj, fk: detection.FootPaths, steps) -> dict | None:
         terrain = tracing.TerrainTracer(collection, obj, context.evaluated_depsgraph_get())
     except FootfallError:
         return None
-    legs_fk = {foot: {"ankle": fk.ankle[foot], "sole": fk.sole[foot]} for foot in steps}
     # The bake's own placement (method part 2), so the overlay shows where the bake lands.
     anchors, _ = solve.place_all_plants(
-        fk.frames, legs_fk, steps, terrain, obj.footfall.bake_settings()
+        fk.frames, {foot: fk.legs[foot] for foot in steps}, steps, terrain, obj.footfall.bake_settings()
     )
     first, last = int(fk.frames[0]), int(fk.frames[-1])
     out = {}

@@ -93,6 +93,12 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         description="Height of the ankle above the sole; 0 measures it from the rest pose",
         default=0.0, min=0.0, soft_max=0.3, unit='LENGTH',
     )
+    sole_width: FloatProperty(
+        name="Sole Width",
+        description="Width of the footprint; 0 measures it from the character's mesh, or "
+        "from a heel bone, or takes a third of the foot's length",
+        default=0.0, min=0.0, soft_max=0.3, unit='LENGTH',
+    )
     tilt_limit: FloatProperty(
         name="Tilt Limit",
         description="Largest angle a planted foot turns to follow the ground's slope",

@@ -324,18 +324,29 @@ def _up_in_armature(obj: bpy.types.Object) -> np.ndarray:
     return up / np.linalg.norm(up)
 
 
+# Without a mesh or a heel bone, the footprint is this fraction of the foot's length wide.
+_WIDTH_OF_LENGTH = 0.36
+# Bands (fractions of the foot's length) of the mesh's vertices that give each row its width.
+_HEEL_BAND, _BALL_BAND, _TIP_BAND = 0.25, 0.12, 0.15
+
+
 def _sole(
-    obj: bpy.types.Object, leg: LegBones, sole_height: float, skin: dict[str, np.ndarray]
+    obj: bpy.types.Object, leg: LegBones, sole_height: float, sole_width: float,
+    skin: dict[str, np.ndarray],
 ) -> tuple[SolePoint, ...]:
-    """Heel, ball and toe tip in their bones' rest frames.
+    """The footprint (:mod:`.core.footprint`): heel, ball and toe tip, each at both sides of
+    the foot and in its middle, in their bones' rest frames.
 
     The sole lies in the rest pose's floor: the plane, horizontal in world space, through the
     lowest vertex the foot and toe bones move in the character's mesh, or without a mesh
     through the lowest of the foot's joints and heel bones (a BVH skeleton's toe end, the
     Rigify metarig's ``heel.02``); or ``sole_height`` (armature units) below the ankle where
-    set. The heel and toe tip are the rearmost and frontmost points of the mesh's foot along
-    the foot's direction, or without a mesh the ankle (or a heel bone behind it) and the toe
-    bone's tail.
+    set. With a mesh the outline is the mesh's: the heel and toe tip rows at the rearmost and
+    frontmost points of the foot's vertices below the ankle, each row as wide as those vertices
+    near it; without one the heel and toe tip are the ankle (or a heel bone behind it) and the
+    toe bone's tail, and the width a heel bone's (the metarig's ``heel.02`` lies across the
+    heel) or a fraction of the foot's length. ``sole_width`` (armature units), where set,
+    gives every row that width. The ball row lies under the toe joint.
     """
     bones = obj.data.bones
     foot = bones[leg.foot]
@@ -352,6 +363,7 @@ def _sole(
     if np.linalg.norm(forward) < 1e-6 * max(foot.length, 1e-6):
         forward = flat(np.array(foot.tail_local) - ankle)
     forward /= np.linalg.norm(forward) or 1.0
+    across = np.cross(up, forward)
 
     joints = [ankle, ball]
     tip = ball
@@ -370,8 +382,23 @@ def _sole(
         for p in (child.head_local, child.tail_local)
     ]
     heel_back = min([0.0] + [np.dot(p - ankle, forward) for p in heel_markers])
-    tip_ahead = np.dot(tip - ankle, forward)
+    ball_ahead = float(np.dot(ball - ankle, forward))
+    tip_ahead = float(np.dot(tip - ankle, forward))
     floor = min(np.dot(p, up) for p in joints + heel_markers)
+    length = max(tip_ahead - heel_back, 1e-6)
+    if heel_markers:  # a heel bone lies across the heel
+        half = 0.5 * (max(np.dot(p - ankle, across) for p in heel_markers)
+                      - min(np.dot(p - ankle, across) for p in heel_markers))
+    else:
+        half = 0.0
+    half = half if half > 0.05 * length else 0.5 * _WIDTH_OF_LENGTH * length
+    centre = float(np.mean([np.dot(p - ankle, across) for p in heel_markers])) if heel_markers else 0.0
+    ball_side, tip_side = float(np.dot(ball - ankle, across)), float(np.dot(tip - ankle, across))
+    outline = [
+        [(heel_back, centre + side * half) for side in (-1, 0, 1)],
+        [(ball_ahead, ball_side + side * half) for side in (-1, 0, 1)],
+        [(tip_ahead, tip_side + side * half) for side in (-1, 0, 1)],
+    ]
 
     parts = [skin[name] for name in (leg.foot, leg.toe) if name in skin]
     vertices = np.concatenate(parts) if parts else np.empty((0, 3))
@@ -379,27 +406,52 @@ def _sole(
         floor = float(np.min(vertices @ up))
         below_ankle = vertices[vertices @ up < np.dot(ankle, up)]
         if len(below_ankle):
-            along = (below_ankle - ankle) @ forward
-            heel_back, tip_ahead = float(along.min()), float(along.max())
+            outline = _mesh_outline((below_ankle - ankle) @ forward, (below_ankle - ankle) @ across, ball_ahead)
+    if sole_width > 0:
+        outline = [[(row[1][0], row[1][1] + side * 0.5 * sole_width) for side in (-1, 0, 1)]
+                   for row in outline]
     if sole_height > 0:
         floor = np.dot(ankle, up) - sole_height
 
-    def on_floor(point, bone):
+    def on_floor(along, side, bone):
+        point = ankle + along * forward + side * across
         point = point - (np.dot(point, up) - floor) * up
         local = np.linalg.inv(np.array(bone.matrix_local)) @ np.append(point, 1.0)
         return SolePoint(bone.name, local)
 
-    tip_bone = toe if toe is not None and tip_ahead > np.dot(ball - ankle, forward) else foot
-    return (
-        on_floor(ankle + heel_back * forward, foot),
-        on_floor(ball, foot),
-        on_floor(ankle + tip_ahead * forward if len(vertices) else tip, tip_bone),
+    tip_bone = toe if toe is not None and outline[2][1][0] > ball_ahead else foot
+    return tuple(
+        on_floor(along, side, tip_bone if row == 2 else foot)
+        for row, points in enumerate(outline)
+        for along, side in points
     )
+
+
+def _mesh_outline(along: np.ndarray, side: np.ndarray, ball_ahead: float) -> list:
+    """Rows of ``(along, side)`` points (heel, ball, tip; one side, centre, other side) of the
+    outline of a foot's vertices below the ankle, given as distances along the foot and
+    across it from the ankle."""
+    back, front = float(along.min()), float(along.max())
+    length = max(front - back, 1e-6)
+
+    def row(at, band):
+        near = np.abs(along - at) <= band * length
+        if not near.any():
+            near = np.ones(len(along), dtype=bool)
+        low, high = int(np.argmin(np.where(near, side, np.inf))), int(np.argmax(np.where(near, side, -np.inf)))
+        middle = 0.5 * (side[low] + side[high])
+        return [(float(along[low]), float(side[low])), (at, float(middle)), (float(along[high]), float(side[high]))]
+
+    heel = row(back + _HEEL_BAND * length, _HEEL_BAND)
+    tip = row(front - _TIP_BAND * length, _TIP_BAND)
+    # The centre points at the very back and front: where the heel and the toes end.
+    heel[1], tip[1] = (back, heel[1][1]), (front, tip[1][1])
+    return [heel, row(min(max(ball_ahead, back), front), _BALL_BAND), tip]
 
 
 def rig_rest(
     obj: bpy.types.Object, legs: list[LegBones], sole_height: float,
-    allow_constraints: bool = False,
+    allow_constraints: bool = False, sole_width: float = 0.0,
 ) -> RigRest:
     """The core's description of ``obj``'s armature for a bake of ``legs``.
 
@@ -422,7 +474,8 @@ def rig_rest(
         obj, skinned_meshes(obj), {name for leg in legs for name in (leg.foot, leg.toe) if name}
     )
     leg_rigs = tuple(
-        LegRig(leg.thigh, leg.shin, leg.foot, leg.toe, _sole(obj, leg, sole_height / scale, skin))
+        LegRig(leg.thigh, leg.shin, leg.foot, leg.toe,
+               _sole(obj, leg, sole_height / scale, sole_width / scale, skin))
         for leg in legs
     )
     return RigRest(

@@ -75,6 +75,10 @@ def sample_pose(
             {name: _rotation_of(matrices) for name, matrices in turned.items()},
             {name: matrices[:, :3, 3].copy() for name, matrices in turned.items()},
             {name: pose_math.column_lengths(matrices[:, :3, :3]) for name, matrices in turned.items()},
+            frozenset(
+                name for name in bones
+                if any(not c.mute and c.influence > 0.0 for c in obj.pose.bones[name].constraints)
+            ),
         ),
         ChannelSamples(rotation, location),
     )

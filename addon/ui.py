@@ -260,7 +260,7 @@ class _Settings:
         layout = self.layout
         layout.use_property_split = True
         for name in (
-            "sole_height", "tilt_limit", "blend_time", "body_smoothing", "pelvis_smoothing",
+            "sole_height", "sole_width", "tilt_limit", "blend_time", "body_smoothing", "pelvis_smoothing",
             "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
             "hip_limit", "knee_limit", "trace_above", "trace_below", "tolerance", "max_iterations",
         ):

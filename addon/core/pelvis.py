@@ -33,13 +33,13 @@ def smooth(values: np.ndarray, radius_frames: float) -> np.ndarray:
     return _filter(values, _window(radius))
 
 
-def required_drop(hip: np.ndarray, target: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+def required_drop(hip: np.ndarray, target: np.ndarray, reach) -> tuple[np.ndarray, np.ndarray]:
     """How far the hip must move down for the leg to reach its target.
 
     Parameters
     ----------
     hip, target : array, shape (N, 3)
-    reach : float
+    reach : float or array, shape (N,)
         Longest allowed hip-to-ankle distance.
 
     Returns
@@ -71,3 +71,29 @@ def drop_envelope(required: np.ndarray, radius_frames: float) -> np.ndarray:
     padded = np.pad(required, radius, mode="edge")
     windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * radius + 1)
     return _filter(reduce_last_axis(np.maximum, windows), _window(radius))
+
+
+def bend_at_distance(distance: np.ndarray, thigh: float, shin: float) -> np.ndarray:
+    """The knee bend (radians, 0 straight) of a thigh and shin whose hip-to-ankle distance is
+    ``distance``, shape ``distance.shape``; distances out of reach give the nearest bend."""
+    cosine = (thigh**2 + shin**2 - distance**2) / (2.0 * thigh * shin)
+    return np.pi - np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def distance_at_bend(bend: np.ndarray, thigh: float, shin: float) -> np.ndarray:
+    """The hip-to-ankle distance of a knee bent by ``bend`` (radians, 0 straight)."""
+    return np.sqrt(thigh**2 + shin**2 + 2.0 * thigh * shin * np.cos(bend))
+
+
+def rate_limited_above(values: np.ndarray, rate: float) -> np.ndarray:
+    """The smallest curve that is never below ``values`` ``(N,)`` and changes by at most
+    ``rate`` per frame: ``max_j values[j] - rate |f - j|``.
+
+    A knee that would straighten in one frame much faster than the clip's own knee ever does
+    (a leg near full reach, its hip carried up a step) gets this curve's bend instead, which
+    the pelvis then gives it by coming down a little.
+    """
+    index = np.arange(len(values)) * rate
+    ahead = np.maximum.accumulate(values + index) - index
+    behind = (np.maximum.accumulate((values - index)[::-1]) + index[::-1])[::-1]
+    return np.maximum(ahead, behind)

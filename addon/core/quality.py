@@ -1,83 +1,140 @@
-"""Measuring a bake the way the method's "done" list does: planted error, sliding, knees,
-pelvis. The same numbers go into the bake report and into the tests' expectations."""
+"""Measuring a bake the way the method's "done" list does, on the whole footprint: planted
+error, sliding of the pinned contact, penetration, knees, pelvis. The same numbers go into the
+bake report and into the tests' expectations."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import footprint
 from .arrays import reduce_last_axis
 from .ccd import signed_bend
-from .placement import Terrain
+from .placement import UP, Terrain
 from .rotations import length
 from .solve import ClipSolution, LegResult
-from .trajectory import densify_sole
+from .steps import FLAT, ROLL, STRIKE
 
-# Swing penetration shallower than this is numerical noise, not a foot in the ground.
+# Penetration shallower than this is numerical noise, not a foot in the ground; deeper counts.
 PENETRATION_NOISE = 0.0005
+# How far to each side a point inside the terrain looks for the surface it went in through
+# (a toe 4 mm past a riser is 4 mm deep, not the riser's height): doubling distances.
+_SIDE_PROBES = 0.001 * 2.0 ** np.arange(8)  # 1 mm .. 128 mm
+_ABOVE_ALL = 1.0e3
+_DIRECTIONS = np.array([[np.cos(a), np.sin(a), 0.0] for a in np.arange(8) * np.pi / 4])
 
 
-def sole_clearance(
-    sole: np.ndarray, terrain: Terrain, above: float, below: float, trace_from: np.ndarray | None = None
+def clearance(
+    points: np.ndarray, terrain: Terrain, above: float, below: float, trace_from: np.ndarray | None = None
 ) -> np.ndarray:
-    """Height of each sole's closest point above the terrain under it, shape (N,).
+    """Height of each point above the terrain under it, shape ``points.shape[:-1]``.
 
-    Negative: sunk in. NaN where nothing is under any sole point. ``trace_from`` (N, P, 3)
-    sets where the traces start (``above`` over it), when the sole itself may be far from the
-    ground (the FK sole on stairs).
+    Inside the terrain it is minus the point's depth: the smaller of the vertical depth and
+    the distance to the side surface it went in through (probed horizontally, to 128 mm).
+    NaN where nothing is under the point. ``trace_from`` (same shape as ``points``) sets where
+    the traces start (``above`` over it), when the points may be far from the ground (an FK
+    foot on stairs).
     """
-    count, points, _ = sole.shape
-    origin = (sole if trace_from is None else trace_from).reshape(-1, 3)
-    lifted = np.maximum(origin[:, 2] - sole.reshape(-1, 3)[:, 2], 0.0)
-    query = sole.reshape(-1, 3) + lifted[:, None] * np.array([0.0, 0.0, 1.0])
-    height = sole.reshape(-1, 3)[:, 2] - terrain.heights(query, above, below + lifted.max(initial=0.0))
-    clearance = reduce_last_axis(np.minimum, height.reshape(count, points))
-    return np.where(np.isfinite(clearance), clearance, np.nan)
+    flat = points.reshape(-1, 3)
+    origin = flat if trace_from is None else trace_from.reshape(-1, 3)
+    lifted = np.maximum(origin[:, 2] - flat[:, 2], 0.0)
+    query = flat + lifted[:, None] * UP
+    height = flat[:, 2] - terrain.heights(query, above, below + lifted.max(initial=0.0))
+    inside = np.flatnonzero(height < -PENETRATION_NOISE)
+    if inside.size:
+        height[inside] = -_depth(flat[inside], -height[inside], terrain)
+    height = np.where(np.isfinite(height), height, np.nan)
+    return height.reshape(points.shape[:-1])
 
 
-def planted_slide(sole: np.ndarray, planted: np.ndarray) -> np.ndarray:
-    """Horizontal motion of the sole between consecutive planted frames, shape (N-1,)."""
-    motion = reduce_last_axis(np.maximum, length(np.diff(sole[:, :, :2], axis=0)))
-    return np.where(planted[1:] & planted[:-1], motion, 0.0)
+def _depth(points: np.ndarray, vertical: np.ndarray, terrain: Terrain) -> np.ndarray:
+    """Depth of points inside the terrain: the vertical depth, or the nearest horizontal
+    distance at which the ground is below the point, whichever is smaller."""
+    depth = vertical.copy()
+    for distance in _SIDE_PROBES:
+        probes = (points[:, None] + distance * _DIRECTIONS[None]).reshape(-1, 3)
+        # Terrain over the point's height there (from just above it, so that the floor the
+        # point stands on does not count): none, and the point is out of the terrain there.
+        ground = terrain.heights(probes + PENETRATION_NOISE * UP, _ABOVE_ALL, 0.0)
+        outside = ~np.isfinite(ground).reshape(len(points), -1).any(axis=1)
+        depth = np.where(outside, np.minimum(depth, distance), depth)
+    return depth
+
+
+def lowest_clearance(sole: np.ndarray, terrain: Terrain, above: float, below: float,
+                     trace_from: np.ndarray | None = None) -> np.ndarray:
+    """The lowest point of each footprint relative to the terrain, shape (N,): how far the
+    foot hovers (positive) or is sunk in (negative). NaN where nothing is under it."""
+    dense = footprint.densify(sole)
+    origin = None if trace_from is None else footprint.densify(trace_from)
+    values = clearance(dense, terrain, above, below, origin)
+    return np.where(np.isnan(values).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(values), np.inf, values), axis=1))
+
+
+def pinned_slide(sole: np.ndarray, phases: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """Horizontal motion per frame of the contact the bake pins, shape (N-1,): the whole
+    footprint while flat, the heel in the strike, the ball in the roll (between two phases,
+    the point both pin: the heel from strike to flat, the ball from flat to roll); 0 where
+    the foot is not on the ground on both frames."""
+    motion = length(np.diff(sole[:, :, :2], axis=0))  # (N-1, 9)
+    both_flat = (phases[1:] == FLAT) & (phases[:-1] == FLAT)
+    rolling = (phases[1:] == ROLL) | (phases[:-1] == ROLL)
+    striking = (phases[1:] == STRIKE) | (phases[:-1] == STRIKE)
+    pinned = np.where(
+        both_flat, reduce_last_axis(np.maximum, motion),
+        np.where(rolling, motion[:, footprint.BALL], np.where(striking, motion[:, footprint.HEEL], 0.0)),
+    )
+    return np.where(planted[1:] & planted[:-1], pinned, 0.0)
 
 
 def _stats_mm(values: np.ndarray) -> dict:
     values = values[np.isfinite(values)]
     if values.size == 0:
         return {"mean": None, "max": None}
-    return {"mean": round(float(values.mean()) * 1000, 3), "max": round(float(values.max()) * 1000, 3)}
+    return {"mean": _mm(values.mean()), "max": _mm(values.max())}
 
 
-def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> dict:
+def _mm(metres: float, digits: int = 3) -> float:
+    return round(float(metres) * 1000, digits) + 0.0  # (+ 0.0: no -0.0)
+
+
+def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
     planted = leg.planted
-    fk_clearance = sole_clearance(
-        leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted]
-    )
-    clearance = sole_clearance(leg.sole[planted], terrain, above, below)
+    fk_clearance = lowest_clearance(leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted])
+    planted_clearance = lowest_clearance(leg.sole[planted], terrain, above, below)
     bend = signed_bend(leg.knee - leg.hip, leg.ankle - leg.knee, leg.hinge)
     fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)
     active = leg.weight > 0
     swinging = ~planted
     # Only points under the ground make a penetration, so the traces need reach no deeper than
-    # the sole itself: the same depths, and the terrain far under a swinging foot is skipped.
-    swing_clearance = sole_clearance(densify_sole(leg.sole[swinging]), terrain, above, 0.0)
-    depth = np.clip(-np.nan_to_num(swing_clearance, nan=0.0), 0.0, None)
+    # the points themselves: the same depths, and the terrain far under a swinging foot is
+    # skipped.
+    points = np.concatenate([footprint.densify(leg.sole), leg.ankle[:, None]], axis=1)
+    depth = np.clip(-np.nan_to_num(clearance(points, terrain, above, 0.0), nan=0.0), 0.0, None).max(axis=1)
+    swing_depth, contact_depth = depth[swinging], depth[planted]
     landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
     landing_error = length(landed)
     jump = length(np.diff(leg.ankle, axis=0))
     fk_jump = length(np.diff(leg.fk_ankle, axis=0))
+    missed = np.flatnonzero(active & ~leg.reached)
+    miss = length(leg.ankle[missed] - leg.target[missed])
+    labels = np.arange(len(planted)) if frames is None else np.asarray(frames)
+    flips = np.flatnonzero((np.sign(bend) * np.sign(fk_bend) < 0) & (np.abs(bend) > 1e-3) & (np.abs(fk_bend) > 1e-3))
     return {
         "planted_frames": int(planted.sum()),
         "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
-        "plant_error_mm": _stats_mm(np.abs(clearance)),
+        "plant_error_mm": _stats_mm(np.abs(planted_clearance)),
         "fk_plant_error_mm": _stats_mm(np.abs(fk_clearance)),
-        "slide_mm_per_frame_max": _stats_mm(planted_slide(leg.sole, planted))["max"] or 0.0,
-        "unreachable_frames": int(np.sum(active & ~leg.reached)),
-        "swing_penetration_frames": int(np.sum(depth > PENETRATION_NOISE)),
-        "swing_penetration_mm_max": round(float(depth.max(initial=0.0)) * 1000, 3),
-        "swing_lift_mm_max": round(float(leg.swing_lift.max(initial=0.0)) * 1000, 3),
-        "landing_error_mm_max": round(float(landing_error.max(initial=0.0)) * 1000, 3),
-        "foot_motion_mm_per_frame_max": round(float(jump.max(initial=0.0)) * 1000, 2),
-        "fk_foot_motion_mm_per_frame_max": round(float(fk_jump.max(initial=0.0)) * 1000, 2),
+        "slide_mm_per_frame_max": _mm(pinned_slide(leg.sole, leg.phases, planted).max(initial=0.0)),
+        "unreachable_frames": int(missed.size),
+        "unreachable": [[int(labels[f]), _mm(m, 1)] for f, m in zip(missed, miss)],
+        "swing_penetration_frames": int(np.sum(swing_depth > PENETRATION_NOISE)),
+        "swing_penetration_mm_max": _mm(swing_depth.max(initial=0.0) if (swing_depth > PENETRATION_NOISE).any() else 0.0),
+        "contact_penetration_mm_max": _mm(contact_depth.max(initial=0.0) if (contact_depth > PENETRATION_NOISE).any() else 0.0),
+        "swing_lift_mm_max": _mm(leg.swing_lift.max(initial=0.0)),
+        "swing_delay_frames_max": round(float(np.abs(leg.swing_delay).max(initial=0.0)), 2),
+        "landing_error_mm_max": _mm(landing_error.max(initial=0.0)),
+        "foot_motion_mm_per_frame_max": _mm(jump.max(initial=0.0), 2),
+        "fk_foot_motion_mm_per_frame_max": _mm(fk_jump.max(initial=0.0), 2),
         "knee_bend_deg": {
             "min": round(float(np.degrees(bend.min())), 2),
             "max": round(float(np.degrees(bend.max())), 2),
@@ -86,23 +143,30 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float) -> 
         "fk_knee_change_deg_per_frame_max": round(
             float(np.degrees(np.abs(np.diff(fk_bend)).max(initial=0))), 2
         ),
+        "knee_flip_frames": int(flips.size),
     }
 
 
 def clip_report(solution: ClipSolution, terrain: Terrain, above: float, below: float) -> dict:
     """The measured quality of a solved clip, as plain JSON-ready data."""
+    lift = solution.body_offset - solution.pelvis_drop
     return {
         "frames": [int(solution.frames[0]), int(solution.frames[-1])],
         "legs": {
-            foot: leg_report(leg, terrain, above, below) for foot, leg in solution.legs.items()
+            foot: leg_report(leg, terrain, above, below, solution.frames)
+            for foot, leg in solution.legs.items()
         },
         "pelvis": {
-            "drop_max_m": round(float(solution.pelvis_drop.max()), 4),
-            "drop_mean_m": round(float(solution.pelvis_drop.mean()), 4),
+            "drop_max_m": round(float(solution.pelvis_drop.max()), 4) + 0.0,
+            "drop_mean_m": round(float(solution.pelvis_drop.mean()), 4) + 0.0,
             "drop_beyond_needed_max_m": round(
                 float(np.max(solution.pelvis_drop - solution.pelvis_required)), 4
-            ),
-            "body_offset_min_m": round(float(solution.body_offset.min()), 4),
-            "body_offset_max_m": round(float(solution.body_offset.max()), 4),
+            ) + 0.0,
+            "body_offset_min_m": round(float(solution.body_offset.min()), 4) + 0.0,
+            "body_offset_max_m": round(float(solution.body_offset.max()), 4) + 0.0,
+            # The body's carry less the pelvis drop: how much higher the pelvis is than animated.
+            "lift_min_m": round(float(lift.min()), 4) + 0.0,
+            "lift_max_m": round(float(lift.max()), 4) + 0.0,
+            "lift_mean_m": round(float(lift.mean()), 4) + 0.0,
         },
     }

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import arrays, ccd, pelvis, placement, pose, rotations, trajectory
+from . import arrays, ccd, footprint, pelvis, placement, pose, rotations, trajectory
 from .errors import RigError, StepsError
 from .placement import UP
-from .steps import Step, StepsByFoot, planted_mask
+from .steps import Step, StepsByFoot, contact_mask, contact_phases
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,11 @@ class BakeSettings:
     swing_clearance: float = 0.01
     swing_substeps: int = 4
     swing_smoothing: float = 0.2
+    # How a swing is reshaped in time where it must rise or come down in place: its knee may
+    # turn this much faster than the clip's own fastest knee, and its forward progress may go
+    # this much faster to make the held-back time good again.
+    swing_knee_speed: float = 1.25
+    swing_speedup: float = 2.0
     walk_speed: float = 2.0
     run_speed: float = 4.0
     run_ik_weight: float = 0.5
@@ -50,7 +55,8 @@ class SolePoint:
 
 @dataclass(frozen=True)
 class LegRig:
-    """One leg: the bone chain and its sole. ``foot`` names the leg in step annotations."""
+    """One leg: the bone chain and its footprint (nine sole points, :mod:`.footprint`).
+    ``foot`` names the leg in step annotations."""
 
     thigh: str
     shin: str
@@ -94,6 +100,9 @@ class PoseSamples:
         quaternions (w, x, y, z), shape (N, 4); its translation, (N, 3); the length of each
         of its columns, (N, 1, 3)
 
+    constrained : bones whose constraints place them, so that their channels do not give their
+        pose (a generated Rigify rig's ORG chain): the bake turns them on every frame
+
     Read only: a value that never changes may be one row broadcast over the frames.
     """
 
@@ -105,28 +114,31 @@ class PoseSamples:
     basis_rotation: dict[str, np.ndarray]
     basis_location: dict[str, np.ndarray]
     basis_scale: dict[str, np.ndarray]
+    constrained: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
 class LegResult:
     """What the bake did to one leg; positions in world space, shape (N, ...)."""
 
-    planted: np.ndarray  # (N,) planted on terrain (annotated and traced)
+    planted: np.ndarray  # (N,) on the ground (strike to lift, annotated and traced)
+    phases: np.ndarray  # (N,) the contact phase of each frame (steps.SWING, STRIKE, FLAT, ROLL)
     unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
     target: np.ndarray  # (N, 3) IK ankle target
     hip: np.ndarray  # (N, 3) final hip joint
     knee: np.ndarray  # (N, 3)
     ankle: np.ndarray  # (N, 3)
-    sole: np.ndarray  # (N, P, 3) final sole points
+    sole: np.ndarray  # (N, 9, 3) final footprint
     fk_knee: np.ndarray  # (N, 3) FK joint positions, for comparisons
     fk_hip: np.ndarray
     fk_ankle: np.ndarray
-    fk_sole: np.ndarray  # (N, P, 3)
+    fk_sole: np.ndarray  # (N, 9, 3)
     fk_hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the FK pose
     hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the baked pose
     weight: np.ndarray  # (N,) IK weight
     reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
     swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
+    swing_delay: np.ndarray  # (N,) frames the swing's progress was held back (negative: ahead)
     landing_frames: np.ndarray  # (K,) frame index of each supported plant
     landing_points: np.ndarray  # (K, 3) predicted landing ankle: the FK ankle traced there
 
@@ -157,8 +169,16 @@ def _translation(matrices: np.ndarray) -> np.ndarray:
 
 
 def sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
-    """World sole points, shape (N, P, 3), from the world matrices of the leg's bones."""
+    """World footprint, shape (N, 9, 3), from the world matrices of the leg's bones."""
     return np.stack([pose.times_constant(world[p.bone], p.local)[:, :3] for p in leg.sole], axis=1)
+
+
+def foot_geometry(rig: RigRest, leg: LegRig) -> footprint.FootGeometry:
+    """Where ``leg``'s sole points sit on its foot and toe."""
+    toe_rest = pose.rest_relative(rig.rest[leg.toe], rig.rest[leg.foot]) if leg.toe else None
+    return footprint.FootGeometry(
+        np.array([p.local[:3] for p in leg.sole]), np.array([p.bone == leg.toe for p in leg.sole]), toe_rest
+    )
 
 
 def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir: np.ndarray) -> np.ndarray:
@@ -176,7 +196,60 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
     return axis / np.linalg.norm(axis)
 
 
-def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
+@dataclass(frozen=True)
+class LegFK:
+    """One leg as animated, world space, shape (N, ...).
+
+    hip, knee, ankle : (N, 3) joints
+    foot : the foot as :class:`placement.FootPath` (ankle, foot and toe rotations)
+    sole : (N, 9, 3) the footprint as animated
+    geometry : where the sole points sit on the foot and toe
+    """
+
+    hip: np.ndarray
+    knee: np.ndarray
+    ankle: np.ndarray
+    foot: placement.FootPath
+    sole: np.ndarray
+    geometry: footprint.FootGeometry
+
+    @classmethod
+    def of(cls, world: dict[str, np.ndarray], rig: RigRest, leg: LegRig, toe_solved: bool = True) -> "LegFK":
+        """The leg ``leg`` in the world matrices ``world``; ``toe_solved``: whether the bake
+        turns its toe (a rig whose controls carry the toe keeps the animated one)."""
+        ankle = _translation(world[leg.foot])
+        path = placement.FootPath(
+            ankle, world[leg.foot][:, :3, :3], world[leg.toe][:, :3, :3] if leg.toe else None,
+            toe_solved=toe_solved and leg.toe is not None,
+        )
+        return cls(
+            _translation(world[leg.thigh]), _translation(world[leg.shin]), ankle, path,
+            sole_points(world, leg), foot_geometry(rig, leg),
+        )
+
+    def flat_sole(self, rows: np.ndarray) -> np.ndarray:
+        """The footprint on frames ``rows`` as it stands: with the toes flat on the foot where
+        the bake turns them, as animated otherwise, ``(K, 9, 3)``."""
+        toe = None if self.foot.toe_solved or self.foot.toe is None else self.foot.toe[rows]
+        return self.geometry.sole(self.ankle[rows], self.foot.foot[rows], toe)
+
+
+def flattest_frames(fk: LegFK, frames: np.ndarray, steps: list[Step]) -> np.ndarray:
+    """Per step, the index (into ``frames``) of the frame it stands flattest on, among its flat
+    frames inside the clip (``plant <= f < roll``): the foot bone's heel and ball most level.
+    The anchor is taken from there, not from a first planted frame whose foot is still
+    settling."""
+    first, last = int(frames[0]), int(frames[-1])
+    low = np.array([min(max(s.plant, first), last) for s in steps]) - first
+    high = np.array([min(max(s.heel_off - 1, s.plant, first), last) for s in steps]) - first
+    owner, index = arrays.concatenated_ranges(low, high - low + 1)
+    heights = fk.sole[index, footprint.FOOT_POINTS, 2]
+    spread = arrays.reduce_last_axis(np.maximum, heights) - arrays.reduce_last_axis(np.minimum, heights)
+    best = np.lexsort((spread, owner))
+    return index[best[np.concatenate([[True], owner[best][1:] != owner[best][:-1]])]]
+
+
+def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terrain, settings):
     """Anchors per foot.
 
     The terrain found under one plant tells where to start tracing the next, in time order
@@ -189,19 +262,23 @@ def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
         (step.plant, foot, step)
         for foot, foot_steps in steps.items()
         for step in foot_steps
-        if step.lift > first and step.plant <= last
+        if step.lift > first and step.contact <= last
     )
     anchors = {foot: [] for foot in steps}
     unsupported = {foot: [] for foot in steps}
     if not plants:
         return anchors, unsupported
-    # Where the FK foot lands is where it plants: the landing the swing is aimed at.
-    references = np.array([min(max(step.plant, first), last) - first for _, _, step in plants])
-    ankles = np.array([legs_fk[foot]["ankle"][r] for (_, foot, _), r in zip(plants, references)])
-    # Heel, ball, toe tip and the points between: a stone under the arch is found too.
-    soles = trajectory.densify_sole(
-        np.array([legs_fk[foot]["sole"][r] for (_, foot, _), r in zip(plants, references)])
-    )
+    references = np.empty(len(plants), dtype=np.int64)
+    for foot in {foot for _, foot, _ in plants}:
+        mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
+        references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
+    ankles = np.array([legs_fk[foot].ankle[r] for (_, foot, _), r in zip(plants, references)])
+    # The whole footprint flat, with the points between its rows: a stone under the arch is
+    # found too.
+    soles = footprint.densify(np.array([
+        legs_fk[foot].flat_sole(np.array([r]))[0] for (_, foot, _), r in zip(plants, references)
+    ]))
+
     def origins_after(placed, lifts):
         # Each plant starts from the last placed plant before it (the floor before any).
         latest = np.maximum.accumulate(np.where(placed, np.arange(len(plants)), -1))
@@ -229,17 +306,6 @@ def place_all_plants(frames, legs_fk, steps: StepsByFoot, terrain, settings):
     return anchors, unsupported
 
 
-def _leg_fk(world, leg: LegRig):
-    thigh, shin, foot = world[leg.thigh], world[leg.shin], world[leg.foot]
-    return {
-        "hip": _translation(thigh),
-        "knee": _translation(shin),
-        "ankle": _translation(foot),
-        "foot_rotation": foot[:, :3, :3],
-        "sole": sole_points(world, leg),
-    }
-
-
 def solve_clip(
     samples: PoseSamples,
     rig: RigRest,
@@ -255,58 +321,73 @@ def solve_clip(
         If a leg has no step inside the frames.
     """
     frames = samples.frames
+    fps = samples.fps
     _check_uniform_scale(samples.object_matrix)
     world = {
         name: pose.to_world(samples.object_matrix, matrices)
         for name, matrices in samples.pose.items()
     }
-    legs_fk = {leg.foot: _leg_fk(world, leg) for leg in rig.legs}
+    legs_fk = {
+        leg.foot: LegFK.of(world, rig, leg, toe_solved=leg.toe in samples.basis_rotation) for leg in rig.legs
+    }
     for leg in rig.legs:
         foot_steps = steps.get(leg.foot, ())
-        if not any(s.lift > frames[0] and s.plant <= frames[-1] for s in foot_steps):
+        if not any(s.lift > frames[0] and s.contact <= frames[-1] for s in foot_steps):
             raise StepsError(
                 f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
                 "it plants and lifts"
             )
 
-    # Part 2: one anchor per plant on the terrain; targets for every frame.
+    # Part 2: one anchor per step on the terrain; targets for every frame of its cycle.
     anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
-    blend_frames = settings.blend_time * samples.fps
+    blend_frames = settings.blend_time * fps
     targets = {
         leg.foot: placement.foot_targets(
-            frames,
-            legs_fk[leg.foot]["ankle"],
-            legs_fk[leg.foot]["foot_rotation"],
-            anchors[leg.foot],
-            unsupported[leg.foot],
-            blend_frames,
+            frames, legs_fk[leg.foot].foot, legs_fk[leg.foot].geometry, anchors[leg.foot],
+            unsupported[leg.foot], blend_frames,
         )
+        for leg in rig.legs
+    }
+    offsets = {
+        leg.foot: _carried_height(frames, legs_fk[leg.foot], anchors[leg.foot], terrain, settings)
         for leg in rig.legs
     }
 
     # Part 0: the body follows the ground its feet stand on, smoothed with look-ahead.
-    mean_offset = np.mean([targets[leg.foot].offset for leg in rig.legs], axis=0)
-    body_offset = pelvis.smooth(mean_offset, settings.body_smoothing * samples.fps)
+    body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), settings.body_smoothing * fps)
 
-    # Part 3: each swing raised over what is in its way; part 6: IK weight by speed.
+    # Part 3: each swing planned whole over what is in its way; part 6: IK weight by speed.
     pelvis_path = _translation(world[rig.pelvis])
     speed_weight = trajectory.speed_weight(
-        pelvis_path, samples.fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
+        pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
-    ik_target, swing_lift = {}, {}
+    carried = {
+        leg.foot: _carried_foot(frames, legs_fk[leg.foot], targets[leg.foot], offsets[leg.foot],
+                                anchors[leg.foot], terrain, fps, settings)
+        for leg in rig.legs
+    }
+    weights = {leg.foot: targets[leg.foot].weight * speed_weight for leg in rig.legs}
+    # The pelvis as the raised swings want it with their animated timing: the knees of the
+    # swings' timing are judged with it.
+    raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
+    pelvis_drop = pelvis.drop_envelope(
+        _required_pelvis_drop(rig, legs_fk, raised, body_offset, settings), settings.pelvis_smoothing * fps
+    )
+    ik, plans = {}, {}
     for leg in rig.legs:
-        fk, target = legs_fk[leg.foot], targets[leg.foot]
-        carried = fk["ankle"] + target.offset[:, None] * UP + target.correction
-        planted = planted_mask(tuple(a.step for a in anchors[leg.foot]), frames)
-        swing_lift[leg.foot], pitch = _swing_lift(
-            frames, fk, target, carried, anchors[leg.foot], planted, terrain, samples.fps, settings
+        ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
+            legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
         )
-        ik_target[leg.foot] = carried + swing_lift[leg.foot][:, None] * UP
-        targets[leg.foot] = dataclasses.replace(
-            target, rotation=pitch @ target.rotation, weight=target.weight * speed_weight
-        )
-    pelvis_required = _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings)
-    pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * samples.fps)
+    pelvis_required = _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
+    pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * fps)
+    for _ in range(_KNEE_ROUNDS):
+        # Lower the pelvis, early and smoothly, where a knee would straighten faster than the
+        # clip's own knee ever does.
+        knee_required = _knee_rate_drop(rig, legs_fk, ik, body_offset, pelvis_drop, settings)
+        if not np.any(knee_required > pelvis_drop + 1e-6):
+            break
+        pelvis_required = np.maximum(pelvis_required, knee_required)
+        pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)
@@ -315,8 +396,7 @@ def solve_clip(
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
-            leg, rig, samples, world, to_armature, legs_fk[leg.foot], targets[leg.foot],
-            ik_target[leg.foot], lift, settings,
+            leg, rig, samples, world, to_armature, legs_fk[leg.foot], ik[leg.foot], lift, settings,
         )
         new_rotations.update(leg_rotations)
 
@@ -324,20 +404,22 @@ def solve_clip(
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
         reached, hinge_local, fk_hinge = solved[leg.foot]
-        foot_steps = tuple(s for s in steps[leg.foot] if s not in unsupported[leg.foot])
+        supported = tuple(a.step for a in anchors[leg.foot])
         results[leg.foot] = LegResult(
-            planted=planted_mask(foot_steps, frames),
+            planted=contact_mask(supported, frames),
+            phases=contact_phases(supported, frames),
             unsupported=tuple(unsupported[leg.foot]),
-            target=ik_target[leg.foot],
+            target=ik[leg.foot].ankle,
             **_solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local),
-            fk_knee=fk["knee"],
-            fk_hip=fk["hip"],
-            fk_ankle=fk["ankle"],
-            fk_sole=fk["sole"],
+            fk_knee=fk.knee,
+            fk_hip=fk.hip,
+            fk_ankle=fk.ankle,
+            fk_sole=fk.sole,
             fk_hinge=fk_hinge,
-            weight=targets[leg.foot].weight,
+            weight=ik[leg.foot].weight,
             reached=reached,
-            swing_lift=swing_lift[leg.foot],
+            swing_lift=plans[leg.foot].lift,
+            swing_delay=np.arange(len(frames)) - plans[leg.foot].progress,
             landing_frames=np.array([a.reference for a in anchors[leg.foot]], dtype=int),
             landing_points=np.array([a.ankle for a in anchors[leg.foot]]).reshape(-1, 3),
         )
@@ -370,52 +452,119 @@ def _solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local) 
     }
 
 
-def _swing_lift(frames, fk, target, ankle, anchors, planted, terrain, fps, settings):
-    """Part 3: the vertical lift of one foot's swing path that clears the terrain, and the
-    pitch that turns the foot with the raised path."""
-    relative = fk["sole"] - fk["ankle"][:, None]
-    # The clearance the animation itself had over its own floor (the FK sole's height on the
-    # plants), up to the margin: where the terrain is the floor it was animated on, the
+def _carried_height(frames, fk: LegFK, anchors, terrain, settings) -> np.ndarray:
+    """How far the foot's path is carried up over the terrain, ``(N,)``: each step's lift,
+    held through its contact and eased across the swings. A swing the clip cuts before its
+    first step or after its last eases to the terrain traced under the FK footprint at the
+    clip's first (last) frame, rather than holding the step's height while the ground goes
+    on rising or falling."""
+    if not anchors:
+        return np.zeros(len(frames))
+    steps = [a.step for a in anchors]
+    values = [a.lift for a in anchors]
+    first, last = int(frames[0]), int(frames[-1])
+    floor = {id(a): fk.sole[a.reference, :, 2].min() for a in anchors}
+    ends = []
+    if steps[0].contact > first:
+        ends.append((0, Step(first - 1, first), anchors[0]))
+    if steps[-1].lift - 1 < last:
+        ends.append((len(frames) - 1, Step(last, last + 1), anchors[-1]))
+    for index, end, nearest in ends:
+        held = fk.sole[index] + nearest.lift * UP
+        ground = terrain.heights(footprint.densify(held[None])[0], settings.trace_above, settings.trace_below)
+        if np.isfinite(ground).any():
+            value = float(np.max(ground[np.isfinite(ground)]) - floor[id(nearest)])
+            if end.plant < first:
+                steps, values = [end] + steps, [value] + values
+            else:
+                steps, values = steps + [end], values + [value]
+    return placement.interpolate_across_swings(frames, steps, values)
+
+
+@dataclass(frozen=True)
+class _FootIK:
+    """What one leg's IK aims for, per frame: the ankle, the foot's world turn from FK, the
+    toe relative to the foot (None without a toe), and the IK weight."""
+
+    ankle: np.ndarray
+    turn: np.ndarray
+    toe: np.ndarray | None
+    weight: np.ndarray
+
+
+@dataclass(frozen=True)
+class _CarriedFoot:
+    """One foot's path carried over the terrain, with its swings' raises planned but not yet
+    timed (that needs the pelvis, which needs the raises)."""
+
+    ankle: np.ndarray  # (N, 3)
+    foot: np.ndarray  # (N, 3, 3) world, with scale
+    target: placement.FootTargets
+    sole: np.ndarray  # (N, 15, 3) the footprint on the carried path, with its row midpoints
+    margin: np.ndarray  # (N,) clearance wanted over the terrain
+    terrain: placement.Terrain
+    shapes: trajectory.SwingShapes
+
+    def raised_ik(self, weight) -> _FootIK:
+        """The targets with the raises on the animated timing."""
+        ankle = self.ankle + self.shapes.raised()[:, None] * UP
+        return _FootIK(ankle, self.target.rotation, self.target.toe, weight)
+
+    def timed(self, fk: "LegFK", pelvis_lift: np.ndarray, weight, settings) -> tuple[_FootIK, trajectory.SwingPlan]:
+        """The targets with each swing timed for a pelvis carried by ``pelvis_lift`` (N, 3)."""
+        thigh, shin = _leg_lengths(fk)
+        knee = trajectory.KneeModel(
+            fk.hip + pelvis_lift, thigh, shin, _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed
+        )
+        plan = trajectory.clear_frames(
+            trajectory.time_swings(self.shapes, self.ankle, knee, settings.swing_speedup),
+            self.sole, self.margin, self.terrain, settings.trace_above, settings.trace_below,
+        )
+        ankle = self.ankle + plan.lift[:, None] * UP
+        turn = self.target.rotation.copy()
+        toe = None if self.target.toe is None else self.target.toe.copy()
+        moved = np.flatnonzero(plan.progress != np.arange(len(ankle)))
+        if moved.size:
+            at = plan.progress[moved]
+            ankle[moved] = trajectory.resample(self.ankle, at) + plan.lift[moved, None] * UP
+            unit_foot = pose.orthonormalize(fk.foot.foot)
+            foot = trajectory.resample_rotations(pose.orthonormalize(self.foot), at)
+            turn[moved] = foot @ np.swapaxes(unit_foot[moved], -1, -2)
+            if toe is not None:
+                toe[moved] = trajectory.resample_rotations(self.target.toe, at)
+        return _FootIK(ankle, turn, toe, weight), plan
+
+
+def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, settings) -> _CarriedFoot:
+    """Part 3: the foot's path carried over the terrain, and how far each swing must rise on
+    it."""
+    contact = contact_mask(tuple(a.step for a in anchors), frames)
+    ankle = fk.ankle + offset[:, None] * UP + target.correction
+    foot = target.rotation @ fk.foot.foot
+    toe = None if target.toe is None else foot @ target.toe
+    sole = fk.geometry.sole(ankle, foot, toe)
+    # The clearance the animation itself had over its own floor (the FK footprint's height on
+    # its steps), up to the margin: where the terrain is the floor it was animated on, the
     # swing stays exactly as animated.
     fk_floor = placement.interpolate_across_swings(
-        frames, [a.step for a in anchors], [fk["sole"][a.reference, :, 2].min() for a in anchors]
+        frames, [a.step for a in anchors], [fk.sole[a.reference, :, 2].min() for a in anchors]
     )
-    own_clearance = np.clip(arrays.reduce_last_axis(np.minimum, fk["sole"][..., 2]) - fk_floor, 0.0, None)
-    distance = trajectory.frames_to_plant(planted)
+    own_clearance = np.clip(arrays.reduce_last_axis(np.minimum, fk.sole[..., 2]) - fk_floor, 0.0, None)
     margin = np.minimum(
         own_clearance,
-        trajectory.clearance_margin(distance, settings.swing_clearance, settings.blend_time * fps),
+        trajectory.clearance_margin(
+            trajectory.frames_to_contact(contact), settings.swing_clearance, settings.blend_time * fps
+        ),
     )
-
-    # Sub-steps every tenth of a foot along the path: the same sampling at any scale.
-    foot_length = rotations.length(fk["sole"][:, -1] - fk["sole"][:, 0]).max()
-    spacing = max(foot_length, 1e-6) / 10
-
-    def lift_clearing(rotation, base_lift, frames_to_check):
-        # The planned sole: the FK sole carried with the ankle and turned with the foot.
-        sole = (ankle + base_lift[:, None] * UP)[:, None] + rotations.rotate_points(rotation, relative)
-        needed = trajectory.required_raise(
-            trajectory.densify_sole(sole), frames_to_check, margin, terrain, settings.trace_above,
-            settings.trace_below, settings.swing_substeps, spacing,
-        )
-        return trajectory.swing_lift(needed, distance, settings.swing_smoothing * fps)
-
-    lift = lift_clearing(target.rotation, np.zeros(len(frames)), ~planted)
-    pitch = trajectory.path_pitch(ankle, lift, settings.tilt_limit)
-    # Pitching the foot moves its toe or heel: clear the terrain again where that moves a sole
-    # point by more than a thousandth of the foot (most raised frames barely pitch). A turn
-    # R moves a point at r by at most |R - I| |r|, and |R - I|^2 = 2 (3 - trace R).
-    trace = pitch[:, 0, 0] + pitch[:, 1, 1] + pitch[:, 2, 2]
-    turn = np.sqrt(np.clip(2.0 * (3.0 - trace), 0.0, None))
-    reach = rotations.length(relative).max()
-    pitched = turn * reach > 1e-3 * foot_length
-    pitched[1:] |= pitched[:-1]
-    pitched[:-1] |= pitched[1:]
-    lift = lift + lift_clearing(pitch @ target.rotation, lift, pitched & ~planted)
-    return lift, pitch
+    dense = footprint.densify(sole)
+    shapes = trajectory.swing_shapes(
+        contact, dense, margin, terrain, settings.trace_above, settings.trace_below,
+        settings.swing_substeps, settings.swing_smoothing * fps,
+    )
+    return _CarriedFoot(ankle, foot, target, dense, margin, terrain, shapes)
 
 
-def _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, settings):
+def _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings):
     """Part 2: how far the carried pelvis must come down, each frame, for every leg to reach.
 
     The reach is never less than the clip's own longest leg, so a leg the animation
@@ -424,17 +573,42 @@ def _required_pelvis_drop(rig, legs_fk, targets, ik_target, body_offset, setting
     """
     required = np.zeros(len(body_offset))
     for leg in rig.legs:
-        fk, target = legs_fk[leg.foot], targets[leg.foot]
-        length = np.median(
-            rotations.length(fk["knee"] - fk["hip"]) + rotations.length(fk["ankle"] - fk["knee"])
-        )
-        reach = max(
-            settings.max_extension * length,
-            float(np.max(rotations.length(fk["ankle"] - fk["hip"]))),
-        )
-        carried_hip = fk["hip"] + body_offset[:, None] * UP
-        drop, _ = pelvis.required_drop(carried_hip, ik_target[leg.foot], reach)
-        required = np.maximum(required, np.where(target.weight > 0, drop, 0.0))
+        fk = legs_fk[leg.foot]
+        length = np.median(rotations.length(fk.knee - fk.hip) + rotations.length(fk.ankle - fk.knee))
+        reach = max(settings.max_extension * length, float(np.max(rotations.length(fk.ankle - fk.hip))))
+        carried_hip = fk.hip + body_offset[:, None] * UP
+        drop, _ = pelvis.required_drop(carried_hip, ik[leg.foot].ankle, reach)
+        required = np.maximum(required, np.where(ik[leg.foot].weight > 0, drop, 0.0))
+    return required
+
+
+def _leg_lengths(fk: LegFK) -> tuple[float, float]:
+    return float(np.median(rotations.length(fk.knee - fk.hip))), float(np.median(rotations.length(fk.ankle - fk.knee)))
+
+
+def _fk_knee_rate(fk: LegFK, thigh: float, shin: float) -> float:
+    """The largest knee turn per frame of the animation, radians."""
+    bend = pelvis.bend_at_distance(rotations.length(fk.ankle - fk.hip), thigh, shin)
+    return float(np.abs(np.diff(bend)).max(initial=0.0))
+
+
+# Rounds of lowering the pelvis for the knees: the second catches what the first's smoothing
+# moved.
+_KNEE_ROUNDS = 2
+
+
+def _knee_rate_drop(rig, legs_fk, ik, body_offset, drop, settings):
+    """The pelvis drop each frame needs so that no knee straightens faster than
+    ``swing_knee_speed`` times the clip's own fastest knee, given the pelvis at ``drop``."""
+    required = np.zeros(len(body_offset))
+    for leg in rig.legs:
+        fk, target = legs_fk[leg.foot], ik[leg.foot]
+        thigh, shin = _leg_lengths(fk)
+        carried_hip = fk.hip + body_offset[:, None] * UP
+        bend = pelvis.bend_at_distance(rotations.length(carried_hip - drop[:, None] * UP - target.ankle), thigh, shin)
+        wanted = pelvis.rate_limited_above(bend, _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed)
+        needed, _ = pelvis.required_drop(carried_hip, target.ankle, pelvis.distance_at_bend(wanted, thigh, shin))
+        required = np.maximum(required, np.where(target.weight > 0, needed, 0.0))
     return required
 
 
@@ -443,24 +617,24 @@ def _relative(rig: RigRest, name: str) -> np.ndarray:
     return pose.rest_relative(rig.rest[name], rig.rest[parent] if parent else None)
 
 
-def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lift, settings):
-    """CCD for one leg, blended with FK: the new local rotations of thigh, shin and foot."""
+def _solve_leg(leg, rig, samples, world, to_armature, fk: LegFK, ik: _FootIK, lift, settings):
+    """CCD for one leg, blended with FK: the new local rotations of thigh, shin, foot and toe."""
     thigh_rotation = world[leg.thigh][:, :3, :3]
     thigh_frame = pose.orthonormalize(thigh_rotation)
-    hinge_local = hinge_axis_local(thigh_frame, fk["knee"] - fk["hip"], fk["ankle"] - fk["knee"])
+    hinge_local = hinge_axis_local(thigh_frame, fk.knee - fk.hip, fk.ankle - fk.knee)
     hinge = pose.times_constant(thigh_frame, hinge_local)
-    solution = ccd.solve_leg(
-        fk["hip"] + lift, fk["knee"] + lift, fk["ankle"] + lift, ik_target, hinge, settings.ccd
-    )
+    solution = ccd.solve_leg(fk.hip + lift, fk.knee + lift, fk.ankle + lift, ik.ankle, hinge, settings.ccd)
     parent = rig.parent[leg.thigh]
     parent_ik = samples.pose[parent][:, :3, :3] if parent else None  # the pelvis only moves
     changed = np.zeros(len(samples.frames), dtype=bool)
     new_rotations = {}
     for name, turn in ((leg.thigh, solution.thigh_rotation), (leg.shin, solution.shin_rotation),
-                       (leg.foot, target.rotation)):
+                       (leg.foot, ik.turn)):
         # World-space turns of the bone: it keeps its FK rotation on every frame where neither
-        # it nor a bone above it turned (most frames of the thigh and shin on a carried walk).
+        # it nor a bone above it turned (most frames of the thigh and shin on a carried walk),
+        # unless its channels are not what poses it.
         changed |= arrays.reduce_last_axis(np.logical_or, (turn != np.eye(3)).reshape(-1, 9))
+        changed |= name in samples.constrained
         rows = np.flatnonzero(changed)
         parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
         ik_rotation = turn[rows] @ world[name][rows, :3, :3]
@@ -473,11 +647,19 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk, target, ik_target, lif
         # Part 5: slerp per joint from FK to IK by the leg's weight.
         new_rotations[name] = fk_quaternion.copy()
         new_rotations[name][rows] = rotations.quat_slerp(
-            fk_quaternion[rows], rotations.quat_from_matrix(ik_local), target.weight[rows]
+            fk_quaternion[rows], rotations.quat_from_matrix(ik_local), ik.weight[rows]
         )
         # The next bone's parent as solved: this bone's FK pose where it did not turn.
         parent_ik = samples.pose[name][:, :3, :3].copy()
         parent_ik[rows] = ik_rotation
+    if ik.toe is not None and leg.toe in samples.basis_rotation:
+        # The toe's basis is its turn on the foot less its rest turn there, whatever the foot.
+        rest_turn = pose.orthonormalize(fk.geometry.toe_turn[None])[0]
+        ik_local = rest_turn.T @ ik.toe
+        fk_quaternion = samples.basis_rotation[leg.toe]
+        new_rotations[leg.toe] = rotations.quat_slerp(
+            fk_quaternion, rotations.quat_from_matrix(ik_local), ik.weight
+        )
     return new_rotations, (solution.reached, hinge_local, hinge)
 
 

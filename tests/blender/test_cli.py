@@ -188,7 +188,8 @@ def test_report_measures_a_baked_file_as_the_bake_did(footfall, input_blend, tmp
         assert set(leg) == set(expected["legs"][foot]) - set(data["not_measured"])
         for key, value in leg.items():
             assert value == pytest.approx(expected["legs"][foot][key], abs=0.02), (foot, key)
-    assert data["pelvis"]["lift_max_m"] == pytest.approx(expected["pelvis"]["body_offset_max_m"], abs=0.02)
+    for key in ("lift_min_m", "lift_max_m", "lift_mean_m"):
+        assert data["pelvis"][key] == pytest.approx(expected["pelvis"][key], abs=0.002), key
 
 
 def test_report_of_a_file_that_is_not_baked_says_so(footfall, input_blend, capsys):

@@ -332,7 +332,8 @@ def test_bvh_clip_bakes_onto_stairs(footfall, name):
 
 def test_bvh_sole_is_the_toe_end(footfall):
     """Without a mesh, a BVH skeleton stands on its toe end site (the toe bone's tail): the
-    sole plane is horizontal through it, and the heel is the ankle above that plane."""
+    sole plane is horizontal through it, and the heel is the ankle above that plane (the
+    footprint's middle; its sides are a fraction of its length to either side)."""
     obj = _import_bvh("cmu_mb_02_01_walk.bvh")
     rig = footfall.addon.rig
     rest = rig.rig_rest(obj, rig.find_legs(obj.data), 0.0)
@@ -340,10 +341,10 @@ def test_bvh_sole_is_the_toe_end(footfall):
         bones = obj.data.bones
         points = [(np.array(bones[p.bone].matrix_local) @ p.local)[:3] for p in leg.sole]
         tip = np.array(bones[leg.toe].tail_local)
-        np.testing.assert_allclose(points[2], tip, atol=1e-6)
+        np.testing.assert_allclose(points[7], tip, atol=1e-6)  # the toe tip row's middle
         np.testing.assert_allclose([p[2] for p in points], tip[2], atol=1e-6)
         ankle = np.array(bones[leg.foot].head_local)
-        np.testing.assert_allclose(points[0][:2], ankle[:2], atol=1e-6)
+        np.testing.assert_allclose(points[1][:2], ankle[:2], atol=1e-6)  # the heel row's
 
 
 # --- CesiumMan: a skinned glTF character walking in place ------------------------------------
@@ -397,6 +398,9 @@ def _walk_forward(footfall, obj, speed, first, last):
         if fcurve.data_path == "location":
             for point in fcurve.keyframe_points:
                 point.interpolation = 'LINEAR'
+    # The object where its keys put it again (it was left at the last key's place): its mesh,
+    # a sibling, is measured against it in the rest pose.
+    bpy.context.scene.frame_set(bpy.context.scene.frame_current)
 
 
 @pytest.fixture
@@ -475,11 +479,19 @@ def test_cesium_man_sole_from_its_mesh(footfall):
     for foot, points in sole_world(0.0).items():
         side = foot[10]
         skin = mesh_world[_foot_vertices(mesh_obj, {foot, f"leg_joint_{side}_5"})]
+        below = skin[skin[:, 2] < (world @ np.array(obj.data.bones[foot].matrix_local))[2, 3]]
         # Flat, on the skin's lowest vertex.
         np.testing.assert_allclose(points[:, 2], skin[:, 2].min(), atol=1e-4)
-        assert points[0, 1] == pytest.approx(skin[:, 1].max(), abs=0.01)  # heel: rearmost (+Y)
-        assert points[2, 1] == pytest.approx(skin[:, 1].min(), abs=0.01)  # toe tip: frontmost
-        assert points[2, 1] < points[1, 1] < points[0, 1]
+        heel, ball, tip = points[1], points[4], points[7]  # the middle of each row
+        assert heel[1] == pytest.approx(skin[:, 1].max(), abs=0.01)  # heel: rearmost (+Y)
+        assert tip[1] == pytest.approx(skin[:, 1].min(), abs=0.01)  # toe tip: frontmost
+        assert tip[1] < ball[1] < heel[1]
+        # The outline's sides are the skin's own: each is a vertex below the ankle, seen from
+        # above, and the footprint is as wide as the foot there (CesiumMan's: 7-9 cm).
+        for corner in points[[0, 2, 3, 5, 6, 8]]:
+            assert np.linalg.norm(below[:, :2] - corner[:2], axis=1).min() < 1e-4
+        width = np.linalg.norm(points[[2, 5, 8]] - points[[0, 3, 6]], axis=1)
+        assert np.all((width > 0.05) & (width < 0.12)), width
     ankle_height = (world @ np.array(obj.data.bones["leg_joint_L_3"].matrix_local))[2, 3]
     raised = sole_world(0.05)
     np.testing.assert_allclose(raised["leg_joint_L_3"][:, 2], ankle_height - 0.05, atol=1e-6)

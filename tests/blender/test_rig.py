@@ -130,14 +130,20 @@ def test_constrained_leg_is_refused_unless_muted(empty_file, footfall):
     rig.rig_rest(obj, legs, 0.0)
 
 
-def _sole_world(footfall, obj, sole_height=0.0):
-    """Rest sole points of the left leg in world space, (3, 3): heel, ball, toe tip."""
+def _footprint_world(footfall, obj, sole_height=0.0, sole_width=0.0):
+    """Rest footprint of the left leg in world space, (3, 3, 3): heel, ball and toe tip rows,
+    each at one side, the middle and the other side."""
     rig = footfall.addon.rig
-    rest = rig.rig_rest(obj, rig.find_legs(obj.data), sole_height)
+    rest = rig.rig_rest(obj, rig.find_legs(obj.data), sole_height, sole_width=sole_width)
     world = np.array(obj.matrix_world)
     leg = rest.legs[0]
     rest_matrix = {b.name: world @ np.array(b.matrix_local) for b in obj.data.bones}
-    return np.array([(rest_matrix[p.bone] @ p.local)[:3] for p in leg.sole])
+    return np.array([(rest_matrix[p.bone] @ p.local)[:3] for p in leg.sole]).reshape(3, 3, 3)
+
+
+def _sole_world(footfall, obj, sole_height=0.0):
+    """Rest sole points of the left leg's middle in world space, (3, 3): heel, ball, toe tip."""
+    return _footprint_world(footfall, obj, sole_height)[:, 1]
 
 
 def test_sole_of_a_bare_skeleton(empty_file, footfall):
@@ -147,6 +153,15 @@ def test_sole_of_a_bare_skeleton(empty_file, footfall):
     expected = [[0.1, 0, 0], [0.1, -0.12, 0], [0.1, -0.18, 0]]
     np.testing.assert_allclose(_sole_world(footfall, obj), expected, atol=1e-6)
     np.testing.assert_allclose(_sole_world(footfall, obj, 0.12)[:, 2], -0.02, atol=1e-6)
+    # Each row as wide as a little over a third of the foot's length, on the floor.
+    footprint = _footprint_world(footfall, obj)
+    np.testing.assert_allclose(footprint[:, :, 0], [[0.1 - 0.0324, 0.1, 0.1 + 0.0324]] * 3, atol=1e-6)
+    np.testing.assert_allclose(footprint[..., 2], 0.0, atol=1e-6)
+    np.testing.assert_allclose(footprint[..., 1], [[0.0] * 3, [-0.12] * 3, [-0.18] * 3], atol=1e-6)
+    # Sole Width gives every row that width.
+    np.testing.assert_allclose(
+        _footprint_world(footfall, obj, sole_width=0.1)[:, :, 0], [[0.05, 0.1, 0.15]] * 3, atol=1e-6
+    )
 
 
 def test_sole_with_a_heel_bone_and_a_sideways_toe(empty_file, footfall):
@@ -165,6 +180,8 @@ def test_sole_with_a_heel_bone_and_a_sideways_toe(empty_file, footfall):
     assert [l.toe for l in legs] == ["toe.L", "toe.R"]
     expected = [[0.1, 0.05, -0.01], [0.1, -0.12, -0.01], [0.1, -0.12, -0.01]]
     np.testing.assert_allclose(_sole_world(footfall, obj), expected, atol=1e-6)
+    # The heel bone lies across the heel: it gives the footprint its width.
+    np.testing.assert_allclose(_footprint_world(footfall, obj)[:, :, 0], [[0.06, 0.1, 0.14]] * 3, atol=1e-6)
 
 
 def test_sole_from_the_skinned_mesh_in_world_space(empty_file, footfall):
@@ -193,6 +210,8 @@ def test_sole_from_the_skinned_mesh_in_world_space(empty_file, footfall):
         group.add([index], 1.0, 'REPLACE')
     expected = [[0.1, 0.05, -0.01], [0.1, -0.12, -0.01], [0.1, -0.22, -0.01]]
     np.testing.assert_allclose(_sole_world(footfall, obj), expected, atol=1e-6)
+    # The outline is the mesh's: 3 cm to either side of each row.
+    np.testing.assert_allclose(_footprint_world(footfall, obj)[:, :, 0], [[0.07, 0.1, 0.13]] * 3, atol=1e-6)
     # Sole Height keeps the mesh's heel and toe tip and moves the floor.
     np.testing.assert_allclose(_sole_world(footfall, obj, 0.1)[:, 2], 0.0, atol=1e-6)
     # The same character, its armature laid out Y-up inside an object turned upright.
@@ -206,3 +225,4 @@ def test_sole_from_the_skinned_mesh_in_world_space(empty_file, footfall):
     obj.matrix_world = turn
     body.matrix_world = Matrix()  # the mesh stays where it was in the world
     np.testing.assert_allclose(_sole_world(footfall, obj), expected, atol=1e-6)
+    np.testing.assert_allclose(_footprint_world(footfall, obj)[:, :, 0], [[0.07, 0.1, 0.13]] * 3, atol=1e-6)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from footfall.addon.core import placement
+from footfall.addon.core import footprint, placement, rotations
 from footfall.addon.core.solve import BakeSettings
 from footfall.addon.core.steps import Step
 from terrains import HeightField
@@ -70,23 +70,150 @@ def test_ground_above_the_trace_window_is_found_from_the_last_known_height():
     assert anchor.lift == pytest.approx(1.28)
 
 
-def test_targets_ease_in_and_out_and_hold_still_while_planted():
+# A foot whose bone frames are the world's at rest (head at the origin): heel 5 cm behind the
+# ankle, ball joint 14 cm ahead and 2.5 cm up, toe tip 20 cm ahead, 9 cm wide, ankle 8 cm up.
+HALF = 0.045
+FOOT_LOCAL = [(x, y, -0.08) for y in (0.05, -0.14) for x in (-HALF, 0.0, HALF)]
+TOE_REST = np.eye(4)
+TOE_REST[:3, 3] = (0.0, -0.14, -0.055)
+TIP_LOCAL = [(x, -0.06, -0.025) for x in (-HALF, 0.0, HALF)]
+GEOMETRY = footprint.FootGeometry(
+    np.array(FOOT_LOCAL + TIP_LOCAL), np.array([False] * 6 + [True] * 3), TOE_REST
+)
+
+
+def _pitch(angle):
+    """Rotations about +X: positive lifts the toe (the foot faces -Y)."""
+    return rotations.axis_angle_matrix(np.array([1.0, 0.0, 0.0]), -np.asarray(angle, dtype=float))
+
+
+def _cycle_fk(frames, strike, plant, roll, lift, heel_x=0.0, slide=0.0):
+    """An FK foot through one heel-toe cycle on the floor z = 0, its heel at y = 0 when flat:
+    turned down about the heel from 20 deg toe-up (strike to plant), flat, turned about the ball
+    up to 40 deg heel-up with the toes bent so the tip stays on the floor (roll to lift), then
+    swinging up and ahead. ``slide`` moves it along X by that much a frame (a sliding foot)."""
+    count = len(frames)
+    ankle = np.zeros((count, 3))
+    foot = np.tile(np.eye(3), (count, 1, 1))
+    toe = np.tile(np.eye(3), (count, 1, 1))
+    rest_ankle = np.array([heel_x, 0.05, 0.08])
+    for index, frame in enumerate(frames):
+        # In the swing, the pose of the contact's first (last) frame moved back (ahead) and up.
+        away = strike - frame if frame < strike else max(frame - lift + 1, 0)
+        frame = min(max(frame, strike), lift - 1)
+        if frame < plant:
+            angle = np.radians(20.0) * (plant - frame) / (plant - strike)
+            turn, pivot = _pitch(angle), rest_ankle + FOOT_LOCAL[1]
+        elif frame < roll:
+            turn, pivot = np.eye(3), rest_ankle
+        else:
+            angle = -np.radians(40.0) * (frame - roll + 1) / (lift - roll)
+            turn, pivot = _pitch(angle), rest_ankle + FOOT_LOCAL[4]
+        ankle[index] = pivot + turn @ (rest_ankle - pivot) + away * np.array([0.0, 0.02 if frame == strike else -0.02, 0.01])
+        foot[index] = turn
+        toe[index] = turn if frame < roll else np.eye(3) @ _toe_flat_on_floor(turn, ankle[index] - away * np.array([0.0, -0.02, 0.01]))
+    ankle[:, 0] += slide * np.arange(count)
+    path = placement.FootPath(ankle, foot, toe)
+    return path
+
+
+def _toe_flat_on_floor(foot, ankle):
+    """The toe's world rotation that puts its tip back on the floor, bending at the toe joint
+    of a foot turned about its ball (heel up)."""
+    joint = ankle + foot @ TOE_REST[:3, 3]
+    tip = joint + foot @ np.array(TIP_LOCAL[1])
+    arm = tip - joint  # in the foot's (pitched) sagittal plane
+    length = np.hypot(arm[1], arm[2])
+    # The tip on the floor ahead of the joint: its direction from the joint.
+    wanted = np.array([0.0, -np.sqrt(length**2 - joint[2] ** 2), -joint[2]])
+    start = np.arctan2(arm[2], -arm[1])
+    end = np.arctan2(wanted[2], -wanted[1])
+    return _pitch(end - start) @ foot
+
+
+def _targets(path, frames, anchors, blend=3.0):
+    return placement.foot_targets(frames, path, GEOMETRY, anchors, [], blend_frames=blend)
+
+
+def _placed(path, targets):
+    """The targets as a footprint (N, 9, 3): the ankle carried by the correction, the foot and
+    toe turned."""
+    ankle = path.ankle + targets.correction
+    foot = targets.rotation @ path.foot
+    return GEOMETRY.sole(ankle, foot, foot @ targets.toe), ankle
+
+
+CYCLE = Step(10, 30, strike=7, roll=22)
+
+
+def _flat_anchor(path, frames, step=CYCLE, tilt=np.eye(3), lift=0.0):
+    reference = step.plant + 2 - int(frames[0])
+    return placement.Anchor(step, reference, path.ankle[reference] + lift * placement.UP, tilt, lift)
+
+
+def test_the_cycle_on_flat_ground_is_the_animation():
+    """A foot that strikes, stands and rolls as a foot does, on its own floor, is left as
+    animated: heel, sole and ball are already where the anchor holds them."""
     frames = np.arange(1, 41)
-    # An FK foot sliding 2 mm a frame along X while planted on frames 10-19.
-    ankle = np.column_stack([0.002 * frames, np.zeros(40), np.full(40, 0.08)])
-    rotation = np.tile(np.eye(3), (40, 1, 1))
-    anchor = placement.Anchor(Step(10, 20), 14, ankle[14] + [0, 0, 0.16], np.eye(3), 0.16)
-    targets = placement.foot_targets(frames, ankle, rotation, [anchor], [], blend_frames=3)
-    target = ankle + targets.offset[:, None] * placement.UP + targets.correction
-    planted = (frames >= 10) & (frames < 20)
-    assert np.allclose(target[planted], anchor.ankle)
-    assert np.allclose(targets.rotation[planted], np.eye(3))
-    # Far from the plant the foot is back on its own (carried) path.
-    assert np.allclose(targets.correction[:5], 0.0) and np.allclose(targets.correction[-10:], 0.0)
-    # No jumps: the 10 mm slide correction at each end of the plant is spread over the blend
-    # frames, at most smoothstep's steepest slope (1.5 / (blend + 1)) of it per frame.
-    slide = 0.010
-    assert np.abs(np.diff(target[:, 0])).max() <= 0.002 + slide * 1.5 / 4 + 1e-12
+    path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift)
+    targets = _targets(path, frames, [_flat_anchor(path, frames)])
+    placed, ankle = _placed(path, targets)
+    animated = GEOMETRY.sole(path.ankle, path.foot, path.toe)
+    np.testing.assert_allclose(ankle, path.ankle, atol=1e-9)
+    np.testing.assert_allclose(placed, animated, atol=1e-9)
+
+
+def test_sliding_capture_is_pinned_at_the_heel_the_sole_and_the_ball():
+    """Capture that slides 2 mm a frame: the heel stays put from strike to plant, the whole
+    footprint from plant to roll, the ball from roll to lift; the toe tip stays on the floor;
+    outside the contact the correction eases back out without a jump."""
+    frames = np.arange(1, 41)
+    path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift, slide=0.002)
+    targets = _targets(path, frames, [_flat_anchor(path, frames)])
+    placed, ankle = _placed(path, targets)
+    at = {frame: index for index, frame in enumerate(frames)}
+    strike = [at[f] for f in range(CYCLE.strike, CYCLE.plant + 1)]
+    flat = [at[f] for f in range(CYCLE.plant, CYCLE.roll)]
+    roll = [at[f] for f in range(CYCLE.roll - 1, CYCLE.lift)]
+    assert np.ptp(placed[strike, footprint.HEEL], axis=0).max() < 1e-9
+    assert np.ptp(placed[flat], axis=0).max() < 1e-9
+    assert np.ptp(placed[roll, footprint.BALL], axis=0).max() < 1e-9
+    # The toes rest on the floor while rolling: the tip row's height, 0.
+    np.testing.assert_allclose(placed[roll][:, footprint.TIP - 1:footprint.TIP + 2, 2], 0.0, atol=1e-9)
+    # The foot turns as animated: its pitch in the roll is the FK foot's.
+    np.testing.assert_allclose(
+        (targets.rotation @ path.foot)[roll], path.foot[roll], atol=1e-9
+    )
+    # Far from the step the foot is back on its own path; the eases have no jump.
+    assert np.allclose(targets.correction[:2], 0.0) and np.allclose(targets.correction[-5:], 0.0)
+    assert np.abs(np.diff(ankle, axis=0)).max() < 0.05
+
+
+def test_the_cycle_on_a_slope_turns_in_the_slope_and_keeps_its_pivots():
+    """On a 12 deg slope the anchor tilts the foot: it still turns by the animation's pitch,
+    now relative to the slope, about the heel and ball of the tilted footprint, and the toe
+    tip rests on the slope while rolling."""
+    slope = np.radians(12.0)
+    tilt = rotations.axis_angle_matrix(np.array([1.0, 0.0, 0.0]), -slope)  # uphill towards -Y
+    frames = np.arange(1, 41)
+    path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift)
+    anchor = _flat_anchor(path, frames, tilt=tilt, lift=0.1)
+    placed, ankle = _placed(path, _targets(path, frames, [anchor]))
+    at = {frame: index for index, frame in enumerate(frames)}
+    held = placed[at[CYCLE.plant]]
+    normal = tilt @ placement.UP
+    heights = (placed - held[footprint.HEEL]) @ normal  # over the tilted plane of the flat foot
+    flat = [at[f] for f in range(CYCLE.plant, CYCLE.roll)]
+    roll = [at[f] for f in range(CYCLE.roll, CYCLE.lift)]
+    strike = [at[f] for f in range(CYCLE.strike, CYCLE.plant)]
+    np.testing.assert_allclose(heights[flat], 0.0, atol=1e-9)
+    np.testing.assert_allclose(heights[roll][:, 6:9], 0.0, atol=1e-9)  # toes on the slope
+    assert np.ptp(placed[roll, footprint.BALL], axis=0).max() < 1e-9
+    assert np.ptp(placed[strike, footprint.HEEL], axis=0).max() < 1e-9
+    # Rolling, the heel rises off the slope as far as the animation's heel rises off its floor.
+    animated = GEOMETRY.sole(path.ankle, path.foot, path.toe)
+    np.testing.assert_allclose(heights[roll][:, footprint.HEEL], animated[roll][:, footprint.HEEL, 2], atol=1e-9)
+    assert np.all(heights[roll][:, footprint.HEEL] > 0) and np.all(heights[strike][:, footprint.TIP] > 0)
 
 
 def test_batched_plants_climb_like_plant_by_plant_tracing():
@@ -104,8 +231,9 @@ def test_batched_plants_climb_like_plant_by_plant_tracing():
     ankle[:, 2] = 0.08
     for k, (plant, lift) in enumerate(plants):
         ankle[plant - 1:, 1] = -(k + 0.25) * run
-    sole = np.stack([ankle - [0, 0, 0.08], ankle + [0, -0.14, -0.08], ankle + [0, -0.2, -0.08]], axis=1)
-    legs_fk = {"foot.L": {"ankle": ankle, "sole": sole}}
+    foot = np.tile(np.eye(3), (len(frames), 1, 1))
+    path = placement.FootPath(ankle, foot, foot)
+    legs_fk = {"foot.L": solve.LegFK(ankle, ankle, ankle, path, GEOMETRY.sole(ankle, foot, foot), GEOMETRY)}
     steps = {"foot.L": tuple(Step(p, l) for p, l in plants)}
     anchors, unsupported = solve.place_all_plants(frames, legs_fk, steps, terrain, SETTINGS)
     assert not unsupported["foot.L"]

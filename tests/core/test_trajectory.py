@@ -1,75 +1,165 @@
-"""Swing reshaping: raised only where the terrain is in the way, smoothly, never on plants."""
+"""Swing planning: each swing raised where the terrain is in the way, smoothly, never on its
+contact frames, and held back or let ahead in time where it must rise right after take-off or
+come down right before landing, so the knee never turns faster than allowed."""
+
+import math
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from footfall.addon.core import trajectory
-from terrains import HeightField, stairs
+from footfall.addon.core import pelvis, trajectory
+from terrains import HeightField
+
+THIGH, SHIN = 0.45, 0.43
+UP = np.array([0.0, 0.0, 1.0])
+FLAT = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0))
 
 
-def _swing(frames=13, start_y=0.0, end_y=-0.6, start_z=0.0, end_z=0.32):
-    """A toe and heel moving in a straight line, as a (N, 2, 3) sole, first and last planted."""
-    t = np.linspace(0, 1, frames)
-    heel = np.column_stack([np.zeros(frames), start_y + t * (end_y - start_y), start_z + t * (end_z - start_z)])
-    toe = heel + [0.0, -0.2, 0.0]
-    planted = np.zeros(frames, dtype=bool)
-    planted[[0, -1]] = True
-    return np.stack([heel, toe], axis=1), planted
+def _swing(frames=16, contact=3, length=0.6, rise=0.0, height=0.05):
+    """A heel, ball and toe moving along -Y from one step to the next ``rise`` higher, their
+    first and last ``contact`` frames on the ground; the height eases from one step's to the
+    next's (as the bake carries a swing), ``height`` above that in the middle of the swing.
+    Returns the contact mask, the ankle (N, 3) and the sole (N, 3, 3)."""
+    t = np.clip((np.arange(frames) - (contact - 1)) / (frames - 2 * contact + 1), 0.0, 1.0)
+    lift = height * np.sin(np.pi * t)
+    heel = np.column_stack([np.zeros(frames), -length * t, rise * t * t * (3 - 2 * t) + lift])
+    sole = np.stack([heel, heel + [0.0, -0.1, 0.0], heel + [0.0, -0.2, 0.0]], axis=1)
+    mask = np.zeros(frames, dtype=bool)
+    mask[:contact] = mask[-contact:] = True
+    return mask, heel + [0.0, 0.0, 0.08], sole
 
 
-def _lift(sole, planted, terrain, margin=0.0, substeps=4, radius=5.0, spacing=0.02):
-    distance = trajectory.frames_to_plant(planted)
-    needed = trajectory.required_raise(
-        sole, ~planted, np.full(len(sole), margin), terrain, 1.0, 1.0, substeps, spacing
-    )
-    return needed, trajectory.swing_lift(needed, distance, radius)
+def _knee(ankle, rate_deg=8.0):
+    """A hip 0.8 m above the ankle's path, a little ahead of it."""
+    hip = ankle + [0.0, -0.1, 0.8]
+    return trajectory.KneeModel(hip, THIGH, SHIN, math.radians(rate_deg))
 
 
-def test_step_edge_in_the_way_raises_the_swing_and_clears_it():
-    sole, planted = _swing()
-    terrain = stairs(start=-0.25)  # both plants stand fully on a tread
-    needed, lift = _lift(sole, planted, terrain)
-    assert needed.max() > 0.05  # the straight line cuts through the first riser's edge
-    raised = sole + lift[:, None, None] * np.array([0, 0, 1.0])
-    again, _ = _lift(trajectory.densify_sole(raised), planted, terrain)
-    assert again.max() < 1e-9
-    assert lift[0] == 0 and lift[-1] == 0
-    assert np.all(lift >= needed - 1e-12)
+def _plan(mask, ankle, sole, terrain, substeps=4, radius=5.0, margin=0.0, rate_deg=8.0, speedup=2.0):
+    margins = np.full(len(mask), margin)
+    shapes = trajectory.swing_shapes(mask, sole, margins, terrain, 1.0, 1.0, substeps, radius)
+    plan = trajectory.time_swings(shapes, ankle, _knee(ankle, rate_deg), speedup)
+    return shapes, trajectory.clear_frames(plan, sole, margins, terrain, 1.0, 1.0)
+
+
+def _placed(values, plan):
+    return trajectory.resample(values, plan.progress) + plan.lift[:, None, None] * UP
+
+
+def _riser(y, rise=0.16):
+    """A riser at ``y``: ``rise`` higher past it (lower, for a negative rise)."""
+    return HeightField(lambda x, yy: rise if yy < y else 0.0, lambda x, yy: (0.0, 0.0))
+
+
+def test_a_free_swing_is_left_alone():
+    mask, ankle, sole = _swing()
+    shapes, plan = _plan(mask, ankle, sole, FLAT)
+    assert not shapes.height.any()
+    np.testing.assert_array_equal(plan.progress, np.arange(len(mask)))
+    assert not plan.lift.any()
+
+
+def test_a_step_edge_in_the_way_is_cleared_and_contact_frames_stay():
+    mask, ankle, sole = _swing(rise=0.16)
+    terrain = _riser(-0.35)  # midway: the straight line cuts through the riser's edge
+    shapes, plan = _plan(mask, ankle, sole, terrain)
+    assert shapes.height.max() > 0.05
+    placed = _placed(sole, plan)
+    again = trajectory.swing_shapes(mask, placed, np.zeros(len(mask)), terrain, 1.0, 1.0, 1, 5.0)
+    assert again.height.max() < 1e-9  # nothing in the way on any frame any more
+    assert np.all(plan.lift[mask] == 0) and np.all(plan.progress[mask] == np.flatnonzero(mask))
 
 
 def test_edges_between_frames_are_caught_by_substeps():
     # A thin 5 cm wall the toe passes between two frames.
     wall = HeightField(lambda x, y: 0.05 if -0.33 < y < -0.31 else 0.0, lambda x, y: (0.0, 0.0))
-    sole, planted = _swing(frames=7, end_z=0.0)
-    coarse, _ = _lift(sole, planted, wall, substeps=1)
-    fine, _ = _lift(sole, planted, wall, substeps=8)
-    assert coarse.max() == 0.0 and fine.max() > 0.04
+    mask, _, sole = _swing(frames=9, contact=1, height=0.0)
+    sole = sole[:, [0, 2]]  # heel and toe tip: both step over the wall between frames
+    coarse = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 1, 3.0)
+    fine = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 8, 3.0)
+    assert coarse.height.max() == 0.0 and fine.height.max() > 0.04
 
 
-def test_free_swing_is_left_alone():
-    sole, planted = _swing(end_z=0.0)
-    sole[1:-1, :, 2] += 0.05
-    flat = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0))
-    needed, lift = _lift(sole, planted, flat)
-    assert not needed.any() and not lift.any()
+def _knee_change(ankle, plan, rate_deg):
+    knee = _knee(ankle, rate_deg)
+    placed = trajectory.resample(ankle, plan.progress) + plan.lift[:, None] * UP
+    # The hip as timed, not as warped: the body goes on while the foot is held back.
+    bend = pelvis.bend_at_distance(np.linalg.norm(knee.hip - placed, axis=1), THIGH, SHIN)
+    return np.degrees(np.abs(np.diff(bend)))
 
 
-@settings(max_examples=150, derandomize=True, deadline=None)
+def test_take_off_at_a_riser_rises_first_with_the_foot_held_back():
+    """The trailing toe meets the next riser on the first swing frame (the stairs walked a tread
+    a step): the foot rises over a few frames with its forward progress held, then makes the
+    time up; the landing frame and point are kept, and no frame is inside the riser."""
+    mask, ankle, sole = _swing(frames=20, rise=0.16, height=0.02)
+    terrain = _riser(-0.205)  # 5 mm ahead of the toe tip at take-off
+    shapes, plan = _plan(mask, ankle, sole, terrain, rate_deg=10.0)
+    take_off, landing = 2, len(mask) - 3
+    held = np.flatnonzero(plan.progress[take_off + 1:landing] < take_off + 0.05) + take_off + 1
+    assert held.size >= 2  # rising in place first
+    assert np.all(np.diff(plan.lift[take_off:held[-1] + 1]) > 0)
+    assert plan.progress[landing] == landing and plan.lift[landing] == 0.0
+    assert np.all(np.diff(plan.progress) >= -1e-12)
+    # Every frame clears the riser (the foot is held back where it would be inside).
+    placed = _placed(sole, plan)
+    ground = terrain.heights(placed.reshape(-1, 3), 1.0, 1.0).reshape(placed.shape[:2])
+    assert (placed[..., 2] - ground).min() > -1e-9
+    # Without holding back the raise would come in one frame; held, the knee keeps its pace.
+    assert _knee_change(ankle, plan, 10.0).max() <= 10.0 * 1.05
+
+
+def test_landing_next_to_a_riser_arrives_first_and_comes_down():
+    """The heel passes over the riser edge just before landing on the upper tread: the foot gets
+    there ahead of time and comes down, landing on its frame and spot."""
+    mask, ankle, sole = _swing(frames=20, rise=-0.16, height=0.02)
+    terrain = _riser(-0.595, rise=-0.16)  # a step down 5 mm behind the heel at landing
+    shapes, plan = _plan(mask, ankle, sole, terrain, rate_deg=10.0)
+    landing = len(mask) - 3
+    ahead = np.flatnonzero(plan.progress[3:landing] > landing - 0.05) + 3
+    assert ahead.size >= 2
+    assert np.all(np.diff(plan.lift[ahead[0]:landing + 1]) < 0)
+    placed = _placed(sole, plan)
+    ground = terrain.heights(placed.reshape(-1, 3), 1.0, 1.0).reshape(placed.shape[:2])
+    assert (placed[..., 2] - ground).min() > -1e-9
+    assert _knee_change(ankle, plan, 10.0).max() <= 10.0 * 1.05
+
+
+def test_a_swing_cut_by_the_clip_is_free_at_its_end():
+    """A swing the clip ends in is raised over what it meets but not brought down to the
+    ground on the last frame."""
+    mask, ankle, sole = _swing(frames=16, rise=0.0, height=0.02)
+    mask[-3:] = False
+    terrain = _riser(-0.4, rise=0.1)
+    shapes, plan = _plan(mask, ankle, sole, terrain)
+    assert shapes.open_end[-1] and plan.lift[-1] > 0.09
+    assert plan.progress[-1] == len(mask) - 1
+
+
+@settings(max_examples=120, derandomize=True, deadline=None)
 @given(
-    needs=st.lists(st.floats(0.0, 0.3), min_size=3, max_size=40),
+    edge=st.floats(-0.58, -0.22),
+    rise=st.floats(-0.25, 0.25),
+    frames=st.integers(8, 40),
     radius=st.floats(1.0, 8.0),
-    plants=st.lists(st.integers(0, 39), max_size=6),
+    rate=st.floats(3.0, 15.0),
 )
-def test_lift_covers_every_need_is_never_negative_and_zero_on_plants(needs, radius, plants):
-    needed = np.array(needs)
-    planted = np.zeros(len(needed), dtype=bool)
-    planted[[p for p in plants if p < len(needed)]] = True
-    needed[planted] = 0.0
-    lift = trajectory.swing_lift(needed, trajectory.frames_to_plant(planted), radius)
-    assert np.all(lift >= -1e-15)
-    assert np.all(lift[planted] == 0.0)
-    assert np.all(lift >= needed - 1e-12)
+def test_a_planned_swing_is_in_order_on_time_and_never_inside(edge, rise, frames, radius, rate):
+    """From a tread to the next one up or down, the riser anywhere between the two steps,
+    however short the swing: frames in order, the contact frames as they were, and no swing
+    frame inside the terrain."""
+    mask, ankle, sole = _swing(frames=frames, rise=rise, height=0.03)
+    terrain = _riser(edge, rise)
+    shapes, plan = _plan(mask, ankle, sole, terrain, radius=radius, rate_deg=rate)
+    assert np.all(np.diff(plan.progress) >= -1e-9)
+    assert np.all(plan.progress[mask] == np.flatnonzero(mask)) and np.all(plan.lift[mask] == 0.0)
+    assert np.all(plan.lift >= 0.0)
+    swinging = ~mask
+    placed = _placed(sole, plan)
+    ground = terrain.heights(placed.reshape(-1, 3), 1.0, 1.0).reshape(placed.shape[:2])
+    # The contact frames themselves may stand inside (the landing is the steps' business).
+    assert (placed[swinging][..., 2] - ground[swinging]).min() > -1e-9
 
 
 def test_speed_weight_blends_runs_towards_fk():
@@ -80,17 +170,3 @@ def test_speed_weight_blends_runs_towards_fk():
     assert np.allclose(trajectory.speed_weight(run, fps, 2.0, 4.0, 0.5), 0.5)
     jog = walk * 2.5  # 3 m/s: in between
     assert np.all((trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) > 0.5) & (trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) < 1.0))
-
-
-def test_pitch_follows_the_raised_path_and_is_level_where_not_raised():
-    frames = 11
-    ankle = np.column_stack([np.zeros(frames), -0.05 * np.arange(frames), np.full(frames, 0.1)])
-    lift = np.concatenate([np.zeros(3), np.linspace(0.0, 0.1, 5)[1:], np.zeros(4)])
-    pitch = trajectory.path_pitch(ankle, lift, np.radians(30))
-    toe = np.array([0.0, -0.2, 0.0])  # ahead of the ankle, towards -Y
-    tipped = pitch @ toe
-    assert np.allclose(pitch[lift == 0], np.eye(3))
-    rising = np.flatnonzero(lift > 0)[:3]
-    assert np.all(tipped[rising, 2] > 0.0)  # toe comes up while the path climbs
-    slope = np.degrees(np.arctan2(tipped[rising[1], 2], -tipped[rising[1], 1]))
-    assert np.isclose(slope, np.degrees(np.arctan(0.025 / 0.05)), atol=0.5)

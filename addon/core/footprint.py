@@ -1,0 +1,92 @@
+"""The footprint: the underside of the foot as an outline, not a line.
+
+A leg's sole points (``LegRig.sole``) are nine, in three rows from the heel to the toe tip and
+three columns across the foot, row by row::
+
+    heel:  0 (one side)   1 (centre)   2 (other side)
+    ball:  3              4            5
+    tip:   6              7            8
+
+The heel and ball rows are fixed to the foot bone, the tip row to the toe bone where the toe
+reaches past the ball. The centre column is where the foot pivots in the heel-toe cycle: the
+heel point during the heel strike, the ball point during the roll. Arrays of sole points have
+shape ``(..., 9, 3)`` in this order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ROWS, COLUMNS = 3, 3
+POINTS = ROWS * COLUMNS
+HEEL, BALL, TIP = 1, 4, 7  # the centre point of each row
+FOOT_POINTS = slice(0, 6)  # the heel and ball rows: fixed to the foot bone
+
+
+def rows(sole: np.ndarray) -> np.ndarray:
+    """The sole points as rows and columns: ``(..., 9, 3) -> (..., 3, 3, 3)``."""
+    return sole.reshape(sole.shape[:-2] + (ROWS, COLUMNS, 3))
+
+
+def densify(sole: np.ndarray) -> np.ndarray:
+    """The outline with the midpoints between consecutive rows added, so that a stone under
+    the arch or a step edge under the toes meets a point: ``(..., 9, 3) -> (..., 15, 3)``."""
+    grid = rows(sole)
+    dense = np.empty(grid.shape[:-3] + (2 * ROWS - 1, COLUMNS, 3))
+    dense[..., 0::2, :, :] = grid
+    dense[..., 1::2, :, :] = 0.5 * (grid[..., 1:, :, :] + grid[..., :-1, :, :])
+    return dense.reshape(sole.shape[:-2] + ((2 * ROWS - 1) * COLUMNS, 3))
+
+
+def length(sole: np.ndarray) -> np.ndarray:
+    """Heel to toe tip along the centre, shape ``sole.shape[:-2]``."""
+    return np.linalg.norm(sole[..., TIP, :] - sole[..., HEEL, :], axis=-1)
+
+
+class FootGeometry:
+    """Where a leg's sole points sit on its foot and toe bones, for placing them from the
+    bones' world poses without building (N, 4, 4) stacks.
+
+    Parameters
+    ----------
+    local : array, shape (9, 3)
+        Each sole point in its bone's frame (``Bone.matrix_local`` space, head at the origin).
+    on_toe : array of bool, shape (9,)
+        Which points are fixed to the toe bone (the others to the foot bone).
+    toe_rest : array, shape (4, 4), or None
+        The toe bone's rest transform in the foot bone's frame; None for a leg without a toe.
+    """
+
+    def __init__(self, local: np.ndarray, on_toe: np.ndarray, toe_rest: np.ndarray | None) -> None:
+        self.local = np.asarray(local, dtype=float)
+        self.on_toe = np.asarray(on_toe, dtype=bool) if toe_rest is not None else np.zeros(POINTS, dtype=bool)
+        self.toe_offset = None if toe_rest is None else np.asarray(toe_rest)[:3, 3]
+        self.toe_turn = None if toe_rest is None else np.asarray(toe_rest)[:3, :3]
+
+    @property
+    def has_toe(self) -> bool:
+        return self.toe_offset is not None
+
+    def toe_joint(self, ankle: np.ndarray, foot: np.ndarray) -> np.ndarray:
+        """World toe joints ``(N, 3)`` from the ankles ``(N, 3)`` and the foot bones' world
+        rotations ``(N, 3, 3)`` (with the armature's scale)."""
+        return ankle + foot @ self.toe_offset
+
+    def flat_toe(self, foot: np.ndarray) -> np.ndarray:
+        """The toe's world rotation ``(N, 3, 3)`` with the toe as at rest on its foot: flat,
+        since the rest pose's sole points all lie in the floor."""
+        return foot @ self.toe_turn
+
+    def sole(self, ankle: np.ndarray, foot: np.ndarray, toe: np.ndarray | None = None) -> np.ndarray:
+        """World sole points ``(N, 9, 3)`` from the ankles ``(N, 3)`` and the foot's and toe's
+        world rotations ``(N, 3, 3)``; without ``toe`` the toe is flat on its foot."""
+        points = np.empty(ankle.shape[:-1] + (POINTS, 3))
+        on_foot = ~self.on_toe
+        points[..., on_foot, :] = ankle[..., None, :] + np.einsum("...ij,pj->...pi", foot, self.local[on_foot])
+        if self.on_toe.any():
+            toe = self.flat_toe(foot) if toe is None else toe
+            joint = self.toe_joint(ankle, foot)
+            points[..., self.on_toe, :] = joint[..., None, :] + np.einsum(
+                "...ij,pj->...pi", toe, self.local[self.on_toe]
+            )
+        return points
