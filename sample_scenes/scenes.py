@@ -1,0 +1,297 @@
+"""Random scenes that generalise: a rig, a gait and a terrain drawn from one seed (no Blender).
+
+``draw_scene(seed)`` gives a :class:`SceneSpec`, the same for the same seed
+(``numpy.random.default_rng(seed)``); ``spec.design`` is its walk and ``spec.terrain()`` its
+terrain, laid against the walk's own plants. ``sample_scenes/build.py`` builds a spec in
+Blender.
+
+Terrain kinds (``KINDS``):
+
+- ``stairs``: up, rises 0.10-0.20 m, runs 0.25-0.35 m, walked a tread a step;
+- ``stairs_updown``: up, a landing, down, a tread a step;
+- ``stairs_stride``: the level stride over stairs, 2.5 treads a step (up, or up and down);
+- ``slope``: 5-20 degrees up or down from a crease some plant may straddle;
+- ``cross_slope``: ground tilting sideways 5-15 degrees, eased in over a metre;
+- ``rubble``: boxes 5-12 cm high, 0.2-0.45 m wide, along each foot's line;
+- ``rubble_narrow``: the same with boxes narrower than the foot (6-15 cm);
+- ``heightfield``: five plane waves, 3-10 cm, wavelengths 0.8-2.5 m;
+- ``flat``: the animation's own floor, z = 0.
+
+The stairs' offset against the plants is drawn too (the plant after the first riser lands
+0 to one run past it), so some plants land near edges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from . import gait as gait_module
+from .terrain import Boxes, Grid, Profile
+
+KINDS = ("stairs", "stairs_updown", "stairs_stride", "slope", "cross_slope", "rubble",
+         "rubble_narrow", "heightfield", "flat")
+# The stairs kinds twice as often: they are the hard ones.
+_WEIGHTS = np.array([2, 2, 2, 1, 1, 1, 1, 1, 1], dtype=float)
+FPS_CHOICES = (24, 30, 60)
+FRAME_START = 1
+APPROACH_STEPS = 3  # steps on flat ground before the terrain starts
+_BEHIND, _AHEAD = 2.0, 2.0  # terrain beyond the walk's ends (metres)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Everything a scene is, drawn from ``seed``.
+
+    kind : one of KINDS
+    proportions, gait : the rig and the walk (:mod:`.gait`)
+    frame_end : the clip is frames FRAME_START .. frame_end
+    skinned : True for the character mesh (shoes whose bottoms are the sole), False for the
+        bare armature
+    terrain_options : the terrain's drawn parameters (metres, degrees, counts)
+    """
+
+    seed: int
+    kind: str
+    proportions: gait_module.Proportions
+    gait: gait_module.Gait
+    frame_end: int
+    skinned: bool
+    terrain_options: dict = field(default_factory=dict)
+
+    @property
+    def frame_start(self) -> int:
+        return FRAME_START
+
+    @cached_property
+    def design(self) -> gait_module.WalkDesign:
+        return gait_module.design_walk(self.proportions, self.gait, FRAME_START, self.frame_end)
+
+    def plant_heels(self) -> np.ndarray:
+        """s (= -y) of the heels' rear edges of every plant, in order: plant k lands at
+        ``k * step_length`` (left on even k)."""
+        design = self.design
+        heels = sorted(step.heel for steps in design.steps_all.values() for step in steps)
+        return np.array(heels)
+
+    def first_plant(self) -> int:
+        """Index k of the first plant struck inside the clip."""
+        design = self.design
+        struck = [step for steps in design.steps_all.values() for step in steps if step.strike >= FRAME_START]
+        return int(round(min(step.heel for step in struck) / self.gait.step_length))
+
+    def terrain(self):
+        return _terrain(self)
+
+    def label(self) -> str:
+        g, p = self.gait, self.proportions
+        return (f"seed {self.seed}: {self.kind}, {g.fps} fps, step {g.step_length:.2f} m at "
+                f"{g.speed:.2f} m/s, leg {p.leg:.2f} m, foot {p.foot_length:.2f} m, "
+                f"{'skinned' if self.skinned else 'bones only'}")
+
+
+def _proportions(rng) -> gait_module.Proportions:
+    leg = rng.uniform(0.7, 1.0)
+    thigh = leg * rng.uniform(0.50, 0.54)
+    foot = rng.uniform(0.22, 0.30)
+    heel_back = foot * rng.uniform(0.20, 0.25)
+    return gait_module.Proportions(
+        thigh=thigh, shin=leg - thigh, hip_half_width=rng.uniform(0.08, 0.12) * leg / 0.88,
+        ankle_height=rng.uniform(0.06, 0.10), ball_height=rng.uniform(0.02, 0.035),
+        heel_back=heel_back, ball_ahead=foot * rng.uniform(0.72, 0.76) - heel_back,
+        foot_length=foot, foot_width=foot * rng.uniform(0.35, 0.40), pelvis_up=0.04 * leg / 0.88,
+        torso=0.6 * leg,
+    )
+
+
+def _gait(rng, fps: int, step_length: float, leg: float) -> gait_module.Gait:
+    step_time = rng.uniform(0.5, 0.65)
+    period = 2 * max(4, round(step_time * fps))
+    plant = max(1, round(rng.uniform(0.08, 0.12) * period))
+    roll = max(plant + 1, round(rng.uniform(0.30, 0.38) * period))
+    lift = max(roll + 2, round(rng.uniform(0.58, 0.63) * period))
+    level = float(np.clip((step_length / leg - 0.3) / 0.55, 0.0, 1.0))  # 0 short steps, 1 long
+    return gait_module.Gait(
+        fps=fps, step_length=step_length, period=period, strike_to_plant=plant,
+        strike_to_roll=roll, strike_to_lift=lift,
+        strike_pitch=math.radians(rng.uniform(0.8, 1.2) * (5.0 + 15.0 * level)),
+        toe_off_knee=math.radians(rng.uniform(33.0, 40.0)),
+        lift_pitch=math.radians(rng.uniform(50.0, 65.0)),
+        swing_knee=math.radians(rng.uniform(55.0, 65.0)),
+        stance_knee=math.radians(rng.uniform(5.0, 10.0)),
+        swing_peak=rng.uniform(0.25, 0.35), thigh_peak=rng.uniform(0.7, 0.8),
+        thigh_overshoot=math.radians(rng.uniform(2.0, 6.0)), level_at=rng.uniform(0.3, 0.4),
+        bob=rng.uniform(0.01, 0.02) + 0.015 * level, mid_stance=0.23 * period,
+        first_strike=-int(rng.integers(0, period)),
+    )
+
+
+def draw_scene(seed: int) -> SceneSpec:
+    """The scene of ``seed``. Gaits whose knees would not move like a real walk's
+    (:func:`gait.design_problems`) are drawn again from the same generator."""
+    rng = np.random.default_rng(int(seed))
+    kind = str(rng.choice(KINDS, p=_WEIGHTS / _WEIGHTS.sum()))
+    fps = int(rng.choice(FPS_CHOICES))
+    skinned = bool(rng.random() < 0.5)
+    options: dict = {}
+    if kind in ("stairs", "stairs_updown", "stairs_stride"):
+        options["rise"] = rng.uniform(0.10, 0.20)
+        options["offset"] = rng.uniform(0.0, 1.0)  # of a run: the first plant up lands this far on
+    for _ in range(100):
+        proportions = _proportions(rng)
+        if kind in ("stairs", "stairs_updown"):
+            run = rng.uniform(0.25, 0.35)
+            step_length = run
+        else:
+            step_length = rng.uniform(0.68, 0.85) * proportions.leg
+            run = step_length / 2.5
+        gait = _gait(rng, fps, step_length, proportions.leg)
+        steps = _terrain_steps(kind, rng, run, step_length, options)
+        frame_end = FRAME_START + (steps + APPROACH_STEPS + 3) * gait.period // 2
+        try:
+            design = gait_module.design_walk(proportions, gait, FRAME_START, frame_end)
+        except ValueError:
+            continue
+        if not gait_module.design_problems(design):
+            break
+    else:
+        raise RuntimeError(f"seed {seed}: no gait fits after 100 draws")
+    options["run"] = run
+    _draw_terrain_details(kind, rng, options, proportions)
+    return SceneSpec(int(seed), kind, proportions, gait, int(frame_end), skinned, options)
+
+
+def _terrain_steps(kind, rng, run, step_length, options) -> int:
+    """Steps the terrain itself takes (the approach and a few after it come on top)."""
+    if kind == "stairs":
+        options["count_up"] = int(rng.integers(5, 10))
+        return options["count_up"]
+    if kind == "stairs_updown":
+        options["count_up"] = int(rng.integers(3, 7))
+        options["landing"] = int(rng.integers(2, 5))
+        options["count_down"] = int(rng.integers(3, options["count_up"] + 1))
+        return options["count_up"] + options["landing"] + options["count_down"]
+    if kind == "stairs_stride":
+        options["count_up"] = int(rng.integers(6, 13))
+        if rng.random() < 0.5:
+            options["landing"] = int(rng.integers(3, 6))
+            options["count_down"] = int(rng.integers(4, options["count_up"] + 1))
+        treads = options["count_up"] + options.get("landing", 0) + options.get("count_down", 0)
+        return math.ceil(treads * run / step_length)
+    return int(rng.integers(8, 12))
+
+
+def _draw_terrain_details(kind, rng, options, proportions):
+    if kind == "slope":
+        options["angle_deg"] = float(rng.uniform(5.0, 20.0) * (1 if rng.random() < 0.7 else -1))
+        options["crease"] = float(rng.uniform(0.0, 1.0))  # of a step: where the crease lies
+    elif kind == "cross_slope":
+        options["angle_deg"] = float(rng.uniform(5.0, 15.0) * rng.choice([-1, 1]))
+    elif kind in ("rubble", "rubble_narrow"):
+        options["seed"] = int(rng.integers(0, 2**31))
+    elif kind == "heightfield":
+        options["amplitude"] = float(rng.uniform(0.03, 0.10))
+        options["seed"] = int(rng.integers(0, 2**31))
+
+
+# --- the terrains, laid against the walk --------------------------------------------------------
+
+def _span(spec: SceneSpec) -> tuple[float, float]:
+    """(s_back, s_end): the walk's reach along s, with room behind and ahead."""
+    design = spec.design
+    reach = spec.gait.per_frame * (spec.frame_end - design._s_origin) + spec.proportions.foot_length
+    return -_BEHIND, reach + _AHEAD
+
+
+def _first_riser(spec: SceneSpec) -> float:
+    """s of the first riser: the plant after the approach lands ``offset`` runs past it."""
+    o = spec.terrain_options
+    plant = spec.first_plant() + APPROACH_STEPS
+    return plant * spec.gait.step_length - o["offset"] * o["run"]
+
+
+def stair_edges(spec: SceneSpec) -> list[tuple[float, float]]:
+    """(s, height after it) of every riser, in walking order; the last one drops to the floor
+    where the stairs go down again."""
+    o = spec.terrain_options
+    run, rise = o["run"], o["rise"]
+    s = _first_riser(spec)
+    edges = [(s + k * run, rise * (k + 1)) for k in range(o["count_up"])]
+    if "count_down" in o:
+        top = s + (o["count_up"] + o["landing"]) * run
+        edges += [(top + k * run, rise * (o["count_up"] - 1 - k)) for k in range(o["count_down"] - 1)]
+        edges.append((top + (o["count_down"] - 1) * run, 0.0))
+    return edges
+
+
+def stairs_profile(edges, s_back: float, s_end: float, kind: str, half_width: float = 1.0) -> Profile:
+    """A :class:`Profile` of floor at z = 0 from ``s_back``, a riser at each (s, height after
+    it) of ``edges`` and level ground to ``s_end`` (s = -y)."""
+    points, z = [(-s_back, 0.0)], 0.0
+    for s, height in edges:
+        points += [(-s, z), (-s, height)]
+        z = height
+    points.append((-s_end, z))
+    return Profile(kind, np.array(points, dtype=float), half_width)
+
+
+def _terrain(spec: SceneSpec):
+    o, kind = spec.terrain_options, spec.kind
+    s_back, s_end = _span(spec)
+    if kind in ("stairs", "stairs_updown", "stairs_stride"):
+        return stairs_profile(stair_edges(spec), s_back, s_end, kind)
+    if kind == "flat":
+        return Profile(kind, np.array([(-s_back, 0.0), (-s_end, 0.0)]))
+    start = (spec.first_plant() + APPROACH_STEPS) * spec.gait.step_length
+    if kind == "slope":
+        crease = start - o["crease"] * spec.gait.step_length
+        rise = (s_end - crease) * math.tan(math.radians(o["angle_deg"]))
+        return Profile(kind, np.array([(-s_back, 0.0), (-crease, 0.0), (-s_end, rise)]))
+    if kind in ("rubble", "rubble_narrow"):
+        return Boxes(kind, _rubble(spec, start - 0.3, s_end - _AHEAD), (-1.0, 1.0, -s_end, -s_back))
+    # Grids 3 cm apart over a 1.2 m wide band.
+    half, spacing = 0.6, 0.03
+    nx, ny = round(2 * half / spacing), math.ceil((s_end - s_back) / spacing)
+    gx, gy = np.meshgrid(-half + spacing * np.arange(nx + 1), -s_end + spacing * np.arange(ny + 1))
+    s = -gy
+    if kind == "cross_slope":
+        ease = np.clip((s - (start - 0.5)) / 1.0, 0.0, 1.0)
+        z = math.tan(math.radians(o["angle_deg"])) * gx * ease * ease * (3 - 2 * ease)
+    else:  # heightfield, eased in over the approach
+        ease = np.clip((s - (start - 1.0)) / 1.0, 0.0, 1.0)
+        z = _waves(gx, gy, o["amplitude"], o["seed"]) * ease * ease * (3 - 2 * ease)
+    return Grid(kind, -half, -s_end, spacing, spacing, z)
+
+
+def _waves(x, y, amplitude, seed):
+    """A sum of five plane waves, wavelengths 0.8-2.5 m, random directions and phases, weights
+    0.5-1; ``|z| <= amplitude``."""
+    rng = np.random.default_rng(int(seed))
+    wavelength, direction = rng.uniform(0.8, 2.5, 5), rng.uniform(0.0, math.pi, 5)
+    phase, weight = rng.uniform(0.0, 2 * math.pi, 5), rng.uniform(0.5, 1.0, 5)
+    z = sum(w * np.cos(2 * math.pi / lam * (math.cos(th) * x + math.sin(th) * y) + ph)
+            for lam, th, ph, w in zip(wavelength, direction, phase, weight))
+    return amplitude * z / weight.sum()
+
+
+def _rubble(spec: SceneSpec, s_from: float, s_to: float) -> np.ndarray:
+    """Boxes along each foot's line from ``s_from`` to ``s_to``: gaps of 5-40 cm, 5-12 cm
+    high; 0.2-0.45 m long and wide (``rubble``) or 6-15 cm (``rubble_narrow``), centred up to
+    half their width off the foot's line and never across x = 0."""
+    narrow = spec.kind == "rubble_narrow"
+    size = (0.06, 0.15) if narrow else (0.20, 0.45)
+    boxes = []
+    for line, sign in enumerate((1.0, -1.0)):
+        rng = np.random.default_rng([spec.terrain_options["seed"], line])
+        s = s_from + rng.uniform(0.0, 0.3)
+        while s < s_to:
+            length, width = rng.uniform(*size), rng.uniform(*size)
+            centre = sign * (spec.proportions.hip_half_width + rng.uniform(-0.5, 0.5) * width)
+            x0, x1 = sorted((centre - width / 2, centre + width / 2))
+            x0, x1 = (max(x0, 0.005), x1) if sign > 0 else (x0, min(x1, -0.005))
+            boxes.append((x0, x1, -(s + length), -s, 0.0, rng.uniform(0.05, 0.12)))
+            s += length + rng.uniform(0.05, 0.40)
+    return np.array(boxes, dtype=float).reshape(-1, 6)
