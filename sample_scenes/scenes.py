@@ -227,7 +227,8 @@ def stair_edges(spec: SceneSpec) -> list[tuple[float, float]]:
     return edges
 
 
-def stairs_profile(edges, s_back: float, s_end: float, kind: str, half_width: float = 1.0) -> Profile:
+def stairs_profile(edges, s_back: float, s_end: float, kind: str, half_width: float = 1.0,
+                   centre_x: float = 0.0) -> Profile:
     """A :class:`Profile` of floor at z = 0 from ``s_back``, a riser at each (s, height after
     it) of ``edges`` and level ground to ``s_end`` (s = -y)."""
     points, z = [(-s_back, 0.0)], 0.0
@@ -235,7 +236,7 @@ def stairs_profile(edges, s_back: float, s_end: float, kind: str, half_width: fl
         points += [(-s, z), (-s, height)]
         z = height
     points.append((-s_end, z))
-    return Profile(kind, np.array(points, dtype=float), half_width)
+    return Profile(kind, np.array(points, dtype=float), half_width, centre_x)
 
 
 def _terrain(spec: SceneSpec):

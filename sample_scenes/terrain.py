@@ -43,11 +43,12 @@ def _segment_distance(py, pz, a, b):
 class Profile:
     """Ground whose height depends on y only: ``points`` (P, 2) of (y, z) in order along the
     walk (y decreasing), two points at the same y make a vertical face (a riser); swept over
-    ``|x| <= half_width``."""
+    ``|x - centre_x| <= half_width``."""
 
     kind: str
     points: np.ndarray
     half_width: float = 1.0
+    centre_x: float = 0.0
 
     def height(self, x, y):
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
@@ -59,21 +60,21 @@ class Profile:
             on = (y >= low - 1e-9) & (y <= high + 1e-9)
             u = (y - a[0]) / (b[0] - a[0])
             z = np.where(on, np.maximum(z, a[1] + u * (b[1] - a[1])), z)  # on a riser: the top
-        inside = np.isfinite(z) & (np.abs(x) <= self.half_width + 1e-9)
+        inside = np.isfinite(z) & (np.abs(x - self.centre_x) <= self.half_width + 1e-9)
         return np.where(inside, z, np.nan)
 
     def clearance(self, points):
         points = np.asarray(points, dtype=float)
         x, y, z = points[..., 0], points[..., 1], points[..., 2]
         above = z - self.height(x, y)
-        depth = self.half_width - np.abs(x)  # out through the side
+        depth = self.half_width - np.abs(x - self.centre_x)  # out through the side
         for a, b in zip(self.points[:-1], self.points[1:]):
             depth = np.minimum(depth, _segment_distance(y, z, a, b))
         return np.where(above >= 0, above, -np.minimum(depth, -above))
 
     def meshes(self) -> list[MeshPart]:
         half = self.half_width
-        vertices = np.array([(sx, y, z) for y, z in self.points for sx in (-half, half)])
+        vertices = np.array([(self.centre_x + sx, y, z) for y, z in self.points for sx in (-half, half)])
         faces = [(2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2) for i in range(len(self.points) - 1)]
         return [MeshPart(self.kind.title().replace("_", ""), vertices, faces)]
 

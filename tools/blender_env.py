@@ -55,3 +55,20 @@ def disable_footfall():
     import addon_utils
 
     addon_utils.disable(MODULE, default_set=True)
+
+
+def load_sample_scenes():
+    """The sample scenes package (``sample_scenes/``, not part of the extension), loaded from
+    its folder as ``sample_scenes``."""
+    import importlib.util
+
+    if "sample_scenes" in sys.modules:
+        return sys.modules["sample_scenes"]
+    spec = importlib.util.spec_from_file_location(
+        "sample_scenes", ROOT / "sample_scenes" / "__init__.py",
+        submodule_search_locations=[str(ROOT / "sample_scenes")],
+    )
+    package = importlib.util.module_from_spec(spec)
+    sys.modules["sample_scenes"] = package
+    spec.loader.exec_module(package)
+    return package

@@ -1,0 +1,277 @@
+"""Measuring a bake against the terrain's own description, on what Blender evaluates, with no
+Footfall code (so it can catch Footfall): used by the tests and by ``make quality``.
+
+``sample`` plays the frames (``frame_set``) and reads the bones and, for a skinned character,
+the evaluated deformed mesh; ``measure`` turns an FK sample and a baked one into the numbers
+of the "Words used here" (README, "Quality"):
+
+- footprint: the shoe's bottom outline vertices as deformed, or, without a mesh, heel, ball
+  and toe tip each at both sides (``footprint_from_bones``);
+- planted error: the lowest footprint point's clearance on planted frames
+  (``plant <= f < roll``, or ``< lift`` without a roll);
+- sliding: horizontal motion per frame of the pinned contact: the whole footprint while flat,
+  the heel from the strike on, the ball until the lift;
+- penetration: a footprint point or foot joint (ankle, ball) below the surface, swing and
+  contact (strike to lift) frames apart;
+- knee: the largest change per frame against FK's, and flips (bent the other way from FK's
+  on the same frame);
+- pelvis: the largest vertical acceleration, and FK's;
+- roll pitch: the foot's pitch relative to the ground during the roll, against FK's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+# A knee within this of straight bends neither way: no flip.
+FLIP_NOISE = np.radians(0.5)
+
+
+@dataclass(frozen=True)
+class Leg:
+    thigh: str
+    shin: str
+    foot: str
+    toe: str
+
+
+SAMPLE_LEGS = tuple(Leg(f"thigh.{s}", f"shin.{s}", f"foot.{s}", f"toe.{s}") for s in "LR")
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """Per foot bone, where its footprint points come from: ``vertices`` (indices into
+    ``mesh``'s evaluated vertices) or ``points`` [(bone, (4,) point in the bone's rest
+    frame)]."""
+
+    mesh: bpy.types.Object | None
+    vertices: dict
+    points: dict
+
+
+def footprint_from_mesh(mesh: bpy.types.Object, legs) -> Footprint:
+    """The bottom outline of each shoe: the vertices the foot or toe bone moves most of (weight
+    at least 0.5) that lie within 1 mm of the lowest of them, at rest."""
+    co = np.array([v.co for v in mesh.data.vertices]) @ np.array(mesh.matrix_world)[:3, :3].T
+    vertices = {}
+    for leg in legs:
+        groups = {g.index for g in mesh.vertex_groups if g.name in (leg.foot, leg.toe)}
+        mine = np.array([v.index for v in mesh.data.vertices
+                         if any(g.group in groups and g.weight >= 0.5 for g in v.groups)])
+        bottom = co[mine, 2] <= co[mine, 2].min() + 1e-3
+        vertices[leg.foot] = mine[bottom]
+    return Footprint(mesh, vertices, {})
+
+
+def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, width: float | None = None) -> Footprint:
+    """Heel, ball and toe tip at both sides, on the rest floor (world-horizontal, through the
+    lowest of ankle, toe joint and toe tail): the heel ``heel_back`` behind the ankle, on the
+    foot; the ball under the toe joint and the tip under the toe's tail, on the toe (which
+    stays still while the foot turns about it). ``width`` defaults to 38% of heel to tip."""
+    world = np.array(obj.matrix_world)
+    bones = obj.data.bones
+    points = {}
+    for leg in legs:
+        rest = {b: world @ np.array(bones[b].matrix_local) for b in (leg.foot, leg.toe)}
+        ankle, ball = rest[leg.foot][:3, 3], rest[leg.toe][:3, 3]
+        tip = (world @ np.append(np.array(bones[leg.toe].tail_local), 1.0))[:3]
+        floor = min(ankle[2], ball[2], tip[2])
+        forward = tip[:2] - ankle[:2]
+        forward /= np.linalg.norm(forward)
+        across = np.array([-forward[1], forward[0]])
+        heel = ankle[:2] - heel_back * forward
+        half = 0.5 * (width if width is not None else 0.38 * (np.dot(tip[:2] - heel, forward)))
+        points[leg.foot] = [
+            (bone, np.linalg.inv(rest[bone]) @ np.array([*(at + side * half * across), floor, 1.0]))
+            for bone, at in ((leg.foot, heel), (leg.toe, ball[:2]), (leg.toe, tip[:2]))
+            for side in (1.0, -1.0)
+        ]
+    return Footprint(None, {}, points)
+
+
+@dataclass
+class Sample:
+    """What Blender evaluates on ``frames``, world space: per foot bone ``footprint`` (N, P, 3),
+    ``ankle``, ``ball``, ``hip``, ``knee`` (N, 3) and ``thigh`` (N, 4, 4); ``pelvis`` (N, 3)."""
+
+    frames: np.ndarray
+    legs: dict
+    pelvis: np.ndarray
+
+
+def sample(obj: bpy.types.Object, legs, footprint: Footprint, frames, pelvis: str) -> Sample:
+    scene = bpy.context.scene
+    frames = np.asarray(frames)
+    n = len(frames)
+    out = {leg.foot: {k: np.empty((n, 3)) for k in ("ankle", "ball", "hip", "knee")} for leg in legs}
+    for leg in legs:
+        count = len(footprint.vertices.get(leg.foot, ())) or len(footprint.points.get(leg.foot, ()))
+        out[leg.foot]["footprint"] = np.empty((n, count, 3))
+        out[leg.foot]["thigh"] = np.empty((n, 4, 4))
+    pelvis_at = np.empty((n, 3))
+    pose = obj.pose.bones
+    for i, frame in enumerate(frames):
+        scene.frame_set(int(frame))
+        world = np.array(obj.matrix_world)
+        pelvis_at[i] = (world @ np.array(pose[pelvis].matrix))[:3, 3]
+        if footprint.mesh is not None:
+            evaluated = footprint.mesh.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            co = np.empty(len(evaluated.data.vertices) * 3)
+            evaluated.data.vertices.foreach_get("co", co)
+            mesh_world = np.array(evaluated.matrix_world)
+            co = co.reshape(-1, 3) @ mesh_world[:3, :3].T + mesh_world[:3, 3]
+        for leg in legs:
+            matrices = {b: world @ np.array(pose[b].matrix) for b in (leg.thigh, leg.shin, leg.foot, leg.toe)}
+            now = out[leg.foot]
+            now["hip"][i], now["knee"][i] = matrices[leg.thigh][:3, 3], matrices[leg.shin][:3, 3]
+            now["ankle"][i], now["ball"][i] = matrices[leg.foot][:3, 3], matrices[leg.toe][:3, 3]
+            now["thigh"][i] = matrices[leg.thigh]
+            if footprint.mesh is not None:
+                now["footprint"][i] = co[footprint.vertices[leg.foot]]
+            else:
+                now["footprint"][i] = [(matrices[b] @ p)[:3] for b, p in footprint.points[leg.foot]]
+    return Sample(frames, out, pelvis_at)
+
+
+# --- the numbers ------------------------------------------------------------------------------
+
+def _phase_masks(frames, steps):
+    """Per frame: striking (strike <= f < plant), flat (plant <= f < roll, or lift), rolling
+    (roll <= f < lift), in contact (strike or plant <= f < lift)."""
+    masks = {name: np.zeros(len(frames), bool) for name in ("strike", "flat", "roll", "contact")}
+    for step in steps:
+        plant, lift = step["plant"], step["lift"]
+        roll = step.get("roll", lift)
+        strike = step.get("strike", plant)
+        masks["strike"] |= (frames >= strike) & (frames < plant)
+        masks["flat"] |= (frames >= plant) & (frames < roll)
+        masks["roll"] |= (frames >= roll) & (frames < lift)
+        masks["contact"] |= (frames >= strike) & (frames < lift)
+    return masks
+
+
+def _pinned(frames, steps, first, last):
+    """Pairs of consecutive frames (mask over the first) both in some step's ``first <= f <
+    last`` (events named; ``strike`` and ``roll`` fall back to ``plant`` and ``lift``)."""
+    fallback = {"strike": "plant", "roll": "lift"}
+    mask = np.zeros(len(frames) - 1, bool)
+    for step in steps:
+        a = step.get(first, step.get(fallback.get(first), None))
+        b = step.get(last, step.get(fallback.get(last), None))
+        inside = (frames >= a) & (frames < b)
+        mask |= inside[1:] & inside[:-1]
+    return mask
+
+
+def _hinge_bend(leg_sample, local_hinge):
+    """Signed knee bend (radians) about a hinge fixed in the thigh."""
+    upper = leg_sample["knee"] - leg_sample["hip"]
+    lower = leg_sample["ankle"] - leg_sample["knee"]
+    hinge = np.einsum("nij,j->ni", leg_sample["thigh"][:, :3, :3], local_hinge)
+    return np.arctan2(np.einsum("ni,ni->n", np.cross(upper, lower), hinge), np.einsum("ni,ni->n", upper, lower))
+
+
+def _fk_hinge(leg_sample):
+    """The FK knee's hinge in the thigh's frame, from its most bent frame."""
+    upper = leg_sample["knee"] - leg_sample["hip"]
+    lower = leg_sample["ankle"] - leg_sample["knee"]
+    normal = np.cross(upper, lower)
+    best = int(np.argmax(np.linalg.norm(normal, axis=1)))
+    local = np.linalg.solve(leg_sample["thigh"][best, :3, :3], normal[best])
+    return local / np.linalg.norm(local)
+
+
+def _pitch(leg_sample):
+    direction = leg_sample["ball"] - leg_sample["ankle"]
+    return np.arctan2(direction[:, 2], np.linalg.norm(direction[:, :2], axis=1))
+
+
+def _ground_pitch(terrain, leg_sample, step=0.02):
+    """The ground's slope along each foot's direction under its toe joint (radians)."""
+    direction = leg_sample["ball"][:, :2] - leg_sample["ankle"][:, :2]
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    at = leg_sample["ball"][:, :2]
+    ahead, behind = at + step * direction, at - step * direction
+    rise = terrain.height(ahead[:, 0], ahead[:, 1]) - terrain.height(behind[:, 0], behind[:, 1])
+    return np.arctan2(rise, 2 * step)
+
+
+def _largest(values, frames):
+    """(largest value, its frame), (0, None) for none."""
+    if values.size == 0 or not np.isfinite(values).any():
+        return 0.0, None
+    index = int(np.nanargmax(values))
+    return float(values[index]), int(frames[index])
+
+
+def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict:
+    """The numbers of a bake (metres, degrees, m/s^2), per foot and over both; each worst case
+    with its frame. ``steps``: foot bone -> [{"plant", "lift", "strike"?, "roll"?}]. FK walks
+    on flat ground: its foot pitch is against the horizontal."""
+    frames = baked.frames
+    out = {"feet": {}}
+    for foot, leg in baked.legs.items():
+        fk_leg = fk.legs[foot]
+        masks = _phase_masks(frames, steps.get(foot, []))
+        clearance = terrain.clearance(leg["footprint"])  # (N, P)
+        joints = terrain.clearance(np.stack([leg["ankle"], leg["ball"]], 1))
+        lowest = np.nanmin(clearance, axis=1)
+        deepest = np.maximum(-np.nanmin(np.concatenate([clearance, joints], 1), axis=1), 0.0)
+        planted, planted_frame = _largest(np.where(masks["flat"], np.abs(lowest), np.nan), frames)
+        swing, swing_frame = _largest(np.where(~masks["contact"], deepest, np.nan), frames)
+        contact, contact_frame = _largest(np.where(masks["contact"], deepest, np.nan), frames)
+        motion = np.linalg.norm(np.diff(leg["footprint"][:, :, :2], axis=0), axis=2)  # (N-1, P)
+        count = motion.shape[1]
+        heel, ball = slice(0, count // 3), slice(count // 3, 2 * count // 3)
+        if count != 6:  # a mesh's outline: the rear third, the middle third
+            order = np.argsort(-np.einsum("pi,i->p", leg["footprint"][0] - leg["ankle"][0],
+                                          leg["ball"][0] - leg["ankle"][0]))
+            heel, ball = order[-max(1, count // 3):], order[count // 3: 2 * count // 3]
+        slide = np.zeros(len(frames) - 1)
+        slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "roll"), motion.max(1), 0))
+        slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "strike", "roll"),
+                                           motion[:, heel].max(1), 0))
+        slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "lift"),
+                                           motion[:, ball].max(1), 0))
+        sliding, sliding_frame = _largest(slide, frames[:-1])
+        hinge = _fk_hinge(fk_leg)
+        fk_bend, bend = _hinge_bend(fk_leg, hinge), _hinge_bend(leg, hinge)
+        change, change_frame = _largest(np.abs(np.diff(bend)), frames[1:])
+        fk_change = float(np.abs(np.diff(fk_bend)).max())
+        flips = (bend * fk_bend < 0) & (np.abs(bend) > FLIP_NOISE) & (np.abs(fk_bend) > FLIP_NOISE)
+        rolling = masks["roll"]
+        pitch_error = 0.0
+        if rolling.any():
+            relative = _pitch(leg) - _ground_pitch(terrain, leg) - _pitch(fk_leg)
+            pitch_error = float(np.degrees(np.nanmax(np.abs(relative[rolling]))))
+        out["feet"][foot] = {
+            "planted_error_m": planted, "planted_frame": planted_frame,
+            "swing_penetration_m": swing, "swing_frame": swing_frame,
+            "contact_penetration_m": contact, "contact_frame": contact_frame,
+            "sliding_m": sliding, "sliding_frame": sliding_frame,
+            "knee_change_deg": float(np.degrees(change)), "knee_change_frame": change_frame,
+            "fk_knee_change_deg": float(np.degrees(fk_change)),
+            "flips": int(flips.sum()), "roll_pitch_error_deg": pitch_error,
+            "fk_deviation_m": float(max(np.abs(leg[k] - fk_leg[k]).max() for k in ("ankle", "ball", "knee", "hip"))),
+        }
+    feet = out["feet"].values()
+    acceleration = np.abs(np.diff(baked.pelvis[:, 2], 2)) * fps**2
+    fk_acceleration = np.abs(np.diff(fk.pelvis[:, 2], 2)) * fps**2
+    out.update({
+        "planted_error_m": max(f["planted_error_m"] for f in feet),
+        "swing_penetration_m": max(f["swing_penetration_m"] for f in feet),
+        "contact_penetration_m": max(f["contact_penetration_m"] for f in feet),
+        "sliding_m": max(f["sliding_m"] for f in feet),
+        "knee_change_deg": max(f["knee_change_deg"] for f in feet),
+        "fk_knee_change_deg": max(f["fk_knee_change_deg"] for f in feet),
+        "flips": sum(f["flips"] for f in feet),
+        "roll_pitch_error_deg": max(f["roll_pitch_error_deg"] for f in feet),
+        "fk_deviation_m": max(f["fk_deviation_m"] for f in feet),
+        "pelvis_acceleration": float(acceleration.max()),
+        "fk_pelvis_acceleration": float(fk_acceleration.max()),
+    })
+    out["knee_ratio"] = out["knee_change_deg"] / max(out["fk_knee_change_deg"], 1e-9)
+    return out

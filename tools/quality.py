@@ -1,0 +1,226 @@
+"""``make quality``: Footfall's bake measured on scenes that generalise (a measurement, like
+``make bench``, not a test).
+
+    python tools/quality.py [--seeds 60] [--first 0] [--no-mocap] [--json out/quality.json]
+
+Bakes seeded random scenes (``sample_scenes/scenes.py``: rigs, gaits and terrains drawn from
+each seed, skinned or bones only) and the motion capture in ``tests/data/mocap/`` over stairs
+laid under each clip's path (risers between its own plants), each with
+``bpy.ops.footfall.bake``, and measures them with ``sample_scenes/measurement.py`` (no
+Footfall code) on what Blender evaluates. Prints a table per terrain kind and the seeds of the
+worst cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import platform
+import sys
+import time
+
+import blender_env
+
+ROOT = blender_env.ROOT
+MOCAP = ROOT / "tests" / "data" / "mocap"
+STEPS = MOCAP / "steps"
+BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
+CMU_LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
+            ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
+MOCAP_RISE = 0.15
+# Plants and lifts hand-annotated in tests/blender/test_real_characters.py (BVH_CLIPS), used
+# until tests/data/mocap/steps/<clip>.json has the whole heel-toe cycle for the clip.
+INTERIM_STEPS = {
+    "cmu_mb_02_01_walk": {"LeftFoot": [(13, 67), (149, 200)], "RightFoot": [(81, 136), (214, 267)]},
+    "cmu_mb_02_03_run_jog": {"LeftFoot": [(62, 74), (153, 166)], "RightFoot": [(17, 30), (108, 121)]},
+    "cmu_mb_03_01_walk_uneven_terrain": {"LeftFoot": [(2, 75), (184, 224)],
+                                         "RightFoot": [(88, 122), (253, 320)]},
+}
+FRAME_KEYS = {"planted_error_m": "planted_frame", "swing_penetration_m": "swing_frame",
+              "contact_penetration_m": "contact_frame", "sliding_m": "sliding_frame",
+              "knee_change_deg": "knee_change_frame", "knee_ratio": "knee_change_frame"}
+COLUMNS = (
+    # key, heading, scale, format
+    ("planted_error_m", "planted mm", 1000, "{:.1f}"),
+    ("swing_penetration_m", "swing in mm", 1000, "{:.1f}"),
+    ("contact_penetration_m", "contact in mm", 1000, "{:.1f}"),
+    ("sliding_m", "slide mm/f", 1000, "{:.2f}"),
+    ("knee_ratio", "knee x FK", 1, "{:.1f}"),
+    ("knee_change_deg", "knee deg/f", 1, "{:.1f}"),
+    ("fk_knee_change_deg", "FK deg/f", 1, "{:.1f}"),
+    ("flips", "flips", 1, "{:.0f}"),
+    ("pelvis_acceleration", "pelvis m/s2", 1, "{:.1f}"),
+    ("fk_pelvis_acceleration", "FK m/s2", 1, "{:.1f}"),
+    ("roll_pitch_error_deg", "roll pitch deg", 1, "{:.1f}"),
+)
+
+
+def _bake(footfall, obj, steps: dict, terrain, frames) -> None:
+    """Store the steps as the engine reads them (plant and lift) and bake."""
+    bpy = blender_env.import_bpy()
+    core_steps = footfall.addon.core.steps
+    pairs = {foot: [(s["plant"], s["lift"]) for s in foot_steps] for foot, foot_steps in steps.items()}
+    footfall.addon.step_storage.write_steps(obj.animation_data.action, core_steps.from_pairs(pairs))
+    obj.footfall.terrain = terrain
+    bpy.context.view_layer.objects.active = obj
+    result = bpy.ops.footfall.bake(frame_start=int(frames[0]), frame_end=int(frames[-1]))
+    if result != {'FINISHED'}:
+        raise RuntimeError(f"bake returned {result}")
+
+
+def generated_scene(footfall, sample_scenes, seed: int) -> dict:
+    """Draw, build, bake and measure the scene of ``seed``."""
+    import numpy as np
+
+    bpy = blender_env.import_bpy()
+    from sample_scenes import build, measurement, scenes
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    spec = scenes.draw_scene(seed)
+    built = build.build_scene(spec, verify=False)
+    legs = measurement.SAMPLE_LEGS
+    if built.mesh is not None:
+        footprint = measurement.footprint_from_mesh(built.mesh, legs)
+    else:
+        footprint = measurement.footprint_from_bones(
+            built.armature, legs, spec.proportions.heel_back, spec.proportions.foot_width)
+    frames = np.arange(spec.frame_start, spec.frame_end + 1)
+    fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
+    _bake(footfall, built.armature, built.steps, built.terrain, frames)
+    baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
+    numbers = measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps)
+    return {"name": f"seed {seed}", "kind": spec.kind, "label": spec.label(), "numbers": numbers}
+
+
+def _clip_steps(stem: str):
+    """The clip's steps: {foot: [{"plant", "lift", "strike"?, "roll"?}]}, from its steps JSON,
+    or the interim plant/lift annotations, or None."""
+    path = STEPS / f"{stem}.json"
+    if path.exists():
+        document = json.loads(path.read_text())
+        return {foot: [dict(step) for step in steps] for foot, steps in document["feet"].items()}
+    if stem in INTERIM_STEPS:
+        return {foot: [{"plant": p, "lift": l} for p, l in pairs] for foot, pairs in INTERIM_STEPS[stem].items()}
+    return None
+
+
+def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
+    """A BVH clip baked over stairs laid under its path: a riser midway between each plant's
+    toe tip and the next plant's heel (walking towards -Y), 0.15 m each."""
+    import addon_utils
+    import numpy as np
+
+    bpy = blender_env.import_bpy()
+    from sample_scenes import build, measurement, scenes
+
+    steps = _clip_steps(path.stem)
+    row = {"name": path.stem, "kind": "mocap", "label": path.name}
+    if steps is None:
+        return {**row, "skipped": "no annotations yet"}
+    if not addon_utils.check("io_anim_bvh")[1]:
+        addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=BVH_SCALE, update_scene_fps=True)
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    legs = tuple(measurement.Leg(*names) for names in CMU_LEGS)
+    footprint = measurement.footprint_from_bones(obj, legs)
+    first = min(s.get("strike", s["plant"]) for foot in steps.values() for s in foot)
+    last = max(s["lift"] for foot in steps.values() for s in foot)
+    action_first, action_last = (int(round(f)) for f in obj.animation_data.action.frame_range)
+    frames = np.arange(max(action_first + 1, first - 20), min(action_last, last + 20) + 1)
+    fk = measurement.sample(obj, legs, footprint, frames, "Hips")
+    plants = []  # (s of heel, s of toe tip) per plant, FK, at its plant frame
+    for foot, foot_steps in steps.items():
+        for step in foot_steps:
+            index = int(np.clip(step["plant"] - frames[0], 0, len(frames) - 1))
+            along = -fk.legs[foot]["footprint"][index, :, 1]
+            plants.append((along.min(), along.max()))
+    plants.sort()
+    edges = [(0.5 * (a[1] + b[0]), MOCAP_RISE * (k + 1)) for k, (a, b) in enumerate(zip(plants, plants[1:]))]
+    x = float(np.mean([leg["ankle"][:, 0].mean() for leg in fk.legs.values()]))
+    description = scenes.stairs_profile(edges, plants[0][0] - 2.0, plants[-1][1] + 2.0, "mocap", 0.7, x)
+    terrain = build.build_terrain(description)
+    _bake(footfall, obj, steps, terrain, frames)
+    baked = measurement.sample(obj, legs, footprint, frames, "Hips")
+    fps = scene.render.fps / scene.render.fps_base
+    numbers = measurement.measure(fk, baked, description, steps, fps)
+    speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
+    return {**row, "label": f"{path.name} ({speed:.2f} m/s)", "numbers": numbers}
+
+
+def _cell(value, scale, form):
+    return form.format(value * scale) if value is not None and math.isfinite(value) else "-"
+
+
+def print_table(rows: list[dict]) -> None:
+    measured = [r for r in rows if "numbers" in r]
+    kinds = sorted({r["kind"] for r in measured} - {"mocap"})
+    headings = ["kind", "scenes"] + [c[1] for c in COLUMNS]
+    lines = []
+    for kind in kinds:
+        group = [r["numbers"] for r in measured if r["kind"] == kind]
+        lines.append([kind, str(len(group))] + [_cell(max(g[key] for g in group), scale, form)
+                                                for key, _, scale, form in COLUMNS])
+    for r in measured:
+        if r["kind"] == "mocap":
+            lines.append([r["name"], "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS])
+    widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(headings)]
+    print("| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |")
+    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    for line in lines:
+        print("| " + " | ".join(c.ljust(w) for c, w in zip(line, widths)) + " |")
+    print("(worst over the scenes of each kind; mocap clips one row each, after the kinds)")
+    for r in rows:
+        if "skipped" in r:
+            print(f"{r['label']}: {r['skipped']}")
+    print("\nWorst cases:")
+    for key, heading, scale, form in COLUMNS:
+        if key.startswith("fk_"):
+            continue
+        frame_key = FRAME_KEYS.get(key)
+        described = []
+        for r in sorted(measured, key=lambda r: -r["numbers"][key])[:3]:
+            feet = r["numbers"]["feet"].values()
+            frame = max(feet, key=lambda f: f.get(key, f["knee_change_deg"]))[frame_key] if frame_key else None
+            described.append(f"{r['name']} ({r['kind']}) {_cell(r['numbers'][key], scale, form)}"
+                             + (f" at frame {frame}" if frame is not None else ""))
+        print(f"  {heading}: " + "; ".join(described))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=60, help="random scenes (default 60)")
+    parser.add_argument("--first", type=int, default=0, help="the first seed (default 0)")
+    parser.add_argument("--no-mocap", action="store_true", help="leave out the motion capture")
+    parser.add_argument("--json", type=pathlib.Path, help="also write every scene's numbers here")
+    args = parser.parse_args(argv)
+    bpy = blender_env.import_bpy()
+    footfall = blender_env.enable_footfall()
+    sample_scenes = blender_env.load_sample_scenes()
+    started = time.perf_counter()
+    rows = []
+    try:
+        for seed in range(args.first, args.first + args.seeds):
+            rows.append(generated_scene(footfall, sample_scenes, seed))
+            print(f"quality: {rows[-1]['label']}", file=sys.stderr, flush=True)
+        if not args.no_mocap:
+            for path in sorted(MOCAP.glob("*.bvh")):
+                rows.append(mocap_clip(footfall, sample_scenes, path))
+                print(f"quality: {rows[-1]['label']}", file=sys.stderr, flush=True)
+    finally:
+        blender_env.disable_footfall()
+    print(f"Footfall quality on bpy {bpy.app.version_string}, Python {platform.python_version()}, "
+          f"{platform.machine()}: {args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}), "
+          f"{time.perf_counter() - started:.0f} s\n")
+    print_table(rows)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
