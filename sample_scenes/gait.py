@@ -44,6 +44,8 @@ EVENTS = ("strike", "plant", "roll", "lift")
 # Real walks turn the knee at most this fast (degrees per frame at 24 fps; CMU walks measured
 # 7-12): the generator's gaits stay inside it.
 KNEE_SPEED_RANGE_24FPS = (7.0, 12.0)
+# A slightly bent stance knee: no more than this while the foot is flat (degrees).
+STANCE_KNEE_MAX = 25.0
 _DERIVATIVE_STEP = 1e-3  # frames, for the numerical derivatives at the swing's ends
 
 
@@ -108,7 +110,7 @@ class Proportions:
         return bones
 
     def footprint(self, side: str) -> list[tuple[str, np.ndarray]]:
-        """The sole's outline at rest: heel, ball and toe tip, each at both sides (outer, inner),
+        """The sole's outline at rest: heel, ball and toe tip, each at both sides (-X first),
         as (bone, armature-space point). The heel belongs to the foot; the ball and the toe
         tip to the toe, which stays still while the foot turns about the toe joint."""
         x = SIDES[side] * self.hip_half_width
@@ -116,7 +118,7 @@ class Proportions:
         points = []
         for bone, ahead in ((f"foot.{side}", -self.heel_back), (f"toe.{side}", self.ball_ahead),
                             (f"toe.{side}", self.tip_ahead)):
-            for dx in (SIDES[side] * half, -SIDES[side] * half):
+            for dx in (-half, half):
                 points.append((bone, np.array([x + dx, -ahead, 0.0])))
         return points
 
@@ -217,12 +219,25 @@ def _angle(vector):
 
 @dataclass(frozen=True)
 class _Step:
+    """One step's events (whole frames) and where its heel lands. The heel touches on frame
+    ``strike`` and the foot is flat on frame ``plant``; it starts to turn half a frame before
+    ``roll`` and the toes leave half a frame before ``lift``, so that ``roll`` is the first
+    frame with the heel up and ``lift`` the first with the toes off."""
+
     side: str
     strike: int
     plant: int
     roll: int
     lift: int
     heel: float  # s of the sole's rear edge (the strike's pivot)
+
+    @property
+    def heel_off(self) -> float:
+        return self.roll - 0.5
+
+    @property
+    def toe_off(self) -> float:
+        return self.lift - 0.5
 
 
 @dataclass
@@ -280,8 +295,8 @@ class WalkDesign:
         """The knee's flexion during the roll: from the flat phase's (value and rate) to the
         toe-off flexion, a quadratic in time."""
         flexion, rate = self._roll_knee[step]
-        span = max(step.lift - step.roll, 1e-9)
-        tau = np.asarray(t, dtype=float) - step.roll
+        span = max(step.toe_off - step.heel_off, 1e-9)
+        tau = np.asarray(t, dtype=float) - step.heel_off
         curve = (self.gait.toe_off_knee - flexion - rate * span) / span**2
         return flexion + rate * tau + curve * tau * tau
 
@@ -307,7 +322,7 @@ class WalkDesign:
         each phase's formula goes on smoothly a little past its ends (for the rates)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         ankle, pitch = self._flat(step, t)
-        rolling = (t > step.roll) & (step.lift > step.roll)
+        rolling = (t > step.heel_off) & (step.lift > step.roll)
         if rolling.any():
             ankle[rolling], pitch[rolling] = self._rolling(step, t[rolling])
         toe = np.where(rolling, -pitch, 0.0)  # rolling: the toe bone keeps still
@@ -334,7 +349,7 @@ class WalkDesign:
         """(thigh, knee, foot pitch, toe flex) from ``step``'s lift to ``after``'s strike:
         values and rates met at both ends, each through a waypoint (see :class:`Gait`); the
         toes at rest from mid-swing."""
-        t0, t1 = step.lift, after.strike
+        t0, t1 = step.toe_off, after.strike
         start, end = (np.array(_rate(lambda x, s=s: self._stance_angles(s, x), float(time)))[:, 0]
                       for s, time in ((step, t0), (after, t1)))
         t = np.asarray(t, dtype=float)
@@ -368,12 +383,12 @@ class WalkDesign:
         out = np.full((len(t), 4), np.nan)
         steps = self.steps_all[side]
         for index, step in enumerate(steps):
-            in_stance = (t >= step.strike) & (t <= step.lift)
+            in_stance = (t >= step.strike) & (t <= step.toe_off)
             if in_stance.any():
                 out[in_stance] = self._stance_angles(step, t[in_stance])
             if index + 1 < len(steps):
                 after = steps[index + 1]
-                in_swing = (t > step.lift) & (t < after.strike)
+                in_swing = (t > step.toe_off) & (t < after.strike)
                 if in_swing.any():
                     out[in_swing] = self._swing_angles(step, after, t[in_swing])
         if np.isnan(out).any():
@@ -450,21 +465,21 @@ class WalkDesign:
 
 
 def footprint_world(design: WalkDesign, joints: dict, side: str) -> np.ndarray:
-    """The footprint (:meth:`Proportions.footprint`'s order: heel, ball, toe tip, each outer
-    then inner) at the times of ``joints`` (from :meth:`WalkDesign.joints`), shape (T, 6, 3)."""
+    """The footprint (:meth:`Proportions.footprint`'s order: heel, ball, toe tip, each -X side
+    first) at the times of ``joints`` (from :meth:`WalkDesign.joints`), shape (T, 6, 3)."""
     half = design.proportions.foot_width / 2
-    sign = SIDES[side]
     centre = np.stack([joints[side][name] for name in ("heel_sole", "ball_sole", "tip")], 1)
     corners = np.repeat(centre, 2, axis=1)
-    corners[:, 0::2, 0] += sign * half
-    corners[:, 1::2, 0] -= sign * half
+    corners[:, 0::2, 0] -= half
+    corners[:, 1::2, 0] += half
     return corners
 
 
 def design_problems(design: WalkDesign) -> list[str]:
     """What keeps the walk from moving like a real one, on flat ground z = 0 (empty when it
-    does): knee speed outside the stated range, a knee bent backwards, a swing knee off its
-    peak, a footprint point or foot joint below the floor, a planted foot that moves."""
+    does): knee speed outside the stated range, a knee bent backwards or a stance knee more
+    than slightly bent, a swing knee off its peak, a footprint point or foot joint below the
+    floor."""
     g = design.gait
     problems = []
     speed = design.knee_speed_24fps()
@@ -477,6 +492,11 @@ def design_problems(design: WalkDesign) -> list[str]:
         flexion = np.degrees(joints["flexion"][side])
         if flexion.min() < 0.5:
             problems.append(f"{side} knee straight or backwards ({flexion.min():.1f} deg)")
+        flat = np.zeros(t.shape, bool)
+        for step in design.steps_all[side]:
+            flat |= (t >= step.plant) & (t <= step.heel_off)
+        if flexion[flat].max() > STANCE_KNEE_MAX:
+            problems.append(f"{side} stance knee bent {flexion[flat].max():.0f} deg, more than slightly")
         points = np.concatenate([footprint_world(design, joints, side),
                                  np.stack([joints[side]["ankle"], joints[side]["ball"]], 1)], 1)
         if points[..., 2].min() < -1e-6:
@@ -531,16 +551,16 @@ def _fit_pelvis(design: WalkDesign) -> None:
         design._pelvis = (_mid_stance(g), g.period / 2, height, np.array([[g.bob, 0.0]]))
         hip = design._hip(t)
         for step in steps:
-            flat = (t >= step.strike) & (t <= step.roll)
+            flat = (t >= step.strike) & (t <= step.heel_off)
             if flat.any() and np.any(np.linalg.norm(design._flat(step, t[flat])[0] - hip[flat], axis=-1) > reach):
                 return False
         design._roll_knee = {
             step: tuple(np.asarray(v).item() for v in _rate(lambda x, st=step: design._leg_angles(
-                design._hip(x), design._flat(st, x)[0])[1], float(step.roll)))
-            for step in steps if window.strike - g.period <= step.roll <= t[-1]
+                design._hip(x), design._flat(st, x)[0])[1], float(step.heel_off)))
+            for step in steps if window.strike - g.period <= step.heel_off <= t[-1]
         }
         for step in design._roll_knee:
-            rolling = (t > step.roll) & (t <= step.lift)
+            rolling = (t > step.heel_off) & (t <= step.toe_off)
             if rolling.any():
                 furthest = design._ball_joint(step) + _rotate(arm, -g.lift_pitch)
                 if np.any(np.linalg.norm(furthest - hip[rolling], axis=-1)
@@ -557,6 +577,6 @@ def _fit_pelvis(design: WalkDesign) -> None:
     fits(low)
     design._roll_knee = {
         step: tuple(np.asarray(v).item() for v in _rate(lambda x, st=step: design._leg_angles(
-            design._hip(x), design._flat(st, x)[0])[1], float(step.roll)))
+            design._hip(x), design._flat(st, x)[0])[1], float(step.heel_off)))
         for step in steps
     }

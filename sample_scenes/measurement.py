@@ -87,7 +87,7 @@ def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, wi
         points[leg.foot] = [
             (bone, np.linalg.inv(rest[bone]) @ np.array([*(at + side * half * across), floor, 1.0]))
             for bone, at in ((leg.foot, heel), (leg.toe, ball[:2]), (leg.toe, tip[:2]))
-            for side in (1.0, -1.0)
+            for side in (-1.0, 1.0)  # -X first, as the design's and the mesh's outlines
         ]
     return Footprint(None, {}, points)
 

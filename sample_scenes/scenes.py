@@ -129,11 +129,20 @@ def _gait(rng, fps: int, step_length: float, leg: float) -> gait_module.Gait:
     )
 
 
+def _draw_kind(rng) -> str:
+    return str(rng.choice(KINDS, p=_WEIGHTS / _WEIGHTS.sum()))
+
+
+def kind_of(seed: int) -> str:
+    """The terrain kind ``draw_scene(seed)`` draws (its first draw), without the rest."""
+    return _draw_kind(np.random.default_rng(int(seed)))
+
+
 def draw_scene(seed: int) -> SceneSpec:
     """The scene of ``seed``. Gaits whose knees would not move like a real walk's
     (:func:`gait.design_problems`) are drawn again from the same generator."""
     rng = np.random.default_rng(int(seed))
-    kind = str(rng.choice(KINDS, p=_WEIGHTS / _WEIGHTS.sum()))
+    kind = _draw_kind(rng)
     fps = int(rng.choice(FPS_CHOICES))
     skinned = bool(rng.random() < 0.5)
     options: dict = {}

@@ -878,13 +878,17 @@ def _build_terrain(coll, kind, plan, opts):
 
 
 def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
-                     verify: bool = True, **terrain_options) -> WalkScene:
+                     verify: bool = True, character: bool = False, **terrain_options) -> WalkScene:
     """Build the walker, its "Walk" action and the terrain into the current (empty) file.
 
     ``terrain``: one of ``TERRAIN_KINDS``. ``cycles``: gait cycles in the clip (24 frames
     each; the clip is frames 1 .. 1 + 24 * cycles). ``verify``: check, frame by frame, that
-    Blender evaluates the designed walk (skip it for very long benchmark clips). Terrain
-    options:
+    Blender evaluates the designed walk (skip it for very long benchmark clips).
+    ``character``: also add the character mesh "Character" skinned to the walker
+    (``sample_scenes/character.py``: shoes whose bottoms are the sole, 8 cm wide, their heels
+    under the ankles, where this walk's heel strike turns; off by default). It needs this
+    module loaded as part of the ``sample_scenes`` package (``tools/blender_env.py``'s
+    ``load_sample_scenes``). Terrain options:
 
     - stairs: ``rise=0.16``, ``count=8`` (steps; the landing is at ``rise * count``),
       ``flat_steps=4`` (listed plants on the floor before the first riser), ``half_width=1.0``;
@@ -931,6 +935,13 @@ def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
 
     obj = _build_armature(scene)
     err = _key_walk(obj, scene, plan, verify)
+    if character:
+        if not __package__:
+            raise RuntimeError("character=True needs walk_scene loaded from the sample_scenes package "
+                               "(tools/blender_env.py: load_sample_scenes)")
+        from . import character as character_mesh
+
+        character_mesh.add_character(obj, heel_back=0.0, width=0.08)
     if err > 1e-4:
         raise RuntimeError(f"Blender evaluates the walk {err:.2e} m away from the design")
     return WalkScene(armature=obj, terrain=coll, steps=plan["steps"], fps=FPS)

@@ -29,8 +29,9 @@ from mathutils import Vector  # noqa: E402  (importable only once bpy is)
 
 
 def load_sample_scenes():
-    """The sample scene builder (not part of the extension), loaded from its file."""
-    return _load("footfall_walk_scene", ROOT / "sample_scenes" / "walk_scene.py")
+    """The sample scene builder (not part of the extension), loaded with its package."""
+    blender_env.load_sample_scenes()
+    return importlib.import_module("sample_scenes.walk_scene")
 
 
 # --- Measuring baked animation, independently of Footfall's own code ----------------------
