@@ -10,7 +10,7 @@ OUT := out
 venv_python = $(VENV)/bpy-$(1)/bin/python
 SRC := $(shell git ls-files '*.py' blender_manifest.toml 2>/dev/null)
 
-.PHONY: demo test build bench clean help
+.PHONY: demo test build bench quality clean help
 .DEFAULT_GOAL := help
 
 help:
@@ -18,6 +18,7 @@ help:
 	@echo "make test   - run the test suite on bpy $(BLENDER_VERSIONS)"
 	@echo "make build  - validate and build dist/footfall-<version>.zip"
 	@echo "make bench  - time Footfall against Blender's constraint bake (prints medians)"
+	@echo "make quality - bake 60 seeded random scenes and the motion capture, print the measures per terrain"
 	@echo "make clean  - remove $(VENV)/, dist/ and $(OUT)/"
 
 # One environment per Blender version; the marker file records a complete install.
@@ -41,6 +42,9 @@ demo: $(VENV)/bpy-$(DEMO_VERSION)/.installed-demo
 
 bench: $(VENV)/bpy-$(DEMO_VERSION)/.installed
 	cd tools && ../$(call venv_python,$(DEMO_VERSION)) bench.py
+
+quality: $(VENV)/bpy-$(DEMO_VERSION)/.installed
+	cd tools && ../$(call venv_python,$(DEMO_VERSION)) quality.py
 
 build: $(VENV)/bpy-$(DEMO_VERSION)/.installed
 	$(call venv_python,$(DEMO_VERSION)) tools/extension.py build --output-dir dist

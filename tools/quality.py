@@ -58,11 +58,11 @@ COLUMNS = (
 
 
 def _bake(footfall, obj, steps: dict, terrain, frames) -> None:
-    """Store the steps as the engine reads them (plant and lift) and bake."""
+    """Store the steps with their whole heel-toe cycle (steps version 2) and bake."""
     bpy = blender_env.import_bpy()
     core_steps = footfall.addon.core.steps
-    pairs = {foot: [(s["plant"], s["lift"]) for s in foot_steps] for foot, foot_steps in steps.items()}
-    footfall.addon.step_storage.write_steps(obj.animation_data.action, core_steps.from_pairs(pairs))
+    stored = {foot: [core_steps.Step(**step) for step in foot_steps] for foot, foot_steps in steps.items()}
+    footfall.addon.step_storage.write_steps(obj.animation_data.action, core_steps.from_steps(stored))
     obj.footfall.terrain = terrain
     bpy.context.view_layer.objects.active = obj
     result = bpy.ops.footfall.bake(frame_start=int(frames[0]), frame_end=int(frames[-1]))
@@ -190,6 +190,18 @@ def print_table(rows: list[dict]) -> None:
         print(f"  {heading}: " + "; ".join(described))
 
 
+def _progress(row: dict) -> None:
+    """One line per scene as it is measured, so that a long run shows its numbers as it goes."""
+    if "numbers" in row:
+        n = row["numbers"]
+        summary = (f"planted {n['planted_error_m'] * 1000:.1f} mm, in {n['swing_penetration_m'] * 1000:.1f}/"
+                   f"{n['contact_penetration_m'] * 1000:.1f} mm, slide {n['sliding_m'] * 1000:.1f} mm/f, "
+                   f"knee {n['knee_ratio']:.1f}x FK ({n['knee_change_deg']:.1f} deg/f), flips {n['flips']}")
+    else:
+        summary = row["skipped"]
+    print(f"quality: {row['label']}: {summary}", file=sys.stderr, flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=60, help="random scenes (default 60)")
@@ -205,11 +217,11 @@ def main(argv=None) -> int:
     try:
         for seed in range(args.first, args.first + args.seeds):
             rows.append(generated_scene(footfall, sample_scenes, seed))
-            print(f"quality: {rows[-1]['label']}", file=sys.stderr, flush=True)
+            _progress(rows[-1])
         if not args.no_mocap:
             for path in sorted(MOCAP.glob("*.bvh")):
                 rows.append(mocap_clip(footfall, sample_scenes, path))
-                print(f"quality: {rows[-1]['label']}", file=sys.stderr, flush=True)
+                _progress(rows[-1])
     finally:
         blender_env.disable_footfall()
     print(f"Footfall quality on bpy {bpy.app.version_string}, Python {platform.python_version()}, "
