@@ -27,7 +27,9 @@ SUPPORTED_ROTATION_MODES = {'QUATERNION', *rotations.EULER_ORDERS}
 
 @dataclass(frozen=True)
 class BakeRequest:
-    """What to bake; None means "from the scene and the armature's settings"."""
+    """What to bake; None means "as the file says": the frames the source action's *Frames*
+    setting chooses (:func:`chosen_range`: the action's own range unless set otherwise), the
+    armature's Terrain setting, the action's steps."""
 
     frame_start: int | None = None
     frame_end: int | None = None
@@ -81,16 +83,38 @@ def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
     ]
 
 
-def keyed_range(action) -> tuple[int, int]:
-    """First and last keyed frame of ``action``, as whole frames."""
+def action_range(action) -> tuple[int, int]:
+    """The action's own frames, first and last as whole frames: its manual range where set
+    (``Action.use_frame_range``, *Manual Frame Range* in the Action properties), else its
+    first and last key. (Blender's ``Action.frame_range`` is exactly that.)"""
     first, last = action.frame_range
     return int(round(first)), int(round(last))
 
 
-def requested_range(scene, request: BakeRequest) -> tuple[int, int]:
-    """The frames asked for: the request's, or the scene's."""
-    start = scene.frame_start if request.frame_start is None else request.frame_start
-    end = scene.frame_end if request.frame_end is None else request.frame_end
+# The frames of each *Frames* choice (``Action.footfall.bake_frames``), as messages name them.
+_FRAMES_CHOSEN = {'ACTION': "the action's range", 'SCENE': "the scene's range", 'CUSTOM': "a custom range"}
+
+
+def chosen_range(scene, action) -> tuple[int, int]:
+    """First and last frame that ``action``'s *Frames* setting chooses: its own range
+    (:func:`action_range`, the default), the scene's, or its custom Start and End."""
+    settings = action.footfall
+    if settings.bake_frames == 'SCENE':
+        return scene.frame_start, scene.frame_end
+    if settings.bake_frames == 'CUSTOM':
+        return settings.custom_start, settings.custom_end
+    return action_range(action)
+
+
+def requested_range(scene, request: BakeRequest, action=None) -> tuple[int, int]:
+    """First and last frame asked for: the request's, else those ``action`` chooses
+    (:func:`chosen_range`). Without an action to ask, the scene's."""
+    if action is None:
+        default = scene.frame_start, scene.frame_end
+    else:
+        default = chosen_range(scene, action)
+    start = default[0] if request.frame_start is None else request.frame_start
+    end = default[1] if request.frame_end is None else request.frame_end
     return start, end
 
 
@@ -104,18 +128,36 @@ def describe_rig(obj: bpy.types.Object):
 
 
 def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
-    start, end = requested_range(scene, request)
+    """The frames to bake, shape (N,): the request's, else those ``action``'s *Frames* setting
+    chooses. The one rule for the bake, step detection, the trajectories and ``footfall
+    report``. Raises FrameRangeError for a reversed range or one the action does not cover."""
+    start, end = requested_range(scene, request, action)
+    given = request.frame_start is not None or request.frame_end is not None
+    origin = "" if given else f" ({_FRAMES_CHOSEN[action.footfall.bake_frames]})"
     if end < start:
         raise FrameRangeError(
-            f"Frame range {start} to {end} is reversed: the end comes before the start"
+            f"Frame range {start} to {end}{origin} is reversed: the end comes before the start"
         )
-    first, last = keyed_range(action)
+    first, last = action_range(action)
     if start < first or end > last:
+        fix = "bake a range the action covers" if given else (
+            "choose Action under Frames, or press Fit to Action in Problems"
+        )
         raise FrameRangeError(
-            f"Frames {start} to {end} are outside action '{action.name}' (keyed {first} to "
-            f"{last}): bake a range the action covers"
+            f"Frames {start} to {end}{origin} are outside action '{action.name}' (frames "
+            f"{first} to {last}): {fix}"
         )
     return np.arange(start, end + 1)
+
+
+def range_refusal(scene, action) -> str | None:
+    """Why the bake would refuse the frames ``action`` chooses (what the Problems panel
+    shows), or None where they can be baked."""
+    try:
+        frame_range(scene, action, BakeRequest())
+    except FrameRangeError as error:
+        return str(error)
+    return None
 
 
 def terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
@@ -149,7 +191,7 @@ def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
             f"({', '.join(sorted(feet))})"
         )
     # Steps may reach past the baked frames (a part of the clip), not past the animation.
-    validate(steps, keyed_range(action))
+    validate(steps, action_range(action))
     return steps
 
 

@@ -35,12 +35,6 @@ class FootPaths:
     sole: dict[str, np.ndarray]
 
 
-def action_frames(action: bpy.types.Action) -> np.ndarray:
-    """Every keyed frame of ``action``, first to last."""
-    first, last = baking.keyed_range(action)
-    return np.arange(first, last + 1)
-
-
 def sample_feet(
     scene: bpy.types.Scene,
     obj: bpy.types.Object,
@@ -84,13 +78,16 @@ def suggest_steps(
     Parameters
     ----------
     frames : consecutive integer frames, optional
-        Default: every keyed frame of the source action. The scene's frame rate sets the
-        time scale (a 120 fps capture must be played at 120 fps).
+        Default: the frames a bake covers (:func:`.baking.frame_range`: the source action's
+        own range unless its *Frames* setting chooses others). The scene's frame rate sets
+        the time scale (a 120 fps capture must be played at 120 fps).
 
     Raises FootfallError (no action, no legs) and FrameRangeError.
     """
     source = baking.source_action(obj)
-    frames = action_frames(source) if frames is None else np.asarray(frames, dtype=int)
+    if frames is None:
+        frames = baking.frame_range(scene, source, baking.BakeRequest())
+    frames = np.asarray(frames, dtype=int)
     if frames.size < 2 or np.any(np.diff(frames) != 1):
         raise FrameRangeError("Detect steps over at least two consecutive frames")
     paths = sample_feet(scene, obj, frames, action=source)

@@ -35,14 +35,6 @@ def baked_action(obj: bpy.types.Object) -> bpy.types.Action | None:
     return None
 
 
-def _frames(scene: bpy.types.Scene, source: bpy.types.Action) -> np.ndarray:
-    """The scene's frame range (what a bake bakes by default) within the keyed frames."""
-    keyed = detection.action_frames(source)
-    first = max(scene.frame_start, int(keyed[0]))
-    last = min(scene.frame_end, int(keyed[-1]))
-    return np.arange(first, last + 1) if last > first else keyed
-
-
 def _steps(action: bpy.types.Action, feet) -> dict:
     """The action's steps of ``feet``, or {} while they are not valid."""
     try:
@@ -68,12 +60,15 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
             ``landings`` (K, 3) the predicted landing ankle (the plant placed on the terrain,
             NaN where nothing is under it), or None without terrain.
 
-    Raises FootfallError when the armature has no action or no legs.
+    The frames are those a bake covers (:func:`.baking.frame_range`).
+
+    Raises FootfallError when the armature has no action or no legs, or its frames are
+    outside the action.
     """
     scene = context.scene
     source = baking.source_action(obj)
     baked = baked_action(obj)
-    frames = _frames(scene, source)
+    frames = baking.frame_range(scene, source, baking.BakeRequest())
     fk = detection.sample_feet(scene, obj, frames, action=source)
     ik = detection.sample_feet(scene, obj, frames, action=baked) if baked is not None else None
     steps = _steps(baked if baked is not None else source, fk.ankle)
@@ -132,8 +127,11 @@ _handle = None
 def _key(obj: bpy.types.Object) -> tuple:
     action = obj.animation_data.action if obj.animation_data else None
     steps = tuple((s.foot, s.plant, s.lift) for s in action.footfall.steps) if action else ()
-    scene = bpy.context.scene
-    return (action.name if action else None, steps, scene.frame_start, scene.frame_end)
+    try:
+        frames = baking.chosen_range(bpy.context.scene, baking.source_action(obj))
+    except FootfallError:
+        frames = None
+    return (action.name if action else None, steps, frames)
 
 
 def refresh(context, obj: bpy.types.Object) -> None:

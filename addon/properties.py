@@ -9,6 +9,7 @@ import bpy
 from bpy.props import (
     BoolProperty,
     CollectionProperty,
+    EnumProperty,
     FloatProperty,
     IntProperty,
     PointerProperty,
@@ -43,11 +44,56 @@ class FOOTFALL_PG_step(bpy.types.PropertyGroup):
         description="Found by Detect Steps and not yet accepted: the bake refuses it until "
         "you accept it",
     )
+    # Each foot's list in the Steps panel keeps its own selection, and a list's selection
+    # must be an integer property of some item: the foot's first stored step holds it.
+    selected: IntProperty(
+        name="Selected Step",
+        description="On the first step of each foot: the index of the step selected in that "
+        "foot's list",
+        default=-1, options={'HIDDEN'},
+    )
+
+
+def _custom_start_changed(settings, _context):
+    # The custom frames stay in order as the scene's do: one moved past the other takes it along.
+    if settings.custom_end < settings.custom_start:
+        settings.custom_end = settings.custom_start
+
+
+def _custom_end_changed(settings, _context):
+    if settings.custom_start > settings.custom_end:
+        settings.custom_start = settings.custom_end
+
+
+def _bake_frames_changed(settings, _context):
+    """Custom chosen for the first time starts from the action's own frames, not 0 to 0."""
+    from .baking import action_range
+
+    unset = not (settings.is_property_set("custom_start") or settings.is_property_set("custom_end"))
+    if settings.bake_frames == 'CUSTOM' and unset:
+        settings.custom_start, settings.custom_end = action_range(settings.id_data)
 
 
 class FOOTFALL_PG_action(bpy.types.PropertyGroup):
     steps: CollectionProperty(type=FOOTFALL_PG_step, name="Steps")
-    active_step: IntProperty(name="Active Step")
+    bake_frames: EnumProperty(
+        name="Frames",
+        description="The frames a bake covers (also step detection, the trajectories and "
+        "footfall report), unless the bake is given its own",
+        items=(
+            ('ACTION', "Action", "The action's own frame range: its manual range where set "
+             "(Action properties), else its first to last key"),
+            ('SCENE', "Scene", "The scene's frame range (Start and End in the Timeline)"),
+            ('CUSTOM', "Custom", "The Start and End set here"),
+        ),
+        default='ACTION', update=_bake_frames_changed,
+    )
+    custom_start: IntProperty(
+        name="Start", description="First frame to bake (Frames: Custom)", update=_custom_start_changed
+    )
+    custom_end: IntProperty(
+        name="End", description="Last frame to bake (Frames: Custom)", update=_custom_end_changed
+    )
     baked: BoolProperty(
         name="Baked", description="This action is a Footfall bake (its source is kept apart)"
     )

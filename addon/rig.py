@@ -101,10 +101,8 @@ def is_generated_rigify(armature: bpy.types.Armature) -> bool:
 def _refuse_control_rig(armature: bpy.types.Armature) -> None:
     if is_generated_rigify(armature):
         raise RigError(
-            f"'{armature.name}' is a generated Rigify control rig: its leg bones follow the IK/FK "
-            "controls through constraints, and Footfall cannot key those controls yet. Bake "
-            "the animation on a plain skeleton (the metarig, or the deform bones without "
-            "constraints) instead"
+            f"'{armature.name}' is a generated Rigify control rig: its legs are the ORG chains "
+            "its controls move, which only its object shows (find_legs(armature, obj))"
         )
 
 

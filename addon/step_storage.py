@@ -79,16 +79,47 @@ def stored_steps(action: bpy.types.Action) -> list[StoredStep]:
     ]
 
 
+def selection_holder(action: bpy.types.Action, foot: str):
+    """The stored step that holds ``foot``'s list selection (its first), or None when the
+    foot has no steps."""
+    return next((item for item in action.footfall.steps if item.foot == foot), None)
+
+
+def selected_step(action: bpy.types.Action, foot: str) -> int:
+    """Index in ``action.footfall.steps`` of the step selected in ``foot``'s list, -1 for none."""
+    holder = selection_holder(action, foot)
+    stored = action.footfall.steps
+    if holder is None or not 0 <= holder.selected < len(stored) or stored[holder.selected].foot != foot:
+        return -1
+    return holder.selected
+
+
 def write_stored(
     action: bpy.types.Action, steps, active: StoredStep | None = None
 ) -> None:
     """Replace the action's steps with ``steps`` (StoredStep), sorted by foot and plant.
 
-    ``active`` (matched by its annotation) becomes the list's active step.
+    Each foot's list keeps its selection: the step selected before (matched by its
+    annotation), else the one now at its place in the foot's order. ``active`` (matched by
+    its annotation) becomes the selection of its foot's list.
     """
-    ordered = sorted(steps, key=lambda s: (s.foot, s.plant, s.lift))
+    def order(step):
+        return step.foot, step.plant, step.lift
+
+    before = stored_steps(action)
+    chosen = {}  # foot -> (its selected step's annotation, its place among the foot's steps)
+    for foot in {step.foot for step in before}:
+        index = selected_step(action, foot)
+        if index >= 0:
+            own = sorted((s for s in before if s.foot == foot), key=order)
+            chosen[foot] = (before[index].key(), own.index(before[index]))
+    if active is not None:
+        chosen[active.foot] = (active.key(), 0)
+
+    ordered = sorted(steps, key=order)
     stored = action.footfall.steps
     stored.clear()
+    indices: dict[str, list[int]] = {}
     for index, step in enumerate(ordered):
         item = stored.add()
         item.foot, item.plant, item.lift, item.suggested = (
@@ -96,9 +127,11 @@ def write_stored(
         )
         item.has_strike, item.strike = step.strike is not None, int(step.strike or 0)
         item.has_roll, item.roll = step.roll is not None, int(step.roll or 0)
-        if active is not None and step.key() == active.key():
-            action.footfall.active_step = index
-    action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
+        indices.setdefault(step.foot, []).append(index)
+    for foot, own in indices.items():
+        wanted, place = chosen.get(foot, (None, 0))
+        found = [i for i in own if ordered[i].key() == wanted]
+        stored[own[0]].selected = found[0] if found else own[min(place, len(own) - 1)]
 
 
 def unaccepted_steps(action: bpy.types.Action) -> list[StoredStep]:

@@ -14,7 +14,7 @@ import json
 
 import bpy
 
-from . import baking, detection, markers, overlay, rig, step_storage
+from . import baking, markers, overlay, rigify, step_storage
 from .core.errors import FootfallError
 
 
@@ -42,7 +42,8 @@ def _side_label(leg) -> str:
 
 
 class FOOTFALL_UL_steps(bpy.types.UIList):
-    """The steps of one foot: the list's id is the foot bone's name."""
+    """The steps of one foot: the list's id is the foot bone's name. Each row: the step's
+    icon (suggested or accepted), then its frames, its length, and ✓ for a suggestion."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0):
         row = layout.row(align=True)
@@ -83,34 +84,87 @@ class _DopeSheet(_Panel):
     bl_space_type = 'DOPESHEET_EDITOR'
 
 
+def _ready(scene, obj, action) -> bool:
+    """Whether Problems has nothing to show: the steps and the frames can be baked."""
+    return not _problems(obj, action) and baking.range_refusal(scene, action) is None
+
+
 class _Main:
     bl_label = "Footfall"
 
+    @classmethod
+    def poll(cls, context):
+        return True  # the tab shows before an armature is selected, to say what to do
+
     def draw(self, context):
         obj = _armature(context)
-        settings = obj.footfall
         layout = self.layout
+        if obj is None:
+            layout.label(text="Select the character's armature", icon='INFO')
+            return
+        settings = obj.footfall
         layout.use_property_split = True
         layout.prop(settings, "terrain")
         action = _source(obj)
-        ready = action is not None and not _problems(obj, action)
-        row = layout.row()
-        row.enabled = ready
-        row.operator("footfall.bake", icon='ANIM')
-        if action is not None and not ready:
-            layout.label(text="Fix the steps first (Problems)", icon='ERROR')
+        if action is not None:
+            _draw_frames(layout, context.scene, action)
+        layout.operator("footfall.bake", icon='ANIM')
+        if action is not None and not _ready(context.scene, obj, action):
+            layout.label(text="Fix what Problems lists first", icon='ERROR')
         if settings.last_report:
             _draw_report(layout.box(), json.loads(settings.last_report))
 
 
+def _draw_frames(layout, scene, action) -> None:
+    """The frames a bake covers: where they come from (Action, Scene or Custom) and which."""
+    column = layout.column(align=True)
+    column.row().prop(action.footfall, "bake_frames", expand=True)
+    if action.footfall.bake_frames == 'CUSTOM':
+        column.prop(action.footfall, "custom_start")
+        column.prop(action.footfall, "custom_end")
+    first, last = baking.chosen_range(scene, action)
+    column.label(text=f"Bakes frames {first}-{last} ({last - first + 1} frames)", icon='TIME')
+
+
+def _mm(value) -> str:
+    return "none" if value is None else f"{value:.2f} mm"
+
+
 def _draw_report(box, report) -> None:
-    box.label(text=f"Last bake: {report['action']}, frames {report['frames'][0]}-{report['frames'][1]}")
+    """The last bake's report, each figure named with its unit."""
+    first, last = report["frames"]
+    box.label(text=f"Last bake: {report['action']}, frames {first}-{last}")
     for foot, leg in report["legs"].items():
-        box.label(
-            text=f"{foot}: error {leg['plant_error_mm']['max']} mm, "
-            f"{leg['unreachable_frames']} unreachable"
+        column = box.column(align=True)
+        column.label(text=foot, icon='BONE_DATA')
+        error = leg["plant_error_mm"]
+        column.label(text=f"Planted sole to ground: max {_mm(error['max'])}, mean {_mm(error['mean'])}")
+        column.label(text=f"Planted sliding: max {leg['slide_mm_per_frame_max']:.2f} mm a frame")
+        column.label(text=f"Unreachable frames: {leg['unreachable_frames']} of {leg['planted_frames']} planted")
+    box.label(text=f"Pelvis drop: max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
+    if "rigify_controls_error_mm" in report:
+        box.label(text=f"Rigify controls to solved ankles: {report['rigify_controls_error_mm']:.3f} mm")
+
+
+def _leg_label(leg) -> str:
+    chain = [leg.thigh, leg.shin, leg.foot] + ([leg.toe] if leg.toe else [])
+    return f"{_side_label(leg)}: {' > '.join(chain)}"
+
+
+def _draw_controls(layout, obj, legs) -> None:
+    """A generated Rigify rig's controls the bake keys, per leg, and the torso."""
+    for leg in legs:
+        try:
+            controls = rigify.leg_controls(obj, leg)
+        except FootfallError as error:
+            layout.label(text=str(error), icon='ERROR')
+            continue
+        layout.label(
+            text=f"{_side_label(leg)} keys: {controls.foot_ik} (IK foot), {controls.pole} "
+            f"(knee pole), {controls.switches} (IK/FK switch)",
+            icon='CON_KINEMATIC',
         )
-    box.label(text=f"Pelvis drop max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
+    layout.label(text="Body keys: torso", icon='CON_KINEMATIC')
 
 
 class _Legs:
@@ -119,27 +173,54 @@ class _Legs:
     def draw(self, context):
         obj = _armature(context)
         layout = self.layout
-        if not obj.footfall.legs:
-            try:
-                found = rig.find_legs(obj.data)
-                for leg in found:
-                    layout.label(text=f"{_side_label(leg)}: {leg.thigh} > {leg.shin} > {leg.foot}"
-                                 + (f" > {leg.toe}" if leg.toe else ""),
-                                 icon='ERROR' if leg.guessed else 'BONE_DATA')
-                if any(leg.guessed for leg in found):
-                    layout.label(text="Sides read from the rest pose, not the names: "
-                                      "check them, or Edit Legs")
-            except FootfallError as error:
-                layout.label(text=str(error), icon='ERROR')
-            layout.operator("footfall.store_legs", text="Edit Legs", icon='GREASEPENCIL')
-            return
-        for leg in obj.footfall.legs:
-            box = layout.box()
-            for role in ("thigh", "shin", "foot", "toe"):
-                box.prop_search(leg, role, obj.data, "bones")
-        row = layout.row(align=True)
-        row.operator("footfall.store_legs", text="Detect Again")
-        row.operator("footfall.clear_legs", text="Automatic")
+        controlled = rigify.is_generated_rigify(obj)
+        if controlled:
+            layout.label(text="Generated Rigify rig: baked onto its controls", icon='ARMATURE_DATA')
+        try:
+            legs = baking.leg_bones(obj)  # as the bake finds them
+        except FootfallError as error:
+            layout.label(text=str(error), icon='ERROR')
+            legs = []
+        if obj.footfall.legs:
+            for leg in obj.footfall.legs:
+                box = layout.box()
+                for role in ("thigh", "shin", "foot", "toe"):
+                    box.prop_search(leg, role, obj.data, "bones")
+        else:
+            for leg in legs:
+                layout.label(text=_leg_label(leg), icon='ERROR' if leg.guessed else 'BONE_DATA')
+            if any(leg.guessed for leg in legs):
+                layout.label(text="Sides read from the rest pose, not the names: "
+                                  "check them, or Edit Legs")
+        if controlled and legs:
+            _draw_controls(layout, obj, legs)
+        if obj.footfall.legs:
+            layout.operator("footfall.clear_legs", icon='FILE_REFRESH')
+        else:
+            layout.operator("footfall.store_legs", icon='GREASEPENCIL')
+
+
+# The buttons that mark a foot's events at the current frame, beside its name.
+_MARK_BUTTONS = (("footfall.mark_plant", 'TRIA_DOWN_BAR'), ("footfall.mark_lift", 'TRIA_UP_BAR'))
+
+
+def _draw_foot_steps(layout, action, leg) -> None:
+    """One foot's steps: its name and mark buttons, its list (with its own selection) and
+    Delete Step for the step selected there."""
+    column = layout.column(align=True)
+    row = column.row(align=True)
+    row.label(text=f"{_side_label(leg)} ({leg.foot})")
+    for idname, icon in _MARK_BUTTONS:
+        button = row.operator(idname, icon=icon)
+        button.side, button.foot = 'AUTO', leg.foot
+    holder = step_storage.selection_holder(action, leg.foot)
+    if holder is None:
+        column.label(text="No steps yet")
+        return
+    column.template_list("FOOTFALL_UL_steps", leg.foot, action.footfall, "steps", holder, "selected", rows=3)
+    selected = step_storage.selected_step(action, leg.foot)
+    if selected >= 0:
+        column.operator("footfall.delete_step", icon='X').index = selected
 
 
 class _Steps:
@@ -152,32 +233,18 @@ class _Steps:
         if action is None:
             layout.label(text=f"'{obj.name}' has no action: animate it first", icon='ERROR')
             return
-        legs = _legs(obj)
-        frame = context.scene.frame_current
-        layout.label(text=f"{action.name}, frame {frame}", icon='ACTION')
-        for leg in legs:
-            column = layout.column(align=True)
-            row = column.row(align=True)
-            row.label(text=f"{_side_label(leg)} ({leg.foot})")
-            plant = row.operator("footfall.mark_plant", text="Plant", icon='TRIA_DOWN_BAR')
-            plant.side, plant.foot = 'AUTO', leg.foot
-            lift = row.operator("footfall.mark_lift", text="Lift", icon='TRIA_UP_BAR')
-            lift.side, lift.foot = 'AUTO', leg.foot
-            column.template_list(
-                "FOOTFALL_UL_steps", leg.foot, action.footfall, "steps", action.footfall,
-                "active_step", rows=3,
-            )
-        row = layout.row(align=True)
-        for direction, icon in (('PREVIOUS', 'PREV_KEYFRAME'), ('NEXT', 'NEXT_KEYFRAME')):
-            row.operator("footfall.jump_step", text="", icon=icon).direction = direction
-        row.operator("footfall.delete_step", text="Delete", icon='X').index = action.footfall.active_step
-        row.operator("footfall.clear_steps", text="Clear", icon='TRASH')
         row = layout.row(align=True)
         row.operator("footfall.detect_steps", icon='VIEWZOOM')
         if step_storage.unaccepted_steps(action):
-            row.operator("footfall.accept_steps", text="Accept All", icon='CHECKMARK').index = -1
+            row.operator("footfall.accept_steps", icon='CHECKMARK').index = -1
+        layout.label(text=f"{action.name}, frame {context.scene.frame_current}", icon='ACTION')
+        for leg in _legs(obj):
+            _draw_foot_steps(layout, action, leg)
         row = layout.row(align=True)
-        row.operator("footfall.sync_markers", icon='MARKER_HLT')
+        for direction, icon in (('PREVIOUS', 'PREV_KEYFRAME'), ('NEXT', 'NEXT_KEYFRAME')):
+            row.operator("footfall.jump_step", text="", icon=icon).direction = direction
+        row.operator("footfall.clear_steps", icon='TRASH')
+        layout.operator("footfall.sync_markers", icon='MARKER_HLT')
         row = layout.row(align=True)
         row.operator("footfall.import_steps", icon='IMPORT')
         row.operator("footfall.export_steps", icon='EXPORT')
@@ -185,9 +252,8 @@ class _Steps:
 
 def _problems(obj, action) -> list[step_storage.StepProblem]:
     feet = [leg.foot for leg in _legs(obj)]
-    frames = detection.action_frames(action)
     return step_storage.step_problems(
-        step_storage.stored_steps(action), feet, (int(frames[0]), int(frames[-1]))
+        step_storage.stored_steps(action), feet, baking.action_range(action)
     )
 
 
@@ -210,20 +276,27 @@ class _Problems:
         if not _legs(obj):
             layout.label(text="No legs found: set them under Legs", icon='ERROR')
             return
+        scene = context.scene
+        if baking.range_refusal(scene, action) is not None:
+            first, last = baking.chosen_range(scene, action)
+            start, end = baking.action_range(action)
+            row = layout.row(align=True)
+            row.label(text=f"Frames {first}-{last} are outside the action ({start}-{end})", icon='ERROR')
+            row.operator("footfall.fit_frames", icon='FULLSCREEN_EXIT')
         problems = _problems(obj, action)
-        if not problems:
+        if _ready(scene, obj, action):
             layout.label(text="Steps are ready to bake", icon='CHECKMARK')
             return
         for problem in problems:
             row = layout.row(align=True)
             row.label(text=problem.message, icon='ERROR')
             if problem.kind == 'NO_STEPS':
-                row.operator("footfall.detect_steps", text="Detect", icon='VIEWZOOM')
-                mark = row.operator("footfall.mark_plant", text="Plant Here", icon='TRIA_DOWN_BAR')
+                row.operator("footfall.detect_steps", icon='VIEWZOOM')
+                mark = row.operator("footfall.mark_plant", icon='TRIA_DOWN_BAR')
                 mark.side, mark.foot = 'AUTO', problem.foot
                 continue
             if problem.kind == 'OPEN':
-                lift = row.operator("footfall.mark_lift", text="Lift Here", icon='TRIA_UP_BAR')
+                lift = row.operator("footfall.mark_lift", icon='TRIA_UP_BAR')
                 lift.side, lift.foot = 'AUTO', problem.foot
             for fix in problem.fixes:
                 text, icon = _FIX_LABELS[fix]
@@ -239,16 +312,15 @@ class _Trajectories:
         layout = self.layout
         row = layout.row(align=True)
         row.prop(obj.footfall, "show_overlay", text="Show in 3D View")
-        if not obj.footfall.show_overlay:
-            return
-        row.operator("footfall.update_overlay", text="", icon='FILE_REFRESH')
-        state = overlay.status(obj)
-        if state == "stale":
-            layout.label(text="Out of date: update", icon='INFO')
-        elif state not in ("current", "missing"):
-            layout.label(text=state, icon='ERROR')
-        layout.label(text="FK path (blue), baked path (orange)")
-        layout.label(text="FK plants (blue), landings (yellow)")
+        if obj.footfall.show_overlay:
+            row.operator("footfall.update_overlay", text="", icon='FILE_REFRESH')
+            state = overlay.status(obj)
+            if state == "stale":
+                layout.label(text="Out of date: update", icon='INFO')
+            elif state not in ("current", "missing"):
+                layout.label(text=state, icon='ERROR')
+            layout.label(text="FK path (blue), baked path (orange)")
+            layout.label(text="FK plants (blue), landings (yellow)")
 
 
 class _Settings:
@@ -267,7 +339,7 @@ class _Settings:
             layout.prop(settings, name)
 
 
-class FOOTFALL_PT_main(_View3D, _Main, bpy.types.Panel):
+class FOOTFALL_PT_main(_Main, _View3D, bpy.types.Panel):
     pass
 
 
@@ -291,7 +363,7 @@ class FOOTFALL_PT_settings(_View3D, _Settings, bpy.types.Panel):
     bl_parent_id = "FOOTFALL_PT_main"
 
 
-class FOOTFALL_PT_dopesheet(_DopeSheet, _Main, bpy.types.Panel):
+class FOOTFALL_PT_dopesheet(_Main, _DopeSheet, bpy.types.Panel):
     pass
 
 

@@ -18,6 +18,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from ..addon import baking, detection, markers, overlay, step_storage
 from ..addon.core.errors import FootfallError, StepsError
 from ..addon.step_storage import StoredStep
+from .polls import ArmatureOperator
 
 SIDES = (
     ('AUTO', "Selected Foot", "The foot of the selected leg bone (or the only leg)"),
@@ -160,13 +161,6 @@ def fixed(steps: list[StoredStep], index: int, fix: str, frame_range) -> list[St
 # --- Blender side --------------------------------------------------------------------------
 
 
-def _armature(context) -> bpy.types.Object:
-    obj = context.active_object
-    if obj is None or obj.type != 'ARMATURE':
-        raise FootfallError("Select an armature first")
-    return obj
-
-
 def resolve_foot(context, obj: bpy.types.Object, side: str, foot: str = "") -> str:
     """The foot bone an edit applies to: ``foot`` if given, the leg of ``side``, or (AUTO)
     the leg of the armature's active bone, or the only leg."""
@@ -198,32 +192,12 @@ def _commit(action: bpy.types.Action, steps, active=None) -> None:
     markers.sync(action)
 
 
-class _ArmatureOperator:
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        if obj is None or obj.type != 'ARMATURE':
-            cls.poll_message_set("Select an armature")
-            return False
-        return True
-
-    def execute(self, context):
-        try:
-            message = self.run(context, _armature(context))
-        except FootfallError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        if message:
-            self.report({'INFO'}, message)
-        return {'FINISHED'}
-
-
 class _FootChoice:
     side: EnumProperty(name="Side", items=SIDES, default='AUTO')
     foot: StringProperty(name="Foot", description="Foot bone (instead of Side)")
 
 
-class FOOTFALL_OT_mark_plant(_FootChoice, _ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_mark_plant(_FootChoice, ArmatureOperator, bpy.types.Operator):
     """Mark the current frame as a plant of the foot: starts a step (or moves the plant of the step the frame is in)"""
 
     bl_idname = "footfall.mark_plant"
@@ -240,7 +214,7 @@ class FOOTFALL_OT_mark_plant(_FootChoice, _ArmatureOperator, bpy.types.Operator)
         return message
 
 
-class FOOTFALL_OT_mark_lift(_FootChoice, _ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_mark_lift(_FootChoice, ArmatureOperator, bpy.types.Operator):
     """Mark the current frame as the lift of the foot: ends its last step planted before this frame here"""
 
     bl_idname = "footfall.mark_lift"
@@ -257,7 +231,7 @@ class FOOTFALL_OT_mark_lift(_FootChoice, _ArmatureOperator, bpy.types.Operator):
         return message
 
 
-class FOOTFALL_OT_delete_step(_FootChoice, _ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_delete_step(_FootChoice, ArmatureOperator, bpy.types.Operator):
     """Delete the step at the current frame (of the selected foot, or the only one there), or the step given by index"""
 
     bl_idname = "footfall.delete_step"
@@ -285,7 +259,7 @@ class FOOTFALL_OT_delete_step(_FootChoice, _ArmatureOperator, bpy.types.Operator
         return f"Deleted the step {step.label()}"
 
 
-class FOOTFALL_OT_clear_steps(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_clear_steps(ArmatureOperator, bpy.types.Operator):
     """Delete the steps of one foot or of all feet"""
 
     bl_idname = "footfall.clear_steps"
@@ -313,7 +287,7 @@ class FOOTFALL_OT_clear_steps(_ArmatureOperator, bpy.types.Operator):
         return f"Cleared {len(steps) - len(kept)} {what} of {foot or 'all feet'}"
 
 
-class FOOTFALL_OT_jump_step(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_jump_step(ArmatureOperator, bpy.types.Operator):
     """Jump to the next or previous plant or lift"""
 
     bl_idname = "footfall.jump_step"
@@ -343,12 +317,13 @@ class FOOTFALL_OT_jump_step(_ArmatureOperator, bpy.types.Operator):
         )
 
 
-class FOOTFALL_OT_detect_steps(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_detect_steps(ArmatureOperator, bpy.types.Operator):
     """Suggest plants and lifts from the FK motion (foot low and still). Suggestions are marked as such until you accept them; the bake refuses them before"""
 
     bl_idname = "footfall.detect_steps"
     bl_label = "Detect Steps"
     bl_options = {'REGISTER', 'UNDO'}
+    reads_pose = True
 
     replace_all: BoolProperty(
         name="Replace All",
@@ -370,7 +345,7 @@ class FOOTFALL_OT_detect_steps(_ArmatureOperator, bpy.types.Operator):
         )
 
 
-class FOOTFALL_OT_accept_steps(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_accept_steps(ArmatureOperator, bpy.types.Operator):
     """Accept suggested steps: the bake uses them from now on"""
 
     bl_idname = "footfall.accept_steps"
@@ -392,7 +367,7 @@ class FOOTFALL_OT_accept_steps(_ArmatureOperator, bpy.types.Operator):
         return f"Accepted {len(chosen)} step{'s' if len(chosen) > 1 else ''}"
 
 
-class FOOTFALL_OT_fix_step(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_fix_step(ArmatureOperator, bpy.types.Operator):
     """Repair a step the Footfall panel flags"""
 
     bl_idname = "footfall.fix_step"
@@ -414,15 +389,20 @@ class FOOTFALL_OT_fix_step(_ArmatureOperator, bpy.types.Operator):
         ),
     )
 
+    @classmethod
+    def description(cls, context, properties):
+        # Each fix's own button says what it does (the button shows the fix's name).
+        return cls.bl_rna.properties["fix"].enum_items[properties.fix].description
+
     def run(self, context, obj):
         action = baking.source_action(obj)
         _commit(
             action,
-            fixed(step_storage.stored_steps(action), self.index, self.fix, baking.keyed_range(action)),
+            fixed(step_storage.stored_steps(action), self.index, self.fix, baking.action_range(action)),
         )
 
 
-class FOOTFALL_OT_sync_markers(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_sync_markers(ArmatureOperator, bpy.types.Operator):
     """Update the steps from their pose markers (after moving markers), or the markers from the steps"""
 
     bl_idname = "footfall.sync_markers"
@@ -438,12 +418,13 @@ class FOOTFALL_OT_sync_markers(_ArmatureOperator, bpy.types.Operator):
         }.get(changed, f"Steps and markers of '{action.name}' agree")
 
 
-class FOOTFALL_OT_update_overlay(_ArmatureOperator, bpy.types.Operator):
+class FOOTFALL_OT_update_overlay(ArmatureOperator, bpy.types.Operator):
     """Recompute the trajectories the overlay draws (after editing the animation or baking)"""
 
     bl_idname = "footfall.update_overlay"
     bl_label = "Update Trajectories"
     bl_options = {'REGISTER'}
+    reads_pose = True
 
     def run(self, context, obj):
         overlay.refresh(context, obj)

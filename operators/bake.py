@@ -13,6 +13,7 @@ from bpy.props import IntProperty, StringProperty
 
 from ..addon import baking
 from ..addon.core.errors import FootfallError
+from .polls import ArmatureOperator, posing_mode
 
 
 class FOOTFALL_OT_bake(bpy.types.Operator):
@@ -22,15 +23,22 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
     bl_label = "Bake Footfall"
     bl_options = {'REGISTER', 'UNDO'}
 
-    frame_start: IntProperty(name="Start", description="First frame (default: the scene's)")
-    frame_end: IntProperty(name="End", description="Last frame (default: the scene's)")
+    frame_start: IntProperty(
+        name="Start", description="First frame (default: as the panel's Frames choose, the "
+        "action's own range unless set otherwise)",
+    )
+    frame_end: IntProperty(
+        name="End", description="Last frame (default: as the panel's Frames choose, the "
+        "action's own range unless set otherwise)",
+    )
     terrain: StringProperty(
         name="Terrain", description="Collection to trace instead of the armature's Terrain setting"
     )
 
     @classmethod
     def poll(cls, context):
-        return context.mode in {'OBJECT', 'POSE'}
+        # Only what the context decides: everything else the bake checks, and says, itself.
+        return posing_mode(cls, context)
 
     def _request(self):
         return baking.BakeRequest(
@@ -100,4 +108,49 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
 
-classes = (FOOTFALL_OT_bake,)
+def fitted_frames(chosen: tuple[int, int], action: tuple[int, int]):
+    """What *Fit to Action* makes of the ``chosen`` frames (first, last) over an action's
+    frames: ``('ACTION', None)`` where the part of them inside the action is all of it, or
+    none; else ``('CUSTOM', (first, last))`` of that part."""
+    start, end = max(chosen[0], action[0]), min(chosen[1], action[1])
+    if start > end or (start, end) == tuple(action):
+        return 'ACTION', None
+    return 'CUSTOM', (start, end)
+
+
+class FOOTFALL_OT_fit_frames(ArmatureOperator, bpy.types.Operator):
+    """Bake the chosen frames that lie inside the action: all of the action's where that is all of them, or none"""
+
+    bl_idname = "footfall.fit_frames"
+    bl_label = "Fit to Action"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def refusal(cls, context, obj):
+        try:
+            action = baking.source_action(obj)
+        except FootfallError as error:
+            return str(error)
+        if baking.range_refusal(context.scene, action) is None:
+            return "The frames chosen lie inside the action"
+        return None
+
+    def run(self, context, obj):
+        action = baking.source_action(obj)
+        settings = action.footfall
+        choice, frames = fitted_frames(
+            baking.chosen_range(context.scene, action), baking.action_range(action)
+        )
+        if frames is not None:
+            first, last = frames
+            # In the order that never puts Start after End (each pushes the other along).
+            if first > settings.custom_end:
+                settings.custom_end, settings.custom_start = last, first
+            else:
+                settings.custom_start, settings.custom_end = first, last
+        settings.bake_frames = choice
+        first, last = baking.chosen_range(context.scene, action)
+        return f"Frames {first} to {last} of '{action.name}'"
+
+
+classes = (FOOTFALL_OT_bake, FOOTFALL_OT_fit_frames)

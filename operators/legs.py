@@ -1,51 +1,47 @@
-"""``footfall.store_legs``: write the detected leg bones into the settings, to edit them;
-``footfall.clear_legs``: forget them, so the legs are found from the bone names again."""
+"""``footfall.store_legs`` (*Edit Legs*): write the legs found into the settings, where each
+bone can be picked by hand; ``footfall.clear_legs`` (*Find Legs Automatically*): forget them,
+so the legs are found from the bone names again.
+
+The legs found are those the bake finds (:func:`.baking.leg_bones`): on a generated Rigify
+rig, its ORG chains, which the bake keys through the rig's controls.
+"""
 
 import bpy
 
 from ..addon import rig
-from ..addon.core.errors import FootfallError
+from .polls import ArmatureOperator
 
 
-class FOOTFALL_OT_store_legs(bpy.types.Operator):
-    """Find the legs from the bone names and store them in the settings, where they can be edited"""
+class FOOTFALL_OT_store_legs(ArmatureOperator, bpy.types.Operator):
+    """Store the legs found from the bone names in the settings, to pick each bone by hand"""
 
     bl_idname = "footfall.store_legs"
-    bl_label = "Detect Legs"
+    bl_label = "Edit Legs"
     bl_options = {'REGISTER', 'UNDO'}
+    reads_pose = True  # the bones: Edit Mode has them as they were before it
 
-    def execute(self, context):
-        obj = context.active_object
-        if obj is None or obj.type != 'ARMATURE':
-            self.report({'ERROR'}, "Select an armature first")
-            return {'CANCELLED'}
-        try:
-            found = rig.find_legs(obj.data)
-        except FootfallError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
+    def run(self, context, obj):
+        found = rig.find_legs(obj.data, obj)
         obj.footfall.legs.clear()
         for leg in found:
             item = obj.footfall.legs.add()
             item.thigh, item.shin, item.foot, item.toe = leg.thigh, leg.shin, leg.foot, leg.toe or ""
-        self.report({'INFO'}, f"Found {len(found)} legs: " + ", ".join(l.foot for l in found))
-        return {'FINISHED'}
+        return f"Found {len(found)} legs: " + ", ".join(leg.foot for leg in found)
 
 
-class FOOTFALL_OT_clear_legs(bpy.types.Operator):
-    """Forget the edited leg bones: the legs are found from the bone names again"""
+class FOOTFALL_OT_clear_legs(ArmatureOperator, bpy.types.Operator):
+    """Forget the legs set by hand: the legs are found from the bone names again"""
 
     bl_idname = "footfall.clear_legs"
     bl_label = "Find Legs Automatically"
     bl_options = {'REGISTER', 'UNDO'}
 
-    def execute(self, context):
-        obj = context.active_object
-        if obj is None or obj.type != 'ARMATURE':
-            self.report({'ERROR'}, "Select an armature first")
-            return {'CANCELLED'}
+    @classmethod
+    def refusal(cls, context, obj):
+        return None if obj.footfall.legs else "The legs are already found from the bone names"
+
+    def run(self, context, obj):
         obj.footfall.legs.clear()
-        return {'FINISHED'}
 
 
 classes = (FOOTFALL_OT_store_legs, FOOTFALL_OT_clear_legs)

@@ -10,6 +10,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from ..addon import baking, markers, step_storage
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
+from .polls import ArmaturePoll
 
 
 def _active_action(context):
@@ -19,7 +20,7 @@ def _active_action(context):
     return baking.source_action(obj)
 
 
-class FOOTFALL_OT_import_steps(bpy.types.Operator, ImportHelper):
+class FOOTFALL_OT_import_steps(ArmaturePoll, bpy.types.Operator, ImportHelper):
     """Replace the active armature's step annotations with those of a footfall.steps JSON file"""
 
     bl_idname = "footfall.import_steps"
@@ -54,7 +55,7 @@ class FOOTFALL_OT_import_steps(bpy.types.Operator, ImportHelper):
         return {'FINISHED'}
 
 
-class FOOTFALL_OT_export_steps(bpy.types.Operator, ExportHelper):
+class FOOTFALL_OT_export_steps(ArmaturePoll, bpy.types.Operator, ExportHelper):
     """Write the active armature's step annotations to a footfall.steps JSON file"""
 
     bl_idname = "footfall.export_steps"
@@ -81,7 +82,7 @@ class FOOTFALL_OT_export_steps(bpy.types.Operator, ExportHelper):
         return {'FINISHED'}
 
 
-class FOOTFALL_OT_add_step(bpy.types.Operator):
+class FOOTFALL_OT_add_step(ArmaturePoll, bpy.types.Operator):
     """Add a step for a foot, planted from the current frame"""
 
     bl_idname = "footfall.add_step"
@@ -116,12 +117,14 @@ class FOOTFALL_OT_add_step(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class FOOTFALL_OT_remove_step(bpy.types.Operator):
-    """Remove the selected step"""
+class FOOTFALL_OT_remove_step(ArmaturePoll, bpy.types.Operator):
+    """Remove the step selected in the foot's list"""
 
     bl_idname = "footfall.remove_step"
     bl_label = "Remove Step"
     bl_options = {'REGISTER', 'UNDO'}
+
+    foot: StringProperty(name="Foot", description="Foot bone whose selected step to remove")
 
     def execute(self, context):
         try:
@@ -129,12 +132,12 @@ class FOOTFALL_OT_remove_step(bpy.types.Operator):
         except FootfallError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
-        stored = action.footfall.steps
-        if not 0 <= action.footfall.active_step < len(stored):
-            self.report({'ERROR'}, "No step selected")
+        index = step_storage.selected_step(action, self.foot)
+        if index < 0:
+            self.report({'ERROR'}, f"No step of '{self.foot}' selected")
             return {'CANCELLED'}
-        stored.remove(action.footfall.active_step)
-        action.footfall.active_step = min(action.footfall.active_step, len(stored) - 1)
+        steps = step_storage.stored_steps(action)
+        step_storage.write_stored(action, [s for s in steps if s.index != index])
         markers.sync(action)
         return {'FINISHED'}
 

@@ -10,6 +10,7 @@ undo itself cannot run here; the tests check the flags and that the stack is abs
 import numpy as np
 import pytest
 
+import panel_layout
 from harness import bpy, world_matrices
 
 EDITING = (
@@ -381,67 +382,8 @@ def test_overlay_without_a_bake_has_only_fk_and_toggles_headless(walker, footfal
 # --- The panels and menus, drawn into a layout that checks what they ask for ---------------
 
 
-class _CheckingLayout:
-    """Stands in for bpy.types.UILayout headless: every icon, property, operator, operator
-    property, list and menu a panel names must exist."""
-
-    ICONS = set(bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys())
-
-    def __init__(self, calls):
-        self.calls = calls
-        self.use_property_split = False
-        self.enabled = True
-
-    def _child(self, *args, **kwargs):
-        return _CheckingLayout(self.calls)
-
-    row = column = box = split = _child
-
-    def _icon(self, icon):
-        assert icon in self.ICONS, icon
-
-    def label(self, text="", icon='NONE'):
-        self._icon(icon)
-        self.calls.append(("label", text))
-
-    def prop(self, data, name, text=None, icon='NONE', **kwargs):
-        self._icon(icon)
-        assert name in data.bl_rna.properties, name
-        self.calls.append(("prop", name))
-
-    def prop_search(self, data, name, search_data, search_name, **kwargs):
-        assert name in data.bl_rna.properties and search_name in search_data.bl_rna.properties
-
-    def operator(self, idname, text=None, icon='NONE', **kwargs):
-        self._icon(icon)
-        module, name = idname.split(".")
-        rna = getattr(getattr(bpy.ops, module), name).get_rna_type()
-        self.calls.append(("operator", idname))
-
-        class Properties:
-            def __setattr__(self, key, value):
-                assert key in rna.properties, (idname, key)
-
-        return Properties()
-
-    def template_list(self, list_type, list_id, data, name, active_data, active_name, **kwargs):
-        assert hasattr(bpy.types, list_type)
-        assert name in data.bl_rna.properties and active_name in active_data.bl_rna.properties
-        self.calls.append(("list", list_id))
-
-    def separator(self, **kwargs):
-        pass
-
-    def menu(self, name, **kwargs):
-        assert hasattr(bpy.types, name), name
-
-
 def _draw(panel, context):
-    from types import SimpleNamespace
-
-    calls = []
-    panel.draw(SimpleNamespace(layout=_CheckingLayout(calls)), context)
-    return calls
+    return panel_layout.draw(panel, context).calls
 
 
 def test_every_panel_and_menu_draws(walker, footfall):
@@ -476,14 +418,13 @@ def test_every_panel_and_menu_draws(walker, footfall):
     assert ("list", "foot.L") in steps and ("operator", "footfall.accept_steps") in steps
     problems = _draw(ui.FOOTFALL_PT_problems, context)
     assert ("operator", "footfall.fix_step") in problems
-    calls = []
-    ui.FOOTFALL_MT_steps.draw(SimpleNamespace(layout=_CheckingLayout(calls)), context)
+    calls = _draw(ui.FOOTFALL_MT_steps, context)
     assert ("operator", "footfall.mark_plant") in calls
     action = obj.animation_data.action
     for index, item in enumerate(action.footfall.steps):
         ui.FOOTFALL_UL_steps.draw_item(
-            None, context, _CheckingLayout([]), action.footfall, item, 0, action.footfall,
-            "active_step", index,
+            None, context, panel_layout.RecordingLayout(), action.footfall, item, 0, item,
+            "selected", index,
         )
     assert len(obj.footfall.legs) == 2
     assert bpy.ops.footfall.clear_legs() == {'FINISHED'}  # back to finding them by name

@@ -91,7 +91,7 @@ def test_no_steps(walk):
 
 
 def test_frame_range_outside_the_action(walk):
-    _refused(r"Frames -50 to 20 are outside action 'Walk' \(keyed 1 to 73\)", frame_start=-50, frame_end=20)
+    _refused(r"Frames -50 to 20 are outside action 'Walk' \(frames 1 to 73\)", frame_start=-50, frame_end=20)
 
 
 def test_frame_range_reversed(walk):

@@ -167,3 +167,35 @@ def test_bake_operator_keys_the_rigify_controls(footfall, rigify_file):
         planted = _planted(foot, FRAMES)
         height = sole[..., 2] - ground_height(sole, objects)
         assert np.nanmax(np.abs(height[planted])) < 0.005, foot
+
+
+def test_legs_panel_and_its_operators_treat_the_rig_as_the_bake_does(footfall, rigify_file):
+    """The Legs panel lists the ORG chains the bake solves and the controls it keys; *Edit
+    Legs* stores those chains and *Find Legs Automatically* forgets them again."""
+    import panel_layout
+
+    ui = footfall.addon.ui
+    obj = _append(rigify_file, "GeneratedRig")
+    _key_fk_walk(obj, np.arange(1, 74))
+    labels = [text for kind, text in panel_layout.draw(ui.FOOTFALL_PT_legs, bpy.context).calls
+              if kind == "label"]
+    for side, name in (("L", "Left"), ("R", "Right")):
+        assert f"{name}: ORG-thigh.{side} > ORG-shin.{side} > ORG-foot.{side} > ORG-toe.{side}" in labels
+        assert (f"{name} keys: foot_ik.{side} (IK foot), thigh_ik_target.{side} (knee pole), "
+                f"thigh_parent.{side} (IK/FK switch)") in labels
+    assert "Body keys: torso" in labels
+    assert not [text for text in labels if "cannot key" in text or "Rigify control rig:" in text]
+
+    assert bpy.ops.footfall.store_legs.poll()
+    assert bpy.ops.footfall.store_legs() == {'FINISHED'}
+    stored = [(l.thigh, l.shin, l.foot, l.toe) for l in obj.footfall.legs]
+    assert stored == [(f"ORG-thigh.{s}", f"ORG-shin.{s}", f"ORG-foot.{s}", f"ORG-toe.{s}") for s in "LR"]
+    edited = panel_layout.draw(ui.FOOTFALL_PT_legs, bpy.context)
+    assert [b.idname for b in edited.buttons] == ["footfall.clear_legs"]
+    assert [text.split(":")[0] for kind, text in edited.calls if kind == "label" and "keys: " in text] == [
+        "Left keys", "Right keys", "Body keys"]
+    # The bake takes the stored chains as the legs it found: the same rig, the same controls.
+    assert [leg.foot for leg in footfall.addon.baking.leg_bones(obj)] == ["ORG-foot.L", "ORG-foot.R"]
+    assert footfall.addon.baking.describe_rig(obj).pelvis == "ORG-spine"
+    assert bpy.ops.footfall.clear_legs() == {'FINISHED'}
+    assert len(obj.footfall.legs) == 0 and not bpy.ops.footfall.clear_legs.poll()

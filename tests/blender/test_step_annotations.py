@@ -65,8 +65,8 @@ def test_remove_selected_step(walker):
     for frame in (1, 20):
         bpy.context.scene.frame_set(frame)
         bpy.ops.footfall.add_step(foot="foot.L", length=5)
-    action.footfall.active_step = 0
-    assert bpy.ops.footfall.remove_step() == {'FINISHED'}
+    action.footfall.steps[0].selected = 0  # foot.L's first step holds that list's selection
+    assert bpy.ops.footfall.remove_step(foot="foot.L") == {'FINISHED'}
     assert _stored(action) == [("foot.L", 20, 25)]
 
 
