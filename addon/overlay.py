@@ -55,6 +55,8 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
         ``feet`` : foot bone name -> dict with
             ``fk`` (N, 3) the ankle with the source action;
             ``ik`` (N, 3) the ankle with the baked action, or None;
+            ``fk_sole`` / ``ik_sole`` (N, P, 3) the sole's points (heel to toe tip, see
+            :func:`.rig.rig_rest`) with each, ``ik_sole`` None without a bake;
             ``plant_frames`` (K,) the plant frame of each step within the frames;
             ``plants`` (K, 3) the FK ankle on those frames;
             ``landings`` (K, 3) the predicted landing ankle (the plant placed on the terrain,
@@ -81,6 +83,8 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
         feet[foot] = {
             "fk": ankle,
             "ik": ik.ankle[foot] if ik is not None else None,
+            "fk_sole": fk.sole[foot],
+            "ik_sole": ik.sole[foot] if ik is not None else None,
             "plant_frames": plant_frames,
             "plants": ankle[plant_frames - frames[0]].reshape(-1, 3),
             "landings": landings.get(foot) if landings is not None else None,

@@ -219,6 +219,11 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
     last_report: StringProperty(
         name="Last Report", description="Summary of the last bake of this armature"
     )
+    trajectory_curves: PointerProperty(
+        type=bpy.types.Collection,
+        name="Trajectory Curves",
+        description="The collection of this armature's trajectories written as curve objects",
+    )
     show_overlay: BoolProperty(
         name="Trajectories",
         description="Draw each foot's FK path, its baked path, its plants and the predicted "

@@ -321,6 +321,9 @@ class _Trajectories:
                 layout.label(text=state, icon='ERROR')
             layout.label(text="FK path (blue), baked path (orange)")
             layout.label(text="FK plants (blue), landings (yellow)")
+        column = layout.column(align=True)
+        column.operator("footfall.add_trajectory_curves", icon='CURVE_DATA')
+        column.operator("footfall.remove_trajectory_curves", icon='X')
 
 
 class _Settings:

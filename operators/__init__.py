@@ -2,10 +2,10 @@
 
 import bpy
 
-from . import annotate, bake, cli, legs, steps
+from . import annotate, bake, cli, legs, steps, trajectories
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
-    bake.classes + legs.classes + steps.classes
+    bake.classes + legs.classes + steps.classes + trajectories.classes
 )
 
 

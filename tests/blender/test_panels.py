@@ -267,10 +267,10 @@ def test_every_panel_draws_with_an_armature_in_each_mode(stairs, footfall, mode)
         assert len(drawn) == len([c for c in footfall.addon.ui.classes
                                   if issubclass(c, (bpy.types.Panel, bpy.types.Menu))])
         polls = {name: getattr(bpy.ops.footfall, name).poll()
-                 for name in ("bake", "detect_steps", "store_legs", "mark_plant")}
+                 for name in ("bake", "detect_steps", "store_legs", "add_trajectory_curves", "mark_plant")}
         reads_pose = mode != "EDIT"
         assert polls == {"bake": reads_pose, "detect_steps": reads_pose, "store_legs": reads_pose,
-                         "mark_plant": True}
+                         "add_trajectory_curves": reads_pose, "mark_plant": True}
         if mode == "EDIT":
             assert "Leave Edit Mode first" in _poll_message("footfall.bake")
     finally:
