@@ -277,16 +277,17 @@ class _Problems:
             layout.label(text="No legs found: set them under Legs", icon='ERROR')
             return
         scene = context.scene
-        if baking.range_refusal(scene, action) is not None:
+        outside = baking.range_refusal(scene, action) is not None
+        problems = _problems(obj, action)
+        if not outside and not problems:
+            layout.label(text="Steps are ready to bake", icon='CHECKMARK')
+            return
+        if outside:
             first, last = baking.chosen_range(scene, action)
             start, end = baking.action_range(action)
             row = layout.row(align=True)
             row.label(text=f"Frames {first}-{last} are outside the action ({start}-{end})", icon='ERROR')
             row.operator("footfall.fit_frames", icon='FULLSCREEN_EXIT')
-        problems = _problems(obj, action)
-        if _ready(scene, obj, action):
-            layout.label(text="Steps are ready to bake", icon='CHECKMARK')
-            return
         for problem in problems:
             row = layout.row(align=True)
             row.label(text=problem.message, icon='ERROR')
