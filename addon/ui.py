@@ -257,9 +257,10 @@ def _problems(obj, action) -> list[step_storage.StepProblem]:
     )
 
 
-_FIX_LABELS = {
-    'DELETE': ("Delete", 'X'), 'SWAP': ("Swap", 'ARROW_LEFTRIGHT'), 'CLAMP': ("Clamp", 'FULLSCREEN_EXIT'),
-    'TRIM': ("Trim", 'TRIA_LEFT_BAR'), 'MERGE': ("Merge", 'AUTOMERGE_ON'), 'ACCEPT': ("Accept", 'CHECKMARK'),
+# Each fix button is named as its fix in ``footfall.fix_step`` (its tooltip says what it does).
+_FIX_ICONS = {
+    'DELETE': 'X', 'SWAP': 'ARROW_LEFTRIGHT', 'CLAMP': 'FULLSCREEN_EXIT', 'TRIM': 'TRIA_LEFT_BAR',
+    'MERGE': 'AUTOMERGE_ON', 'ACCEPT': 'CHECKMARK', 'CLEAR_STRIKE': 'PANEL_CLOSE', 'CLEAR_ROLL': 'PANEL_CLOSE',
 }
 
 
@@ -299,9 +300,9 @@ class _Problems:
             if problem.kind == 'OPEN':
                 lift = row.operator("footfall.mark_lift", icon='TRIA_UP_BAR')
                 lift.side, lift.foot = 'AUTO', problem.foot
+            fixes = bpy.ops.footfall.fix_step.get_rna_type().properties["fix"].enum_items
             for fix in problem.fixes:
-                text, icon = _FIX_LABELS[fix]
-                button = row.operator("footfall.fix_step", text=text, icon=icon)
+                button = row.operator("footfall.fix_step", text=fixes[fix].name, icon=_FIX_ICONS.get(fix, 'NONE'))
                 button.index, button.fix = problem.index, fix
 
 

@@ -177,14 +177,19 @@ def test_buttons_are_named_as_their_operators(stairs, footfall):
     ui = footfall.addon.ui
     bpy.ops.footfall.detect_steps(replace_all=True)
     bpy.ops.footfall.store_legs()
+    step = stairs.armature.animation_data.action.footfall.steps[0]
+    step.has_strike, step.strike = True, step.plant + 2  # a strike after the plant: Clear Strike
+    shown = set()
     for panel in (ui.FOOTFALL_PT_main, ui.FOOTFALL_PT_legs, ui.FOOTFALL_PT_steps,
                   ui.FOOTFALL_PT_problems, ui.FOOTFALL_PT_trajectories):
         for button in panel_layout.draw(panel, bpy.context).buttons:
             if button.idname == "footfall.fix_step":
                 fixes = bpy.ops.footfall.fix_step.get_rna_type().properties["fix"].enum_items
                 assert button.text == fixes[button.properties["fix"]].name
+                shown.add(button.text)
             else:
                 assert button.text in (None, ""), (panel.__name__, button)
+    assert {"Accept", "Clear Strike", "Delete"} <= shown
     assert bpy.ops.footfall.store_legs.get_rna_type().name == "Edit Legs"
     assert bpy.ops.footfall.clear_legs.get_rna_type().name == "Find Legs Automatically"
 
