@@ -84,8 +84,9 @@ def _leg_result(leg: LegRig, fk: dict, baked: dict, planted: np.ndarray) -> LegR
 
 
 def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeRequest) -> dict:
-    """The quality numbers of the bake ``obj`` plays, over the request's frames (default: the
-    scene's) on the request's terrain (default: the armature's). The file is left as it was."""
+    """The quality numbers of the bake ``obj`` plays, over the request's frames (default: those
+    a bake covers, :func:`.baking.frame_range`) on the request's terrain (default: the
+    armature's). The file is left as it was."""
     action = baked_action(obj)
     source = action.footfall.source
     rig = baking.describe_rig(obj)
