@@ -114,6 +114,15 @@ def test_fit_keeps_the_part_of_a_range_inside_the_action(stairs, footfall):
     assert settings.bake_frames == 'ACTION'
 
 
+def test_fit_is_one_undo_step(stairs):
+    stairs.armature.animation_data.action.footfall.bake_frames = 'SCENE'
+    bpy.ops.ed.undo_push(message="start")
+    assert bpy.ops.footfall.fit_frames('EXEC_DEFAULT', True) == {'FINISHED'}
+    assert bpy.data.actions["Walk"].footfall.bake_frames == 'ACTION'
+    bpy.ops.ed.undo()
+    assert bpy.data.actions["Walk"].footfall.bake_frames == 'SCENE'  # undo reloads the data
+
+
 def test_custom_frames_start_from_the_actions_and_stay_in_order(stairs):
     settings = stairs.armature.animation_data.action.footfall
     settings.bake_frames = 'CUSTOM'

@@ -80,3 +80,17 @@ def test_curves_are_replaced_and_removed_in_one_step(baked_stairs, footfall):
     assert bpy.ops.footfall.remove_trajectory_curves() == {'FINISHED'}
     assert obj.footfall.trajectory_curves is None
     assert _datablocks() == before
+
+
+def test_adding_and_removing_are_one_undo_step_each(baked_stairs, footfall):
+    before = _datablocks()
+    bpy.ops.ed.undo_push(message="start")
+    assert bpy.ops.footfall.add_trajectory_curves('EXEC_DEFAULT', True) == {'FINISHED'}
+    written = _datablocks()
+    assert bpy.ops.footfall.remove_trajectory_curves('EXEC_DEFAULT', True) == {'FINISHED'}
+    assert _datablocks() == before
+    bpy.ops.ed.undo()
+    assert _datablocks() == written
+    assert bpy.data.objects["Walker"].footfall.trajectory_curves.name == "Walker Trajectories"
+    bpy.ops.ed.undo()
+    assert _datablocks() == before
