@@ -35,14 +35,6 @@ def baked_action(obj: bpy.types.Object) -> bpy.types.Action | None:
     return None
 
 
-def _frames(scene: bpy.types.Scene, source: bpy.types.Action) -> np.ndarray:
-    """The scene's frame range (what a bake bakes by default) within the keyed frames."""
-    keyed = detection.action_frames(source)
-    first = max(scene.frame_start, int(keyed[0]))
-    last = min(scene.frame_end, int(keyed[-1]))
-    return np.arange(first, last + 1) if last > first else keyed
-
-
 def _steps(action: bpy.types.Action, feet) -> dict:
     """The action's steps of ``feet``, or {} while they are not valid."""
     try:
@@ -63,17 +55,22 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
         ``feet`` : foot bone name -> dict with
             ``fk`` (N, 3) the ankle with the source action;
             ``ik`` (N, 3) the ankle with the baked action, or None;
+            ``fk_sole`` / ``ik_sole`` (N, P, 3) the sole's points (heel to toe tip, see
+            :func:`.rig.rig_rest`) with each, ``ik_sole`` None without a bake;
             ``plant_frames`` (K,) the plant frame of each step within the frames;
             ``plants`` (K, 3) the FK ankle on those frames;
             ``landings`` (K, 3) the predicted landing ankle (the plant placed on the terrain,
             NaN where nothing is under it), or None without terrain.
 
-    Raises FootfallError when the armature has no action or no legs.
+    The frames are those a bake covers (:func:`.baking.frame_range`).
+
+    Raises FootfallError when the armature has no action or no legs, or its frames are
+    outside the action.
     """
     scene = context.scene
     source = baking.source_action(obj)
     baked = baked_action(obj)
-    frames = _frames(scene, source)
+    frames = baking.frame_range(scene, source, baking.BakeRequest())
     fk = detection.sample_feet(scene, obj, frames, action=source)
     ik = detection.sample_feet(scene, obj, frames, action=baked) if baked is not None else None
     steps = _steps(baked if baked is not None else source, fk.ankle)
@@ -86,6 +83,8 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
         feet[foot] = {
             "fk": ankle,
             "ik": ik.ankle[foot] if ik is not None else None,
+            "fk_sole": fk.sole[foot],
+            "ik_sole": ik.sole[foot] if ik is not None else None,
             "plant_frames": plant_frames,
             "plants": ankle[plant_frames - frames[0]].reshape(-1, 3),
             "landings": landings.get(foot) if landings is not None else None,
@@ -131,8 +130,11 @@ _handle = None
 def _key(obj: bpy.types.Object) -> tuple:
     action = obj.animation_data.action if obj.animation_data else None
     steps = tuple((s.foot, s.plant, s.lift) for s in action.footfall.steps) if action else ()
-    scene = bpy.context.scene
-    return (action.name if action else None, steps, scene.frame_start, scene.frame_end)
+    try:
+        frames = baking.chosen_range(bpy.context.scene, baking.source_action(obj))
+    except FootfallError:
+        frames = None
+    return (action.name if action else None, steps, frames)
 
 
 def refresh(context, obj: bpy.types.Object) -> None:
