@@ -344,7 +344,8 @@ def _sole(
     near it; without one the heel and toe tip are the ankle (or a heel bone behind it) and the
     toe bone's tail, and the width a heel bone's (the metarig's ``heel.02`` lies across the
     heel) or a fraction of the foot's length. ``sole_width`` (armature units), where set,
-    gives every row that width. The ball row lies under the toe joint.
+    gives every row that width. The ball row lies under the toe joint; it and the tip row
+    are fixed to the toe bone (where the toe reaches past the ball), the heel row to the foot.
     """
     bones = obj.data.bones
     foot = bones[leg.foot]
@@ -417,9 +418,11 @@ def _sole(
         local = np.linalg.inv(np.array(bone.matrix_local)) @ np.append(point, 1.0)
         return SolePoint(bone.name, local)
 
-    tip_bone = toe if toe is not None and outline[2][1][0] > ball_ahead else foot
+    # The ball and tip rows ride on the toe: in the roll the foot turns about the toe joint
+    # while the toes, and the ground under the joint, stay put.
+    front_bone = toe if toe is not None and outline[2][1][0] > ball_ahead else foot
     return tuple(
-        on_floor(along, side, tip_bone if row == 2 else foot)
+        on_floor(along, side, foot if row == 0 else front_bone)
         for row, points in enumerate(outline)
         for along, side in points
     )

@@ -7,10 +7,11 @@ three columns across the foot, row by row::
     ball:  3              4            5
     tip:   6              7            8
 
-The heel and ball rows are fixed to the foot bone, the tip row to the toe bone where the toe
-reaches past the ball. The centre column is where the foot pivots in the heel-toe cycle: the
-heel point during the heel strike, the ball point during the roll. Arrays of sole points have
-shape ``(..., 9, 3)`` in this order.
+The heel row is fixed to the foot bone; the ball row (under the toe joint) and the tip row to
+the toe bone where the toe reaches past the ball, else to the foot. The foot pivots about the
+heel row's middle in the heel strike and about the toe joint in the roll, where the toes, and
+with them the ball and tip rows, stay put. Arrays of sole points have shape ``(..., 9, 3)`` in
+this order.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 ROWS, COLUMNS = 3, 3
 POINTS = ROWS * COLUMNS
 HEEL, BALL, TIP = 1, 4, 7  # the centre point of each row
-FOOT_POINTS = slice(0, 6)  # the heel and ball rows: fixed to the foot bone
+HEEL_AND_BALL = slice(0, 6)  # the rows that stand flat when the foot does
 
 
 def rows(sole: np.ndarray) -> np.ndarray:
@@ -69,7 +70,10 @@ class FootGeometry:
 
     def toe_joint(self, ankle: np.ndarray, foot: np.ndarray) -> np.ndarray:
         """World toe joints ``(N, 3)`` from the ankles ``(N, 3)`` and the foot bones' world
-        rotations ``(N, 3, 3)`` (with the armature's scale)."""
+        rotations ``(N, 3, 3)`` (with the armature's scale); a leg without a toe turns about
+        its ball instead."""
+        if self.toe_offset is None:
+            return ankle + np.einsum("...ij,j->...i", foot, self.local[BALL])
         return ankle + foot @ self.toe_offset
 
     def flat_toe(self, foot: np.ndarray) -> np.ndarray:

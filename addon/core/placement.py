@@ -199,9 +199,9 @@ def foot_targets(
 
     While flat (``plant <= f < roll``) the foot is held at its anchor. In the heel strike
     (``strike <= f < plant``) and the roll (``roll <= f < lift``) it turns as the FK foot turns
-    from its first (last) flat frame, in the anchor's tilted frame, about the heel (the ball)
-    of the anchored footprint, which stays put; in the roll the toe is turned so that its tip
-    stays on the anchor's ground plane, and from the plant to the lift it is flat there.
+    from its first (last) flat frame, in the anchor's tilted frame: about the anchored heel in
+    the strike, about the anchored toe joint in the roll, while the toes lie flat where the
+    anchor put them from the plant to the lift (so they neither sink nor creep).
 
     Parameters
     ----------
@@ -316,7 +316,7 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     turn = tilt[owner] @ fk_turn @ np.swapaxes(tilt[owner], -1, -2)
     pivot = np.where(
         (phase == STRIKE)[:, None], held_sole[owner, footprint.HEEL],
-        np.where((phase == ROLL)[:, None], held_sole[owner, footprint.BALL], held_ankle[owner]),
+        np.where((phase == ROLL)[:, None], geometry.toe_joint(held_ankle, held_foot)[owner], held_ankle[owner]),
     )
     ankle = pivot + np.einsum("mij,mj->mi", turn, held_ankle[owner] - pivot)
     foot = turn @ held_foot[owner]
@@ -324,48 +324,10 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     relation = _unit(foot) @ np.swapaxes(unit_foot[at], -1, -2)
     toe_change = np.broadcast_to(np.eye(3), (len(frame), 3, 3)).copy()
     if geometry.has_toe and fk.toe_solved:
-        toe = np.broadcast_to(_unit(geometry.toe_turn[None])[0], (len(frame), 3, 3)).copy()
-        rolling = np.flatnonzero(phase == ROLL)
-        if rolling.size:
-            toe[rolling] = _toe_on_ground(
-                geometry, ankle[rolling], foot[rolling], held_sole[owner[rolling]]
-            )
+        # The toes lie flat where the anchor put them, from the plant to the lift: through the
+        # roll the foot turns about them.
+        flat_toe = _unit(held_foot @ geometry.toe_turn)[owner]
+        toe = np.swapaxes(_unit(foot), -1, -2) @ flat_toe
         fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ _unit(fk.toe[at])
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
     return _Stance(ankle - lifted, relation, toe_change, starts, contact)
-
-
-def _toe_on_ground(geometry, ankle, foot, held_sole) -> np.ndarray:
-    """The toe's rotation relative to a rolling foot that puts the toe tip back on the
-    anchored sole's plane, ``(M, 3, 3)``: the turn about the toe joint's hinge (across the
-    foot) that is smallest, from the toe flat on its foot.
-
-    Parameters
-    ----------
-    ankle, foot : (M, 3), (M, 3, 3) the rolling foot (world, with scale)
-    held_sole : (M, 9, 3) the anchored footprint, flat on its ground
-    """
-    grid = footprint.rows(held_sole)
-    normal = rotations.normalize(rotations.cross(
-        grid[:, 1, 1] - grid[:, 0, 1], grid[:, 0, 2] - grid[:, 0, 0]
-    ))
-    normal *= np.where(normal @ UP < 0, -1.0, 1.0)[:, None]
-    sole = geometry.sole(ankle, foot)  # the toe flat on the rolled foot
-    joint = geometry.toe_joint(ankle, foot)
-    across = rotations.normalize(sole[:, 2] - sole[:, 0])
-    arm = sole[:, footprint.TIP] - joint
-    along = rotations.dot(arm, across)[:, None] * across
-    radial = arm - along
-    # Height of the tip over the plane as the toe turns by phi: c + a cos(phi) + b sin(phi).
-    c = rotations.dot(normal, joint - grid[:, 0, 1]) + rotations.dot(normal, along)
-    a = rotations.dot(normal, radial)
-    b = rotations.dot(normal, rotations.cross(across, radial))
-    radius = np.hypot(a, b)
-    centre = np.arctan2(b, a)
-    spread = np.arccos(np.clip(-c / np.maximum(radius, 1e-12), -1.0, 1.0))
-    candidates = np.stack([centre + spread, centre - spread])
-    candidates = (candidates + np.pi) % (2 * np.pi) - np.pi
-    phi = np.take_along_axis(candidates, np.argmin(np.abs(candidates), axis=0)[None], axis=0)[0]
-    unit = _unit(foot)
-    toe_world = rotations.axis_angle_matrix(across, phi) @ unit @ _unit(geometry.toe_turn[None])[0]
-    return np.swapaxes(unit, -1, -2) @ toe_world

@@ -236,14 +236,14 @@ class LegFK:
 
 def flattest_frames(fk: LegFK, frames: np.ndarray, steps: list[Step]) -> np.ndarray:
     """Per step, the index (into ``frames``) of the frame it stands flattest on, among its flat
-    frames inside the clip (``plant <= f < roll``): the foot bone's heel and ball most level.
+    frames inside the clip (``plant <= f < roll``): its heel and ball most level.
     The anchor is taken from there, not from a first planted frame whose foot is still
     settling."""
     first, last = int(frames[0]), int(frames[-1])
     low = np.array([min(max(s.plant, first), last) for s in steps]) - first
     high = np.array([min(max(s.heel_off - 1, s.plant, first), last) for s in steps]) - first
     owner, index = arrays.concatenated_ranges(low, high - low + 1)
-    heights = fk.sole[index, footprint.FOOT_POINTS, 2]
+    heights = fk.sole[index, footprint.HEEL_AND_BALL, 2]
     spread = arrays.reduce_last_axis(np.maximum, heights) - arrays.reduce_last_axis(np.minimum, heights)
     best = np.lexsort((spread, owner))
     return index[best[np.concatenate([[True], owner[best][1:] != owner[best][:-1]])]]
@@ -545,7 +545,8 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, sett
     sole = fk.geometry.sole(ankle, foot, toe)
     # The clearance the animation itself had over its own floor (the FK footprint's height on
     # its steps), up to the margin: where the terrain is the floor it was animated on, the
-    # swing stays exactly as animated.
+    # swing stays exactly as animated. (Never below it: where the animation's own toes dip
+    # into its floor, the swing is raised out of the ground.)
     fk_floor = placement.interpolate_across_swings(
         frames, [a.step for a in anchors], [fk.sole[a.reference, :, 2].min() for a in anchors]
     )

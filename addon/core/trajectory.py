@@ -51,6 +51,17 @@ def clearance_margin(distance_to_contact: np.ndarray, clearance: float, ramp: fl
     return clearance * smoothstep(distance_to_contact / max(ramp, 1e-9))
 
 
+def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain, above: float, below: float) -> np.ndarray:
+    """How far each footprint ``points`` ``(M, P, 3)`` must go up to keep the clearance
+    ``wanted`` ``(M,)`` over the terrain, the worst of its points, shape (M,); 0 where it does."""
+    # Only ground above a point's margin below it can ask for a raise, so the traces need reach
+    # no deeper than the largest margin, and most of the terrain far under a swinging foot is
+    # skipped without looking at its triangles.
+    depth = min(below, float(np.max(wanted, initial=0.0)))
+    ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
+    return np.clip(arrays.reduce_last_axis(np.maximum, ground + wanted[:, None] - points[..., 2]), 0.0, None)
+
+
 def speed_weight(
     pelvis: np.ndarray, fps: float, walk_speed: float, run_speed: float, run_weight: float
 ) -> np.ndarray:
@@ -264,12 +275,8 @@ def clear_frames(plan: SwingPlan, sole: np.ndarray, margin: np.ndarray, terrain:
     if moved.size == 0:
         return plan
     points = resample(sole, plan.progress[moved]) + plan.lift[moved, None, None] * np.array([0.0, 0.0, 1.0])
-    wanted = resample(margin, plan.progress[moved])
-    depth = min(below, float(np.max(wanted, initial=0.0)))
-    ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
-    deficit = np.clip(arrays.reduce_last_axis(np.maximum, ground + wanted[:, None] - points[..., 2]), 0.0, None)
     lift = plan.lift.copy()
-    lift[moved] += deficit
+    lift[moved] += clearance_deficit(points, resample(margin, plan.progress[moved]), terrain, above, below)
     return SwingPlan(plan.progress, lift)
 
 
@@ -355,18 +362,11 @@ class _Clock:
 
 def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.ndarray:
     """How far the footprint must go up, anywhere between frames ``starts`` and ``starts +
-    1``, to clear the terrain by the margin, shape ``starts.shape``."""
+    1``, to keep its margin over the terrain, shape ``starts.shape``."""
     weights = np.linspace(0.0, 1.0, max(int(substeps), 1) + 1)
-    first, second = sole[starts], sole[starts + 1]
-    samples = first[:, None] * (1 - weights)[None, :, None, None] + second[:, None] * weights[None, :, None, None]
-    wanted = margin[starts, None] * (1 - weights) + margin[starts + 1, None] * weights
-    # Only ground above a point's own margin below it can ask for a raise, so the traces need
-    # reach no deeper than the largest margin, and most of the terrain far under a swinging
-    # foot is skipped without looking at its triangles.
-    depth = min(below, float(np.max(wanted, initial=0.0)))
-    ground = terrain.heights(samples.reshape(-1, 3), above, depth).reshape(samples.shape[:-1])
-    deficit = ground + wanted[..., None] - samples[..., 2]
-    return np.clip(arrays.reduce_last_axis(np.maximum, deficit.reshape(len(starts), -1)), 0.0, None)
+    at = (starts[:, None] + weights[None, :]).ravel()
+    samples = resample(sole, at)
+    return clearance_deficit(samples, resample(margin, at), terrain, above, below).reshape(len(starts), -1).max(axis=1)
 
 
 def _envelope(need, owner, offset, intervals, radius) -> np.ndarray:

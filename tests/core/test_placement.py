@@ -71,14 +71,15 @@ def test_ground_above_the_trace_window_is_found_from_the_last_known_height():
 
 
 # A foot whose bone frames are the world's at rest (head at the origin): heel 5 cm behind the
-# ankle, ball joint 14 cm ahead and 2.5 cm up, toe tip 20 cm ahead, 9 cm wide, ankle 8 cm up.
+# ankle, toe joint 14 cm ahead and 2.5 cm up, toe tip 20 cm ahead, 9 cm wide, ankle 8 cm up;
+# the ball and tip rows on the toe.
 HALF = 0.045
-FOOT_LOCAL = [(x, y, -0.08) for y in (0.05, -0.14) for x in (-HALF, 0.0, HALF)]
+HEEL_LOCAL = [(x, 0.05, -0.08) for x in (-HALF, 0.0, HALF)]
 TOE_REST = np.eye(4)
 TOE_REST[:3, 3] = (0.0, -0.14, -0.055)
-TIP_LOCAL = [(x, -0.06, -0.025) for x in (-HALF, 0.0, HALF)]
+TOE_LOCAL = [(x, y, -0.025) for y in (0.0, -0.06) for x in (-HALF, 0.0, HALF)]
 GEOMETRY = footprint.FootGeometry(
-    np.array(FOOT_LOCAL + TIP_LOCAL), np.array([False] * 6 + [True] * 3), TOE_REST
+    np.array(HEEL_LOCAL + TOE_LOCAL), np.array([False] * 3 + [True] * 6), TOE_REST
 )
 
 
@@ -88,10 +89,10 @@ def _pitch(angle):
 
 
 def _cycle_fk(frames, strike, plant, roll, lift, heel_x=0.0, slide=0.0):
-    """An FK foot through one heel-toe cycle on the floor z = 0, its heel at y = 0 when flat:
-    turned down about the heel from 20 deg toe-up (strike to plant), flat, turned about the ball
-    up to 40 deg heel-up with the toes bent so the tip stays on the floor (roll to lift), then
-    swinging up and ahead. ``slide`` moves it along X by that much a frame (a sliding foot)."""
+    """An FK foot through one heel-toe cycle on the floor z = 0: turned down about the heel
+    from 20 deg toe-up (strike to plant), flat, turned about the toe joint up to 40 deg heel-up
+    with the toes flat on the floor (roll to lift), then swinging up and ahead (back, before
+    the strike). ``slide`` moves it along X by that much a frame (a sliding foot)."""
     count = len(frames)
     ankle = np.zeros((count, 3))
     foot = np.tile(np.eye(3), (count, 1, 1))
@@ -103,32 +104,18 @@ def _cycle_fk(frames, strike, plant, roll, lift, heel_x=0.0, slide=0.0):
         frame = min(max(frame, strike), lift - 1)
         if frame < plant:
             angle = np.radians(20.0) * (plant - frame) / (plant - strike)
-            turn, pivot = _pitch(angle), rest_ankle + FOOT_LOCAL[1]
+            turn, pivot = _pitch(angle), rest_ankle + HEEL_LOCAL[1]
         elif frame < roll:
             turn, pivot = np.eye(3), rest_ankle
         else:
             angle = -np.radians(40.0) * (frame - roll + 1) / (lift - roll)
-            turn, pivot = _pitch(angle), rest_ankle + FOOT_LOCAL[4]
+            turn, pivot = _pitch(angle), rest_ankle + TOE_REST[:3, 3]
         ankle[index] = pivot + turn @ (rest_ankle - pivot) + away * np.array([0.0, 0.02 if frame == strike else -0.02, 0.01])
         foot[index] = turn
-        toe[index] = turn if frame < roll else np.eye(3) @ _toe_flat_on_floor(turn, ankle[index] - away * np.array([0.0, -0.02, 0.01]))
+        toe[index] = turn if frame < roll else np.eye(3)
     ankle[:, 0] += slide * np.arange(count)
     path = placement.FootPath(ankle, foot, toe)
     return path
-
-
-def _toe_flat_on_floor(foot, ankle):
-    """The toe's world rotation that puts its tip back on the floor, bending at the toe joint
-    of a foot turned about its ball (heel up)."""
-    joint = ankle + foot @ TOE_REST[:3, 3]
-    tip = joint + foot @ np.array(TIP_LOCAL[1])
-    arm = tip - joint  # in the foot's (pitched) sagittal plane
-    length = np.hypot(arm[1], arm[2])
-    # The tip on the floor ahead of the joint: its direction from the joint.
-    wanted = np.array([0.0, -np.sqrt(length**2 - joint[2] ** 2), -joint[2]])
-    start = np.arctan2(arm[2], -arm[1])
-    end = np.arctan2(wanted[2], -wanted[1])
-    return _pitch(end - start) @ foot
 
 
 def _targets(path, frames, anchors, blend=3.0):
@@ -165,7 +152,7 @@ def test_the_cycle_on_flat_ground_is_the_animation():
 
 def test_sliding_capture_is_pinned_at_the_heel_the_sole_and_the_ball():
     """Capture that slides 2 mm a frame: the heel stays put from strike to plant, the whole
-    footprint from plant to roll, the ball from roll to lift; the toe tip stays on the floor;
+    footprint from plant to roll, the toes (ball and tip rows) from roll to lift, on the floor;
     outside the contact the correction eases back out without a jump."""
     frames = np.arange(1, 41)
     path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift, slide=0.002)
@@ -177,9 +164,8 @@ def test_sliding_capture_is_pinned_at_the_heel_the_sole_and_the_ball():
     roll = [at[f] for f in range(CYCLE.roll - 1, CYCLE.lift)]
     assert np.ptp(placed[strike, footprint.HEEL], axis=0).max() < 1e-9
     assert np.ptp(placed[flat], axis=0).max() < 1e-9
-    assert np.ptp(placed[roll, footprint.BALL], axis=0).max() < 1e-9
-    # The toes rest on the floor while rolling: the tip row's height, 0.
-    np.testing.assert_allclose(placed[roll][:, footprint.TIP - 1:footprint.TIP + 2, 2], 0.0, atol=1e-9)
+    assert np.ptp(placed[roll, 3:], axis=0).max() < 1e-9  # the toes neither sink nor creep
+    np.testing.assert_allclose(placed[roll][:, 3:, 2], 0.0, atol=1e-9)
     # The foot turns as animated: its pitch in the roll is the FK foot's.
     np.testing.assert_allclose(
         (targets.rotation @ path.foot)[roll], path.foot[roll], atol=1e-9
@@ -191,8 +177,8 @@ def test_sliding_capture_is_pinned_at_the_heel_the_sole_and_the_ball():
 
 def test_the_cycle_on_a_slope_turns_in_the_slope_and_keeps_its_pivots():
     """On a 12 deg slope the anchor tilts the foot: it still turns by the animation's pitch,
-    now relative to the slope, about the heel and ball of the tilted footprint, and the toe
-    tip rests on the slope while rolling."""
+    now relative to the slope, about the heel and the toe joint of the tilted footprint, and
+    the toes rest on the slope while rolling."""
     slope = np.radians(12.0)
     tilt = rotations.axis_angle_matrix(np.array([1.0, 0.0, 0.0]), -slope)  # uphill towards -Y
     frames = np.arange(1, 41)
@@ -207,8 +193,8 @@ def test_the_cycle_on_a_slope_turns_in_the_slope_and_keeps_its_pivots():
     roll = [at[f] for f in range(CYCLE.roll, CYCLE.lift)]
     strike = [at[f] for f in range(CYCLE.strike, CYCLE.plant)]
     np.testing.assert_allclose(heights[flat], 0.0, atol=1e-9)
-    np.testing.assert_allclose(heights[roll][:, 6:9], 0.0, atol=1e-9)  # toes on the slope
-    assert np.ptp(placed[roll, footprint.BALL], axis=0).max() < 1e-9
+    np.testing.assert_allclose(heights[roll][:, 3:], 0.0, atol=1e-9)  # toes on the slope
+    assert np.ptp(placed[roll, 3:], axis=0).max() < 1e-9
     assert np.ptp(placed[strike, footprint.HEEL], axis=0).max() < 1e-9
     # Rolling, the heel rises off the slope as far as the animation's heel rises off its floor.
     animated = GEOMETRY.sole(path.ankle, path.foot, path.toe)
