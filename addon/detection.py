@@ -1,4 +1,5 @@
-"""Suggested steps, Blender side: sample where the FK feet go, find their plants in the core.
+"""Suggested steps, Blender side: sample where the FK feet go, find their heel-toe cycles
+(strike, plant, roll, lift) in the core.
 
 ``suggest_steps`` is the one entry point: the ``footfall.detect_steps`` operator and the
 command line's ``detect-steps`` both call it. The detection itself is bpy-free
@@ -77,8 +78,8 @@ def suggest_steps(
     frames=None,
     settings: contacts.ContactSettings = contacts.ContactSettings(),
 ) -> StepsByFoot:
-    """Suggested plants of every foot of ``obj``, from its FK animation (the source action,
-    also when a Footfall bake is assigned).
+    """Suggested steps of every foot of ``obj``, each with its heel strike, plant, roll and
+    toe-off, from its FK animation (the source action, also when a Footfall bake is assigned).
 
     Parameters
     ----------

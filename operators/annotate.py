@@ -318,7 +318,7 @@ class FOOTFALL_OT_jump_step(ArmatureOperator, bpy.types.Operator):
 
 
 class FOOTFALL_OT_detect_steps(ArmatureOperator, bpy.types.Operator):
-    """Suggest plants and lifts from the FK motion (foot low and still). Suggestions are marked as such until you accept them; the bake refuses them before"""
+    """Suggest each foot's steps from the FK motion: heel strike, plant (foot flat and still), roll (heel-off) and lift (toe-off). Suggestions are marked as such until you accept them; the bake refuses them before"""
 
     bl_idname = "footfall.detect_steps"
     bl_label = "Detect Steps"

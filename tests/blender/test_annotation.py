@@ -139,9 +139,9 @@ def test_clear_steps_of_one_foot_all_feet_or_suggestions(walker):
     bpy.ops.footfall.clear_steps(side='R')
     assert {foot for foot, *_ in _steps(obj)} == {"foot.L"}
     _at(19)
-    bpy.ops.footfall.accept_steps(index=1)  # the second stored step: foot.L 19-32
+    bpy.ops.footfall.accept_steps(index=1)  # the second stored step: foot.L 17-19-32-35
     bpy.ops.footfall.clear_steps(suggested_only=True)
-    assert _steps(obj) == [("foot.L", 19, 32)]
+    assert _steps(obj) == [("foot.L", 19, 35)]
     bpy.ops.footfall.clear_steps()
     assert _steps(obj) == [] and _markers(obj) == []
 
