@@ -43,7 +43,8 @@ def _side_label(leg) -> str:
 
 class FOOTFALL_UL_steps(bpy.types.UIList):
     """The steps of one foot: the list's id is the foot bone's name. Each row: the step's
-    icon (suggested or accepted), then its frames, its length, and ✓ for a suggestion."""
+    icon (suggested or accepted), then its frames (strike, plant, roll and lift, where set),
+    its length, and ✓ for a suggestion."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_property, index=0):
         row = layout.row(align=True)
@@ -51,7 +52,11 @@ class FOOTFALL_UL_steps(bpy.types.UIList):
             row.label(text="", icon='KEYFRAME')
         else:
             row.label(text="", icon='KEYTYPE_JITTER_VEC' if item.suggested else 'KEYTYPE_KEYFRAME_VEC')
+        if item.has_strike:
+            row.prop(item, "strike", text="")
         row.prop(item, "plant", text="")
+        if item.has_roll:
+            row.prop(item, "roll", text="")
         if item.lift == item.plant:
             row.label(text="lift?")
         else:
@@ -200,8 +205,12 @@ class _Legs:
             layout.operator("footfall.store_legs", icon='GREASEPENCIL')
 
 
-# The buttons that mark a foot's events at the current frame, beside its name.
-_MARK_BUTTONS = (("footfall.mark_plant", 'TRIA_DOWN_BAR'), ("footfall.mark_lift", 'TRIA_UP_BAR'))
+# The buttons that mark a foot's events at the current frame, beside its name, in time order
+# (the menu lists them in the same order).
+_MARK_BUTTONS = (
+    ("footfall.mark_strike", 'TRIA_DOWN'), ("footfall.mark_plant", 'TRIA_DOWN_BAR'),
+    ("footfall.mark_roll", 'TRIA_UP'), ("footfall.mark_lift", 'TRIA_UP_BAR'),
+)
 
 
 def _draw_foot_steps(layout, action, leg) -> None:
@@ -399,19 +408,18 @@ class FOOTFALL_MT_steps(bpy.types.Menu):
 
     def draw(self, context):
         layout = self.layout
+        events = [idname.rsplit("_", 1)[1] for idname, _ in _MARK_BUTTONS]  # strike, plant, ...
         for side, name in (('L', "Left"), ('R', "Right"), ('AUTO', "Selected Foot")):
-            layout.operator("footfall.mark_plant", text=f"Mark Plant ({name})").side = side
-            layout.operator("footfall.mark_lift", text=f"Mark Lift ({name})").side = side
+            for idname, event in zip((i for i, _ in _MARK_BUTTONS), events):
+                layout.operator(idname, text=f"Mark {event.title()} ({name})").side = side
         layout.separator()
         layout.operator("footfall.delete_step").index = -1
         layout.operator("footfall.clear_steps")
         layout.separator()
-        for direction, event, text in (
-            ('NEXT', 'PLANT', "Next Plant"), ('PREVIOUS', 'PLANT', "Previous Plant"),
-            ('NEXT', 'LIFT', "Next Lift"), ('PREVIOUS', 'LIFT', "Previous Lift"),
-        ):
-            jump = layout.operator("footfall.jump_step", text=f"Jump to {text}")
-            jump.direction, jump.event = direction, event
+        for event in events:
+            for direction in ('NEXT', 'PREVIOUS'):
+                jump = layout.operator("footfall.jump_step", text=f"Jump to {direction.title()} {event.title()}")
+                jump.direction, jump.event = direction, event.upper()
         layout.separator()
         layout.operator("footfall.detect_steps")
         layout.operator("footfall.accept_steps", text="Accept All Suggestions").index = -1

@@ -1,11 +1,14 @@
-"""Annotating steps where the animator works: mark plants and lifts at the current frame,
-delete, clear, jump between them, detect suggestions and accept them, fix what the panel
-flags, keep the pose markers in step, refresh the trajectory overlay.
+"""Annotating steps where the animator works: mark the events of each step's heel-toe cycle
+(strike, plant, roll, lift) at the current frame, delete, clear, jump between them, detect
+suggestions and accept them, fix what the panel flags, keep the pose markers in step,
+refresh the trajectory overlay.
 
-Going through a clip takes two keys: on the frame a foot stands still press *Mark Plant*,
-on the frame it leaves the ground press *Mark Lift*. *Mark Plant* starts an open step (or,
-inside a step, moves its plant there); *Mark Lift* ends the foot's last step planted before
-the current frame there (closing it, or moving its lift). Every edit is one undo step.
+Going through a clip takes two keys a step: on the frame a foot stands still press *Mark
+Plant*, on the frame its toes leave the ground press *Mark Lift*. *Mark Plant* starts an open
+step (or, inside a step, moves its plant there); *Mark Lift* ends the foot's last step
+planted before the current frame there (closing it, or moving its lift). Two more mark how
+the foot rolls: *Mark Strike* on the frame the heel touches down before a plant, *Mark Roll*
+on the frame the heel rises in a step. Every edit is one undo step.
 """
 
 from __future__ import annotations
@@ -79,6 +82,47 @@ def plan_lift(steps: list[StoredStep], foot: str, frame: int):
     return _replace(steps, step, new), new, f"{foot}: {verb} the step {step.plant}-{frame}"
 
 
+def plan_strike(steps: list[StoredStep], foot: str, frame: int):
+    """Mark Strike at ``frame``: ``(steps, active step, what was done)``.
+
+    The heel strike of the foot's next plant (at or after ``frame``) is set to ``frame``: the
+    heel touches down there and the foot turns down onto the plant. It must come at or after
+    the lift of the step before.
+    """
+    own = _of_foot(steps, foot)
+    step = next((s for s in own if s.plant >= frame), None)
+    if step is None:
+        raise StepsError(f"{foot} has no plant at or after frame {frame}: mark the plant first")
+    before = [s for s in own if s.plant < step.plant and not s.is_open]
+    if before and frame < before[-1].lift:
+        raise StepsError(
+            f"{foot} is still on the ground at frame {frame} ({before[-1].label()}): a heel strike "
+            "comes after the lift of the step before"
+        )
+    new = replace(step, strike=frame, suggested=False)
+    return _replace(steps, step, new), new, f"{foot}: heel strike at frame {frame}, plant at {step.plant}"
+
+
+def plan_roll(steps: list[StoredStep], foot: str, frame: int):
+    """Mark Roll at ``frame``: ``(steps, active step, what was done)``.
+
+    The heel-off of the step the foot stands on at ``frame`` (planted at or before it and
+    lifting after it, or open) is set to ``frame``: the heel rises there and the foot turns
+    about the ball until the lift.
+    """
+    step = next(
+        (s for s in reversed(_of_foot(steps, foot)) if s.plant <= frame and (frame < s.lift or s.is_open)),
+        None,
+    )
+    if step is None:
+        raise StepsError(
+            f"{foot} stands on no step at frame {frame}: a roll marks the heel-off of a step, "
+            "between its plant and its lift"
+        )
+    new = replace(step, roll=frame, suggested=False)
+    return _replace(steps, step, new), new, f"{foot}: heel-off (roll) at frame {frame} in {new.label()}"
+
+
 def step_at(steps: list[StoredStep], foot: str | None, frame: int) -> StoredStep:
     """The step of ``foot`` (any foot when None, if only one) at ``frame``: planted there or
     open at that frame."""
@@ -95,17 +139,26 @@ def step_at(steps: list[StoredStep], foot: str | None, frame: int) -> StoredStep
     return found[0]
 
 
+# The events of a step in time order, as ``jump_step``'s ``event`` names them.
+EVENTS = ('STRIKE', 'PLANT', 'ROLL', 'LIFT')
+
+
+def _event_frame(step: StoredStep, event: str) -> int | None:
+    """The frame of one event of ``step``, None where it has none (an open step's lift)."""
+    return {
+        'STRIKE': step.strike, 'PLANT': step.plant, 'ROLL': step.roll,
+        'LIFT': None if step.is_open else step.lift,
+    }[event]
+
+
 def jump_target(steps: list[StoredStep], frame: int, direction: str, event: str) -> int:
-    """The next (or previous) plant or lift frame after (before) ``frame``."""
-    frames = set()
-    for step in steps:
-        if event in {'ANY', 'PLANT'}:
-            frames.add(step.plant)
-        if event in {'ANY', 'LIFT'} and not step.is_open:
-            frames.add(step.lift)
+    """The next (or previous) frame after (before) ``frame`` of ``event`` ('STRIKE', 'PLANT',
+    'ROLL', 'LIFT', or 'ANY' of them) of any of ``steps``."""
+    events = EVENTS if event == 'ANY' else (event,)
+    frames = {f for step in steps for e in events if (f := _event_frame(step, e)) is not None}
     candidates = sorted(f for f in frames if (f > frame if direction == 'NEXT' else f < frame))
     if not candidates:
-        what = {'ANY': "plant or lift", 'PLANT': "plant", 'LIFT': "lift"}[event]
+        what = "strike, plant, roll or lift" if event == 'ANY' else event.lower()
         side = "after" if direction == 'NEXT' else "before"
         raise StepsError(f"No {what} {side} frame {frame}")
     return candidates[0] if direction == 'NEXT' else candidates[-1]
@@ -197,38 +250,55 @@ class _FootChoice:
     foot: StringProperty(name="Foot", description="Foot bone (instead of Side)")
 
 
-class FOOTFALL_OT_mark_plant(_FootChoice, ArmatureOperator, bpy.types.Operator):
+class _Mark(_FootChoice, ArmatureOperator):
+    """Marks one event of the chosen foot at the current frame, as its ``plan`` says."""
+
+    plan = None  # plan_plant, plan_lift, ...: (steps, foot, frame) -> (steps, active, message)
+
+    def run(self, context, obj):
+        action = baking.source_action(obj)
+        foot = resolve_foot(context, obj, self.side, self.foot)
+        steps, active, message = type(self).plan(
+            step_storage.stored_steps(action), foot, context.scene.frame_current
+        )
+        _commit(action, steps, active)
+        return message
+
+
+class FOOTFALL_OT_mark_strike(_Mark, bpy.types.Operator):
+    """Mark the current frame as the heel strike of the foot's next plant: the heel touches down here, and the foot turns down onto the plant"""
+
+    bl_idname = "footfall.mark_strike"
+    bl_label = "Mark Strike"
+    bl_options = {'REGISTER', 'UNDO'}
+    plan = staticmethod(plan_strike)
+
+
+class FOOTFALL_OT_mark_plant(_Mark, bpy.types.Operator):
     """Mark the current frame as a plant of the foot: starts a step (or moves the plant of the step the frame is in)"""
 
     bl_idname = "footfall.mark_plant"
     bl_label = "Mark Plant"
     bl_options = {'REGISTER', 'UNDO'}
-
-    def run(self, context, obj):
-        action = baking.source_action(obj)
-        foot = resolve_foot(context, obj, self.side, self.foot)
-        steps, active, message = plan_plant(
-            step_storage.stored_steps(action), foot, context.scene.frame_current
-        )
-        _commit(action, steps, active)
-        return message
+    plan = staticmethod(plan_plant)
 
 
-class FOOTFALL_OT_mark_lift(_FootChoice, ArmatureOperator, bpy.types.Operator):
-    """Mark the current frame as the lift of the foot: ends its last step planted before this frame here"""
+class FOOTFALL_OT_mark_roll(_Mark, bpy.types.Operator):
+    """Mark the current frame as the heel-off of the step the foot stands on: the heel rises here, and the foot turns about the ball until the lift"""
+
+    bl_idname = "footfall.mark_roll"
+    bl_label = "Mark Roll"
+    bl_options = {'REGISTER', 'UNDO'}
+    plan = staticmethod(plan_roll)
+
+
+class FOOTFALL_OT_mark_lift(_Mark, bpy.types.Operator):
+    """Mark the current frame as the lift (toe-off) of the foot: ends its last step planted before this frame here"""
 
     bl_idname = "footfall.mark_lift"
     bl_label = "Mark Lift"
     bl_options = {'REGISTER', 'UNDO'}
-
-    def run(self, context, obj):
-        action = baking.source_action(obj)
-        foot = resolve_foot(context, obj, self.side, self.foot)
-        steps, active, message = plan_lift(
-            step_storage.stored_steps(action), foot, context.scene.frame_current
-        )
-        _commit(action, steps, active)
-        return message
+    plan = staticmethod(plan_lift)
 
 
 class FOOTFALL_OT_delete_step(_FootChoice, ArmatureOperator, bpy.types.Operator):
@@ -288,7 +358,7 @@ class FOOTFALL_OT_clear_steps(ArmatureOperator, bpy.types.Operator):
 
 
 class FOOTFALL_OT_jump_step(ArmatureOperator, bpy.types.Operator):
-    """Jump to the next or previous plant or lift"""
+    """Jump to the next or previous strike, plant, roll or lift"""
 
     bl_idname = "footfall.jump_step"
     bl_label = "Jump to Step"
@@ -302,7 +372,8 @@ class FOOTFALL_OT_jump_step(ArmatureOperator, bpy.types.Operator):
     )
     event: EnumProperty(
         name="To",
-        items=(('ANY', "Plant or Lift", ""), ('PLANT', "Plant", ""), ('LIFT', "Lift", "")),
+        items=(('ANY', "Any Event", "Strike, plant, roll or lift"), ('STRIKE', "Strike", ""),
+               ('PLANT', "Plant", ""), ('ROLL', "Roll", ""), ('LIFT', "Lift", "")),
         default='ANY',
     )
     side: EnumProperty(name="Feet", items=(('ALL', "All Feet", "Every foot"),) + SIDES, default='ALL')
@@ -431,7 +502,9 @@ class FOOTFALL_OT_update_overlay(ArmatureOperator, bpy.types.Operator):
 
 
 classes = (
+    FOOTFALL_OT_mark_strike,
     FOOTFALL_OT_mark_plant,
+    FOOTFALL_OT_mark_roll,
     FOOTFALL_OT_mark_lift,
     FOOTFALL_OT_delete_step,
     FOOTFALL_OT_clear_steps,
@@ -448,14 +521,23 @@ classes = (
 
 KEYMAP = "Frames"
 # (operator, key, properties); every entry is Alt+Shift+key. Left hand for the left foot,
-# right hand for the right foot; K/L for the foot of the selected bone.
+# right hand for the right foot; K/L for the foot of the selected bone. Strike and roll sit
+# beside each foot's plant and lift: A/S under Q/W, Y/U beside O/P, N/M on the row under K/L.
+# Blender's default keymap binds none of those six with Alt+Shift in the Dope Sheet, Timeline, Graph
+# Editor or the 3D View's Object and Pose modes (tests/blender/test_annotation.py checks).
 KEYMAP_ITEMS = (
     ("footfall.mark_plant", 'Q', {"side": 'L'}),
     ("footfall.mark_lift", 'W', {"side": 'L'}),
+    ("footfall.mark_strike", 'A', {"side": 'L'}),
+    ("footfall.mark_roll", 'S', {"side": 'L'}),
     ("footfall.mark_plant", 'O', {"side": 'R'}),
     ("footfall.mark_lift", 'P', {"side": 'R'}),
+    ("footfall.mark_strike", 'Y', {"side": 'R'}),
+    ("footfall.mark_roll", 'U', {"side": 'R'}),
     ("footfall.mark_plant", 'K', {"side": 'AUTO'}),
     ("footfall.mark_lift", 'L', {"side": 'AUTO'}),
+    ("footfall.mark_strike", 'N', {"side": 'AUTO'}),
+    ("footfall.mark_roll", 'M', {"side": 'AUTO'}),
     ("footfall.delete_step", 'X', {"side": 'AUTO'}),
     ("footfall.jump_step", 'RIGHT_ARROW', {"direction": 'NEXT'}),
     ("footfall.jump_step", 'LEFT_ARROW', {"direction": 'PREVIOUS'}),

@@ -1,6 +1,7 @@
-"""The animator's workflow, driven through bpy.ops: marking plants and lifts, deleting,
-clearing, jumping, the pose markers both ways, problems and their fixes, save and reload, the
-keymap and menus, and the trajectory overlay's geometry against the baked animation.
+"""The animator's workflow, driven through bpy.ops: marking strikes, plants, rolls and lifts,
+deleting, clearing, jumping, the pose markers both ways, problems and their fixes, save and
+reload, the keymap and menus, and the trajectory overlay's geometry against the baked
+animation.
 
 Undo: every editing operator is registered with UNDO, so in the UI each edit is one undo
 step. The bpy wheel has no undo stack (``bpy.ops.ed.undo.poll()`` is False headless), so the
@@ -14,8 +15,9 @@ import panel_layout
 from harness import bpy, world_matrices
 
 EDITING = (
-    "mark_plant", "mark_lift", "delete_step", "clear_steps", "detect_steps", "accept_steps",
-    "fix_step", "sync_markers", "add_step", "remove_step", "import_steps", "clear_legs",
+    "mark_strike", "mark_plant", "mark_roll", "mark_lift", "delete_step", "clear_steps",
+    "detect_steps", "accept_steps", "fix_step", "sync_markers", "add_step", "remove_step",
+    "import_steps", "clear_legs",
 )
 
 
@@ -32,6 +34,15 @@ def _steps(obj):
 
 def _markers(obj):
     return sorted((m.name, m.frame) for m in obj.animation_data.action.pose_markers)
+
+
+def _cycles(obj):
+    """(foot, strike, plant, roll, lift) of every stored step."""
+    return sorted(
+        ((s.foot, s.strike if s.has_strike else None, s.plant, s.roll if s.has_roll else None, s.lift)
+         for s in obj.animation_data.action.footfall.steps),
+        key=lambda cycle: (cycle[0], cycle[2]),
+    )
 
 
 def _at(frame):
@@ -111,6 +122,68 @@ def test_which_foot_without_a_selection_is_asked(walker):
     assert _steps(obj) == [("foot.R", 10, 10)]
 
 
+def test_strike_and_roll_mark_the_heel_toe_cycle(walker, footfall):
+    obj = walker.armature
+    for frame, operator in ((19, "mark_plant"), (35, "mark_lift"), (43, "mark_plant")):
+        _at(frame)
+        getattr(bpy.ops.footfall, operator)(side='L')
+    _at(17)
+    assert bpy.ops.footfall.mark_strike(side='L') == {'FINISHED'}  # the next plant's heel strike
+    _at(32)
+    assert bpy.ops.footfall.mark_roll(side='L') == {'FINISHED'}  # the heel-off of the step at 32
+    _at(41)
+    assert bpy.ops.footfall.mark_strike(side='L') == {'FINISHED'}  # onto the open step at 43
+    assert _cycles(obj) == [("foot.L", 17, 19, 32, 35), ("foot.L", 41, 43, None, 43)]
+    assert {("foot.L strike 1", 17), ("foot.L roll 1", 32), ("foot.L strike 2", 41)} <= set(_markers(obj))
+    # Marking again moves the event; the right foot through its selected bone.
+    _at(18)
+    bpy.ops.footfall.mark_strike(side='L')
+    _at(30)
+    bpy.ops.footfall.mark_roll(side='L')
+    obj.data.bones.active = obj.data.bones["shin.R"]
+    for frame, operator in ((7, "mark_plant"), (20, "mark_roll"), (23, "mark_lift"), (5, "mark_strike")):
+        _at(frame)
+        assert getattr(bpy.ops.footfall, operator)() == {'FINISHED'}
+    assert _cycles(obj) == [("foot.L", 18, 19, 30, 35), ("foot.L", 41, 43, None, 43),
+                            ("foot.R", 5, 7, 20, 23)]
+    Step = footfall.addon.core.steps.Step
+    obj.animation_data.action.footfall.steps.remove(1)  # the open step
+    assert footfall.addon.step_storage.read_steps(obj.animation_data.action) == {
+        "foot.L": (Step(19, 35, 18, 30),), "foot.R": (Step(7, 23, 5, 20),)
+    }
+
+
+def test_strike_and_roll_where_no_step_fits_are_refused(walker, footfall):
+    obj = walker.armature
+    for frame, operator in ((19, "mark_plant"), (35, "mark_lift"), (43, "mark_plant"), (56, "mark_lift")):
+        _at(frame)
+        getattr(bpy.ops.footfall, operator)(side='L')
+    before = (_cycles(obj), _markers(obj))
+    for frame, operator, message in (
+        (57, "mark_strike", "no plant at or after frame 57: mark the plant first"),
+        (33, "mark_strike", r"still on the ground at frame 33 \(foot.L 19-35\)"),
+        (38, "mark_roll", "stands on no step at frame 38"),
+        (56, "mark_roll", "stands on no step at frame 56"),  # the lift frame: the toes are off
+        (10, "mark_roll", "stands on no step at frame 10"),
+    ):
+        _at(frame)
+        with pytest.raises(RuntimeError, match=message):
+            getattr(bpy.ops.footfall, operator)(side='L')
+    assert (_cycles(obj), _markers(obj)) == before  # nothing changed
+    _at(35)  # at the lift of the step before: allowed (a strike at or after the lift)
+    assert bpy.ops.footfall.mark_strike(side='L') == {'FINISHED'}
+    assert _cycles(obj)[1] == ("foot.L", 35, 43, None, 56)
+
+
+def test_marking_a_suggestions_event_accepts_it(walker):
+    obj = walker.armature
+    assert bpy.ops.footfall.detect_steps() == {'FINISHED'}
+    _at(30)
+    bpy.ops.footfall.mark_roll(side='L')
+    step = next(s for s in obj.animation_data.action.footfall.steps if s.foot == "foot.L" and s.plant == 19)
+    assert (step.roll, step.suggested) == (30, False)
+
+
 def test_delete_step_at_the_frame_or_by_index(walker):
     obj = walker.armature
     for foot, (plant, lift) in (("foot.L", (19, 32)), ("foot.R", (7, 20)), ("foot.R", (31, 44))):
@@ -160,13 +233,29 @@ def test_jump_to_next_and_previous_plant_or_lift(walker):
         bpy.ops.footfall.jump_step(direction='NEXT')
         visited.append(scene.frame_current)
     assert visited == [7, 19, 20, 31, 32, 44]
-    with pytest.raises(RuntimeError, match="No plant or lift after frame 44"):
+    with pytest.raises(RuntimeError, match="No strike, plant, roll or lift after frame 44"):
         bpy.ops.footfall.jump_step(direction='NEXT')
     bpy.ops.footfall.jump_step(direction='PREVIOUS', event='PLANT')
     assert scene.frame_current == 31
     bpy.ops.footfall.jump_step(direction='NEXT', event='LIFT', side='L')
     assert scene.frame_current == 32
     assert obj.animation_data.action.footfall.steps  # jumping edits nothing
+    _at(17)
+    bpy.ops.footfall.mark_strike(side='L')
+    _at(29)
+    bpy.ops.footfall.mark_roll(side='L')
+    scene.frame_current = 1
+    visited = []
+    for _ in range(4):
+        bpy.ops.footfall.jump_step(direction='NEXT', side='L')
+        visited.append(scene.frame_current)
+    assert visited == [17, 19, 29, 32]
+    bpy.ops.footfall.jump_step(direction='PREVIOUS', event='STRIKE')
+    assert scene.frame_current == 17
+    bpy.ops.footfall.jump_step(direction='NEXT', event='ROLL')
+    assert scene.frame_current == 29
+    with pytest.raises(RuntimeError, match="No roll after frame 29"):
+        bpy.ops.footfall.jump_step(direction='NEXT', event='ROLL')
 
 
 def test_moving_a_marker_moves_its_step(walker, footfall):
@@ -261,6 +350,38 @@ def test_problems_each_have_a_fix(walker, footfall):
     assert kinds() == []
 
 
+def test_strike_and_roll_out_of_order_show_in_problems_with_their_fixes(walker, footfall):
+    from types import SimpleNamespace
+
+    obj = walker.armature
+    action = obj.animation_data.action
+    storage = footfall.addon.step_storage
+    for foot, frame, operator in (("foot.L", 19, "mark_plant"), ("foot.L", 35, "mark_lift"),
+                                  ("foot.L", 17, "mark_strike"), ("foot.R", 7, "mark_plant"),
+                                  ("foot.R", 23, "mark_lift"), ("foot.R", 20, "mark_roll")):
+        _at(frame)
+        getattr(bpy.ops.footfall, operator)(foot=foot)
+    # Markers dragged past their plant or lift in the Action Editor.
+    action.pose_markers["foot.L strike 1"].frame = 22
+    action.pose_markers["foot.R roll 1"].frame = 26
+    bpy.context.view_layer.update()
+    problems = storage.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49))
+    assert [(p.kind, p.fixes) for p in problems] == [
+        ("STRIKE_ORDER", ("CLEAR_STRIKE", "DELETE")), ("ROLL_ORDER", ("CLEAR_ROLL", "DELETE")),
+    ]
+    context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
+    drawn = panel_layout.draw(footfall.addon.ui.FOOTFALL_PT_problems, context)
+    assert ("label", "foot.L 19-35: strike (22) after the plant") in drawn.calls
+    assert {"Clear Strike", "Clear Roll"} <= {button.text for button in drawn.buttons}
+    obj.footfall.terrain = walker.terrain
+    with pytest.raises(RuntimeError, match=r"strike \(22\) must not come after plant \(19\)"):
+        bpy.ops.footfall.bake()
+    for problem in problems:
+        assert bpy.ops.footfall.fix_step(index=problem.index, fix=problem.fixes[0]) == {'FINISHED'}
+    assert _cycles(obj) == [("foot.L", None, 19, None, 35), ("foot.R", None, 7, None, 23)]
+    assert storage.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49)) == []
+
+
 def test_editing_operators_are_undoable(footfall):
     for name in EDITING:
         cls = getattr(bpy.types, f"FOOTFALL_OT_{name}")
@@ -285,6 +406,50 @@ def test_marking_is_undone_one_edit_at_a_time(walker):
     assert _steps(bpy.data.objects["Walker"]) == []
 
 
+# Keymaps Blender runs in the editors steps are marked in: Dope Sheet and Timeline, Graph
+# Editor, and the 3D View in Object and Pose mode (with its tools'), beside the global ones.
+EDITOR_KEYMAPS = {
+    "Window", "Screen", "Screen Editing", "Frames", "Markers", "Animation", "Animation Channels",
+    "Time Scrub", "View2D", "View2D Buttons List", "User Interface", "Dopesheet",
+    "Dopesheet Generic", "Graph Editor", "Graph Editor Generic", "3D View", "3D View Generic",
+    "Object Mode", "Object Non-modal", "Pose",
+}
+
+
+def _default_keymap():
+    """Blender's default keymap as data: ``[(name, space, {"items": [(idname, event,
+    properties), ...]}), ...]``, from the keyconfig preset that ships with it."""
+    import importlib.util
+    import pathlib
+
+    path = next(
+        pathlib.Path(folder) / "keymap_data" / "blender_default.py"
+        for folder in bpy.utils.preset_paths("keyconfig")
+        if (pathlib.Path(folder) / "keymap_data" / "blender_default.py").exists()
+    )
+    spec = importlib.util.spec_from_file_location("footfall_test_blender_default", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.generate_keymaps(module.Params())
+
+
+def test_strike_and_roll_keys_are_free_in_blenders_default_keymap(footfall):
+    keymap = _default_keymap()
+    names = {name for name, _, _ in keymap}
+    assert EDITOR_KEYMAPS <= names
+    taken = {}
+    for name, _, content in keymap:
+        if name in EDITOR_KEYMAPS or name.startswith("3D View Tool:"):
+            for _, event, _ in content.get("items", []):
+                if event.get("alt") and event.get("shift") and not (event.get("ctrl") or event.get("oskey")):
+                    taken.setdefault(event["type"], []).append(name)
+    ours = [key for idname, key, properties in footfall.operators.annotate.KEYMAP_ITEMS
+            if idname in ("footfall.mark_strike", "footfall.mark_roll")]
+    assert sorted(ours) == ["A", "M", "N", "S", "U", "Y"]
+    assert {key: taken[key] for key in ours if key in taken} == {}
+    assert "W" in taken and "O" in taken  # the check sees bindings: these two are taken
+
+
 def test_keymap_menus_and_panels_come_and_go_with_the_extension(footfall):
     def ours():
         keyconfig = bpy.context.window_manager.keyconfigs.addon
@@ -295,6 +460,7 @@ def test_keymap_menus_and_panels_come_and_go_with_the_extension(footfall):
 
     assert sorted(set(ours())) == [
         "footfall.delete_step", "footfall.jump_step", "footfall.mark_lift", "footfall.mark_plant",
+        "footfall.mark_roll", "footfall.mark_strike",
     ]
     assert len(ours()) == len(footfall.operators.annotate.KEYMAP_ITEMS)
     for name in ("FOOTFALL_PT_main", "FOOTFALL_PT_dopesheet", "FOOTFALL_PT_dopesheet_steps",
@@ -416,16 +582,28 @@ def test_every_panel_and_menu_draws(walker, footfall):
                if kind == "label")
     steps = _draw(ui.FOOTFALL_PT_steps, context)
     assert ("list", "foot.L") in steps and ("operator", "footfall.accept_steps") in steps
+    marks = [call for call in steps if call[0] == "operator" and call[1].startswith("footfall.mark_")]
+    events = ("strike", "plant", "roll", "lift")
+    assert marks == [("operator", f"footfall.mark_{event}") for event in events] * 2  # per foot
     problems = _draw(ui.FOOTFALL_PT_problems, context)
     assert ("operator", "footfall.fix_step") in problems
-    calls = _draw(ui.FOOTFALL_MT_steps, context)
-    assert ("operator", "footfall.mark_plant") in calls
+    menu = panel_layout.draw(ui.FOOTFALL_MT_steps, context)
+    texts = [button.text for button in menu.buttons]
+    for event in events:
+        assert ("operator", f"footfall.mark_{event}") in menu.calls
+        assert f"Mark {event.title()} (Left)" in texts and f"Jump to Next {event.title()}" in texts
     action = obj.animation_data.action
     for index, item in enumerate(action.footfall.steps):
+        row = panel_layout.RecordingLayout()
         ui.FOOTFALL_UL_steps.draw_item(
-            None, context, panel_layout.RecordingLayout(), action.footfall, item, 0, item,
-            "selected", index,
+            None, context, row, action.footfall, item, 0, item, "selected", index,
         )
+        shown = [name for kind, name in row.calls if kind == "prop"]
+        expected = (["strike"] * item.has_strike + ["plant"] + ["roll"] * item.has_roll
+                    + ["lift"] * (item.lift != item.plant))
+        assert shown == expected, (item.foot, item.plant)
+    assert any(item.has_strike for item in action.footfall.steps)  # detected: shown in the list
+    assert any(item.has_roll for item in action.footfall.steps)
     assert len(obj.footfall.legs) == 2
     assert bpy.ops.footfall.clear_legs() == {'FINISHED'}  # back to finding them by name
     assert len(obj.footfall.legs) == 0
