@@ -124,6 +124,7 @@ def describe_rig(obj: bpy.types.Object):
     return rig_module.rig_rest(
         obj, leg_bones(obj), obj.footfall.sole_height,
         allow_constraints=rigify.is_generated_rigify(obj), sole_width=obj.footfall.sole_width,
+        heel_length=obj.footfall.heel_length,
     )
 
 

@@ -145,6 +145,12 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         "from a heel bone, or takes a third of the foot's length",
         default=0.0, min=0.0, soft_max=0.3, unit='LENGTH',
     )
+    heel_length: FloatProperty(
+        name="Heel Length",
+        description="How far the heel reaches behind the ankle; 0 measures it from the "
+        "character's mesh, or from a heel bone, or puts the heel under the ankle",
+        default=0.0, min=0.0, soft_max=0.15, unit='LENGTH',
+    )
     tilt_limit: FloatProperty(
         name="Tilt Limit",
         description="Largest angle a planted foot turns to follow the ground's slope",

@@ -330,7 +330,7 @@ _HEEL_BAND, _BALL_BAND, _TIP_BAND = 0.25, 0.12, 0.15
 
 def _sole(
     obj: bpy.types.Object, leg: LegBones, sole_height: float, sole_width: float,
-    skin: dict[str, np.ndarray],
+    heel_length: float, skin: dict[str, np.ndarray],
 ) -> tuple[SolePoint, ...]:
     """The footprint (:mod:`.core.footprint`): heel, ball and toe tip, each at both sides of
     the foot and in its middle, in their bones' rest frames.
@@ -341,9 +341,10 @@ def _sole(
     Rigify metarig's ``heel.02``); or ``sole_height`` (armature units) below the ankle where
     set. With a mesh the outline is the mesh's: the heel and toe tip rows at the rearmost and
     frontmost points of the foot's vertices below the ankle, each row as wide as those vertices
-    near it; without one the heel and toe tip are the ankle (or a heel bone behind it) and the
-    toe bone's tail, and the width a heel bone's (the metarig's ``heel.02`` lies across the
-    heel) or a fraction of the foot's length. ``sole_width`` (armature units), where set,
+    near it; without one the heel is a heel bone's back (or, without one, a little over a
+    quarter of the ankle's distance to the toe tip behind the ankle) and the toe tip the toe
+    bone's tail, and the width a heel bone's (the metarig's ``heel.02`` lies across the heel)
+    or a fraction of the foot's length. ``sole_width`` (armature units), where set,
     gives every row that width. The ball row lies under the toe joint; it and the tip row
     are fixed to the toe bone (where the toe reaches past the ball), the heel row to the foot.
     """
@@ -380,9 +381,9 @@ def _sole(
         if "heel" in _words(child.name)
         for p in (child.head_local, child.tail_local)
     ]
-    heel_back = min([0.0] + [np.dot(p - ankle, forward) for p in heel_markers])
     ball_ahead = float(np.dot(ball - ankle, forward))
     tip_ahead = float(np.dot(tip - ankle, forward))
+    heel_back = min([0.0] + [np.dot(p - ankle, forward) for p in heel_markers])
     floor = min(np.dot(p, up) for p in joints + heel_markers)
     length = max(tip_ahead - heel_back, 1e-6)
     if heel_markers:  # a heel bone lies across the heel
@@ -406,6 +407,8 @@ def _sole(
         below_ankle = vertices[vertices @ up < np.dot(ankle, up)]
         if len(below_ankle):
             outline = _mesh_outline((below_ankle - ankle) @ forward, (below_ankle - ankle) @ across, ball_ahead)
+    if heel_length > 0:
+        outline[0] = [(-heel_length, side) for _, side in outline[0]]
     if sole_width > 0:
         outline = [[(row[1][0], row[1][1] + side * 0.5 * sole_width) for side in (-1, 0, 1)]
                    for row in outline]
@@ -452,7 +455,7 @@ def _mesh_outline(along: np.ndarray, side: np.ndarray, ball_ahead: float) -> lis
 
 def rig_rest(
     obj: bpy.types.Object, legs: list[LegBones], sole_height: float,
-    allow_constraints: bool = False, sole_width: float = 0.0,
+    allow_constraints: bool = False, sole_width: float = 0.0, heel_length: float = 0.0,
 ) -> RigRest:
     """The core's description of ``obj``'s armature for a bake of ``legs``.
 
@@ -476,7 +479,7 @@ def rig_rest(
     )
     leg_rigs = tuple(
         LegRig(leg.thigh, leg.shin, leg.foot, leg.toe,
-               _sole(obj, leg, sole_height / scale, sole_width / scale, skin))
+               _sole(obj, leg, sole_height / scale, sole_width / scale, heel_length / scale, skin))
         for leg in legs
     )
     return RigRest(

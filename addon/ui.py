@@ -346,8 +346,8 @@ class _Settings:
         layout = self.layout
         layout.use_property_split = True
         for name in (
-            "sole_height", "sole_width", "tilt_limit", "blend_time", "body_smoothing", "pelvis_smoothing",
-            "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
+            "sole_height", "sole_width", "heel_length", "tilt_limit", "blend_time",
+            "body_smoothing", "pelvis_smoothing", "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
             "hip_limit", "knee_limit", "trace_above", "trace_below", "tolerance", "max_iterations",
         ):
             layout.prop(settings, name)

@@ -16,7 +16,8 @@ of the "Words used here" (README, "Quality"):
 - knee: the largest change per frame against FK's, and flips (bent the other way from FK's
   on the same frame);
 - pelvis: the largest vertical acceleration, and FK's;
-- roll pitch: the foot's pitch relative to the ground during the roll, against FK's.
+- roll pitch: the foot's pitch during the roll since its last flat frame (relative to the ground
+  it stood on), against FK's.
 """
 
 from __future__ import annotations
@@ -189,14 +190,30 @@ def _pitch(leg_sample):
     return np.arctan2(direction[:, 2], np.linalg.norm(direction[:, :2], axis=1))
 
 
-def _ground_pitch(terrain, leg_sample, step=0.02):
-    """The ground's slope along each foot's direction under its toe joint (radians)."""
-    direction = leg_sample["ball"][:, :2] - leg_sample["ankle"][:, :2]
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    at = leg_sample["ball"][:, :2]
-    ahead, behind = at + step * direction, at - step * direction
-    rise = terrain.height(ahead[:, 0], ahead[:, 1]) - terrain.height(behind[:, 0], behind[:, 1])
-    return np.arctan2(rise, 2 * step)
+def _with_inside(footprint: np.ndarray) -> np.ndarray:
+    """The outline ``(N, P, 3)`` and points across its inside, a quarter, half and three
+    quarters of the way between every two outline points: a box narrower than the foot under
+    its arch meets the sole there, whether the foot stands on it or sinks into it."""
+    first, second = np.triu_indices(footprint.shape[1], 1)
+    t = np.array([0.25, 0.5, 0.75])[:, None, None]
+    between = footprint[:, None, first] * (1 - t) + footprint[:, None, second] * t  # (N, 3, pairs, 3)
+    return np.concatenate([footprint, between.reshape(len(footprint), -1, 3)], axis=1)
+
+
+def _roll_pitch(pitch, frames, steps):
+    """Each rolling frame's pitch since the step's last flat frame (radians), NaN elsewhere:
+    the foot's pitch relative to the ground it stood flat on, whatever that ground's slope (and
+    however near an edge its toes are)."""
+    relative = np.full(len(frames), np.nan)
+    for step in steps:
+        roll = step.get("roll")
+        if roll is None:
+            continue
+        rolling = np.flatnonzero((frames >= roll) & (frames < step["lift"]))
+        flat = np.flatnonzero(frames == roll - 1)
+        if rolling.size and flat.size:
+            relative[rolling] = pitch[rolling] - pitch[flat[0]]
+    return relative
 
 
 def _largest(values, frames):
@@ -216,7 +233,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
     for foot, leg in baked.legs.items():
         fk_leg = fk.legs[foot]
         masks = _phase_masks(frames, steps.get(foot, []))
-        clearance = terrain.clearance(leg["footprint"])  # (N, P)
+        clearance = terrain.clearance(_with_inside(leg["footprint"]))  # (N, P')
         joints = terrain.clearance(np.stack([leg["ankle"], leg["ball"]], 1))
         lowest = np.nanmin(clearance, axis=1)
         deepest = np.maximum(-np.nanmin(np.concatenate([clearance, joints], 1), axis=1), 0.0)
@@ -245,8 +262,10 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
         rolling = masks["roll"]
         pitch_error = 0.0
         if rolling.any():
-            relative = _pitch(leg) - _ground_pitch(terrain, leg) - _pitch(fk_leg)
-            pitch_error = float(np.degrees(np.nanmax(np.abs(relative[rolling]))))
+            foot_steps = steps.get(foot, [])
+            relative = _roll_pitch(_pitch(leg), frames, foot_steps) - _roll_pitch(_pitch(fk_leg), frames, foot_steps)
+            if np.isfinite(relative).any():
+                pitch_error = float(np.degrees(np.nanmax(np.abs(relative))))
         out["feet"][foot] = {
             "planted_error_m": planted, "planted_frame": planted_frame,
             "swing_penetration_m": swing, "swing_frame": swing_frame,

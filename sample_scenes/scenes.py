@@ -154,6 +154,14 @@ def draw_scene(seed: int) -> SceneSpec:
         if kind in ("stairs", "stairs_updown"):
             run = rng.uniform(0.25, 0.35)
             step_length = run
+        elif kind == "stairs_stride":
+            # Stairs as built (runs 0.25-0.35 m) under a level-ground stride of 2.5 treads a
+            # step: a leg long enough for that stride.
+            run = rng.uniform(0.25, 0.35)
+            step_length = 2.5 * run
+            # ... and steps a leg can climb: each one half a leg's length at most.
+            if not 0.68 <= step_length / proportions.leg <= 0.85 or 2.5 * options["rise"] > 0.5 * proportions.leg:
+                continue
         else:
             step_length = rng.uniform(0.68, 0.85) * proportions.leg
             run = step_length / 2.5
@@ -223,16 +231,16 @@ def _first_riser(spec: SceneSpec) -> float:
 
 
 def stair_edges(spec: SceneSpec) -> list[tuple[float, float]]:
-    """(s, height after it) of every riser, in walking order; the last one drops to the floor
-    where the stairs go down again."""
+    """(s, height after it) of every riser, in walking order: up, and where the stairs go down
+    again, down by the same rise, to level ground at the height they end at (every riser a
+    stair's, no drop a walk could not take)."""
     o = spec.terrain_options
     run, rise = o["run"], o["rise"]
     s = _first_riser(spec)
     edges = [(s + k * run, rise * (k + 1)) for k in range(o["count_up"])]
     if "count_down" in o:
         top = s + (o["count_up"] + o["landing"]) * run
-        edges += [(top + k * run, rise * (o["count_up"] - 1 - k)) for k in range(o["count_down"] - 1)]
-        edges.append((top + (o["count_down"] - 1) * run, 0.0))
+        edges += [(top + k * run, rise * (o["count_up"] - 1 - k)) for k in range(o["count_down"])]
     return edges
 
 

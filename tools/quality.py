@@ -88,6 +88,11 @@ def generated_scene(footfall, sample_scenes, seed: int) -> dict:
             built.armature, legs, spec.proportions.heel_back, spec.proportions.foot_width)
     frames = np.arange(spec.frame_start, spec.frame_end + 1)
     fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
+    if built.mesh is None:
+        # Bones alone do not say how long and wide the foot is: its settings do, as for any
+        # character without a mesh.
+        built.armature.footfall.heel_length = spec.proportions.heel_back
+        built.armature.footfall.sole_width = spec.proportions.foot_width
     _bake(footfall, built.armature, built.steps, built.terrain, frames)
     baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
     numbers = measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps)

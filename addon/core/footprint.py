@@ -29,14 +29,24 @@ def rows(sole: np.ndarray) -> np.ndarray:
     return sole.reshape(sole.shape[:-2] + (ROWS, COLUMNS, 3))
 
 
+# Rows of points between heel and ball, and between ball and toe tip, in a dense footprint:
+# about 4 cm apart on an adult's foot, so that a stone under the arch, a box narrower than the
+# foot or a step edge under the toes meets a point.
+_BETWEEN = (3, 1)
+_FRACTIONS = np.concatenate([
+    np.arange(_BETWEEN[0] + 1) / (_BETWEEN[0] + 1),
+    1.0 + np.arange(_BETWEEN[1] + 2) / (_BETWEEN[1] + 1),
+])  # along the rows: 0 (heel) .. 1 (ball) .. 2 (toe tip)
+DENSE_POINTS = len(_FRACTIONS) * COLUMNS
+
+
 def densify(sole: np.ndarray) -> np.ndarray:
-    """The outline with the midpoints between consecutive rows added, so that a stone under
-    the arch or a step edge under the toes meets a point: ``(..., 9, 3) -> (..., 15, 3)``."""
+    """The outline with rows of points between its rows: ``(..., 9, 3) -> (..., 21, 3)``."""
     grid = rows(sole)
-    dense = np.empty(grid.shape[:-3] + (2 * ROWS - 1, COLUMNS, 3))
-    dense[..., 0::2, :, :] = grid
-    dense[..., 1::2, :, :] = 0.5 * (grid[..., 1:, :, :] + grid[..., :-1, :, :])
-    return dense.reshape(sole.shape[:-2] + ((2 * ROWS - 1) * COLUMNS, 3))
+    low = np.minimum(np.floor(_FRACTIONS).astype(int), ROWS - 2)
+    t = (_FRACTIONS - low)[:, None, None]
+    dense = grid[..., low, :, :] * (1 - t) + grid[..., low + 1, :, :] * t
+    return dense.reshape(sole.shape[:-2] + (DENSE_POINTS, 3))
 
 
 def length(sole: np.ndarray) -> np.ndarray:

@@ -97,3 +97,33 @@ def rate_limited_above(values: np.ndarray, rate: float) -> np.ndarray:
     ahead = np.maximum.accumulate(values + index) - index
     behind = (np.maximum.accumulate((values - index)[::-1]) + index[::-1])[::-1]
     return np.maximum(ahead, behind)
+
+
+# Rounds of smoothing the pelvis inside its band (see :func:`drop_between`).
+_BAND_ROUNDS = 24
+
+
+def drop_between(required: np.ndarray, allowed: np.ndarray, radius_frames: float) -> np.ndarray:
+    """A smooth pelvis drop never below ``required`` and, where it can be, never above
+    ``allowed`` (both ``(N,)``): :func:`drop_envelope`, then, where that goes lower than a leg
+    can bend for, smoothed within the band between the two. Where the band is empty (one leg
+    too far, the other too close), any drop between the two misses as much, and the smooth
+    one is taken.
+    """
+    drop = drop_envelope(required, radius_frames)
+    if not np.any(drop > allowed + 1e-9):
+        return drop
+    low, high = np.minimum(required, allowed), np.maximum(required, allowed)
+    for _ in range(_BAND_ROUNDS):
+        drop = np.clip(smooth(drop, radius_frames), low, high)
+    # Smooth at the end too: a bound that jumps for a frame must not jerk the pelvis.
+    return smooth(drop, radius_frames)
+
+
+def allowed_drop(hip: np.ndarray, target: np.ndarray, closest: float) -> np.ndarray:
+    """How far the hip may move down before the leg's target comes closer to it than
+    ``closest`` (its knee bent as far as it goes), shape (N,); inf where it never does."""
+    offset = hip - target
+    horizontal_sq = offset[:, 0] ** 2 + offset[:, 1] ** 2
+    room = np.sqrt(np.clip(closest * closest - horizontal_sq, 0.0, None))
+    return np.where(horizontal_sq < closest * closest, offset[:, 2] - room, np.inf)

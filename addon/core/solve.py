@@ -370,24 +370,13 @@ def solve_clip(
     # The pelvis as the raised swings want it with their animated timing: the knees of the
     # swings' timing are judged with it.
     raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
-    pelvis_drop = pelvis.drop_envelope(
-        _required_pelvis_drop(rig, legs_fk, raised, body_offset, settings), settings.pelvis_smoothing * fps
-    )
+    pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, fps, knee_rounds=0)
     ik, plans = {}, {}
     for leg in rig.legs:
         ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
             legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
         )
-    pelvis_required = _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
-    pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * fps)
-    for _ in range(_KNEE_ROUNDS):
-        # Lower the pelvis, early and smoothly, where a knee would straighten faster than the
-        # clip's own knee ever does.
-        knee_required = _knee_rate_drop(rig, legs_fk, ik, body_offset, pelvis_drop, settings)
-        if not np.any(knee_required > pelvis_drop + 1e-6):
-            break
-        pelvis_required = np.maximum(pelvis_required, knee_required)
-        pelvis_drop = pelvis.drop_envelope(pelvis_required, settings.pelvis_smoothing * fps)
+    pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)
@@ -454,31 +443,55 @@ def _solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local) 
 
 def _carried_height(frames, fk: LegFK, anchors, terrain, settings) -> np.ndarray:
     """How far the foot's path is carried up over the terrain, ``(N,)``: each step's lift,
-    held through its contact and eased across the swings. A swing the clip cuts before its
-    first step or after its last eases to the terrain traced under the FK footprint at the
-    clip's first (last) frame, rather than holding the step's height while the ground goes
-    on rising or falling."""
+    held through its contact and eased across the swings.
+
+    A swing the clip cuts after its last step is eased towards the step the walk would take
+    next, predicted from the foot's last stride (as long, as far, the same way) and traced
+    there, as a swing eases to its landing, rather than holding the last step's height while
+    the ground goes on rising or falling; the same before the first step. With a single step
+    there is no stride: the terrain under the FK footprint on the clip's end frame is traced.
+    """
     if not anchors:
         return np.zeros(len(frames))
     steps = [a.step for a in anchors]
     values = [a.lift for a in anchors]
-    first, last = int(frames[0]), int(frames[-1])
-    floor = {id(a): fk.sole[a.reference, :, 2].min() for a in anchors}
-    ends = []
-    if steps[0].contact > first:
-        ends.append((0, Step(first - 1, first), anchors[0]))
-    if steps[-1].lift - 1 < last:
-        ends.append((len(frames) - 1, Step(last, last + 1), anchors[-1]))
-    for index, end, nearest in ends:
-        held = fk.sole[index] + nearest.lift * UP
-        ground = terrain.heights(footprint.densify(held[None])[0], settings.trace_above, settings.trace_below)
-        if np.isfinite(ground).any():
-            value = float(np.max(ground[np.isfinite(ground)]) - floor[id(nearest)])
-            if end.plant < first:
-                steps, values = [end] + steps, [value] + values
-            else:
-                steps, values = steps + [end], values + [value]
+    if steps[0].contact > frames[0]:
+        step, sole = _predicted_step(fk, frames, anchors[:2][::-1], ahead=False)
+        lift = _traced_lift(fk, sole, anchors[0], terrain, settings)
+        if lift is not None:
+            steps, values = [step] + steps, [lift] + values
+    if steps[-1].lift - 1 < frames[-1]:
+        step, sole = _predicted_step(fk, frames, anchors[-2:], ahead=True)
+        lift = _traced_lift(fk, sole, anchors[-1], terrain, settings)
+        if lift is not None:
+            steps, values = steps + [step], values + [lift]
     return placement.interpolate_across_swings(frames, steps, values)
+
+
+def _predicted_step(fk: LegFK, frames, pair, ahead: bool) -> tuple[Step, np.ndarray]:
+    """The step beyond the clip's end (``ahead``) or before its start, one stride on from the
+    boundary step ``pair[-1]`` as ``pair[0]`` (its neighbour) was one stride before it, and the
+    FK footprint moved to where it would stand, ``(9, 3)``. With no neighbour: a step on the
+    clip's end frame, where the FK footprint is then."""
+    nearest = pair[-1]
+    if len(pair) < 2:
+        edge = int(frames[-1] if ahead else frames[0])
+        step = Step(edge, edge + 1) if ahead else Step(edge - 1, edge)
+        return step, fk.sole[-1 if ahead else 0]
+    other = pair[0]
+    moved = fk.ankle[nearest.reference] - fk.ankle[other.reference]
+    moved[2] = 0.0
+    plant = 2 * nearest.step.plant - other.step.plant
+    return Step(plant, plant + 1), fk.flat_sole(np.array([nearest.reference]))[0] + moved
+
+
+def _traced_lift(fk: LegFK, sole: np.ndarray, nearest, terrain, settings) -> float | None:
+    """The lift a step standing on ``sole`` (9, 3; FK, on the animation's floor) would get:
+    the highest terrain under it, traced from the height of the step ``nearest`` it follows,
+    less that floor; None where nothing is under it."""
+    floor = fk.sole[nearest.reference, :, 2].min()
+    ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], settings.trace_above, settings.trace_below)
+    return float(np.max(ground[np.isfinite(ground)]) - floor) if np.isfinite(ground).any() else None
 
 
 @dataclass(frozen=True)
@@ -500,7 +513,7 @@ class _CarriedFoot:
     ankle: np.ndarray  # (N, 3)
     foot: np.ndarray  # (N, 3, 3) world, with scale
     target: placement.FootTargets
-    sole: np.ndarray  # (N, 15, 3) the footprint on the carried path, with its row midpoints
+    sole: np.ndarray  # (N, 21, 3) the footprint on the carried path, with rows between its rows
     margin: np.ndarray  # (N,) clearance wanted over the terrain
     terrain: placement.Terrain
     shapes: trajectory.SwingShapes
@@ -514,11 +527,12 @@ class _CarriedFoot:
         """The targets with each swing timed for a pelvis carried by ``pelvis_lift`` (N, 3)."""
         thigh, shin = _leg_lengths(fk)
         knee = trajectory.KneeModel(
-            fk.hip + pelvis_lift, thigh, shin, _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed
+            fk.hip + pelvis_lift, thigh, shin, _reach(fk, settings),
+            _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed,
         )
-        plan = trajectory.clear_frames(
-            trajectory.time_swings(self.shapes, self.ankle, knee, settings.swing_speedup),
-            self.sole, self.margin, self.terrain, settings.trace_above, settings.trace_below,
+        plan = trajectory.plan_swings(
+            self.shapes, self.ankle, self.sole, self.margin, self.terrain, settings.trace_above,
+            settings.trace_below, knee, settings.swing_speedup,
         )
         ankle = self.ankle + plan.lift[:, None] * UP
         turn = self.target.rotation.copy()
@@ -565,6 +579,41 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, sett
     return _CarriedFoot(ankle, foot, target, dense, margin, terrain, shapes)
 
 
+def _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps, knee_rounds=None):
+    """Part 2: the pelvis drop, smooth, and the least drop each frame needs: every leg within
+    its reach, no leg closer than its knee can bend for (as far as both can be had), and no
+    knee straightening faster than the clip's own fastest knee allows (``knee_rounds`` rounds
+    of lowering for that; each next round catches what the previous one's smoothing moved)."""
+    radius = settings.pelvis_smoothing * fps
+    required = _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
+    allowed = _allowed_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
+    drop = pelvis.drop_between(required, allowed, radius)
+    for _ in range(_KNEE_ROUNDS if knee_rounds is None else knee_rounds):
+        knee_required = _knee_rate_drop(rig, legs_fk, ik, body_offset, drop, settings)
+        if not np.any(knee_required > drop + 1e-6):
+            break
+        required = np.maximum(required, knee_required)
+        drop = pelvis.drop_between(required, allowed, radius)
+    return drop, required
+
+
+def _allowed_pelvis_drop(rig, legs_fk, ik, body_offset, settings):
+    """How far the carried pelvis may come down, each frame, before a leg's target comes
+    closer to its hip than its knee can bend for (a little short of the knee limit)."""
+    allowed = np.full(len(body_offset), np.inf)
+    for leg in rig.legs:
+        fk = legs_fk[leg.foot]
+        thigh, shin = _leg_lengths(fk)
+        closest = pelvis.distance_at_bend(settings.ccd.limits.knee_max_bend - _KNEE_ROOM, thigh, shin)
+        room = pelvis.allowed_drop(fk.hip + body_offset[:, None] * UP, ik[leg.foot].ankle, closest)
+        allowed = np.minimum(allowed, np.where(ik[leg.foot].weight > 0, room, np.inf))
+    return allowed
+
+
+# The knee keeps this much of its range in hand when the pelvis comes down.
+_KNEE_ROOM = np.radians(5.0)
+
+
 def _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings):
     """Part 2: how far the carried pelvis must come down, each frame, for every leg to reach.
 
@@ -575,12 +624,17 @@ def _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings):
     required = np.zeros(len(body_offset))
     for leg in rig.legs:
         fk = legs_fk[leg.foot]
-        length = np.median(rotations.length(fk.knee - fk.hip) + rotations.length(fk.ankle - fk.knee))
-        reach = max(settings.max_extension * length, float(np.max(rotations.length(fk.ankle - fk.hip))))
         carried_hip = fk.hip + body_offset[:, None] * UP
-        drop, _ = pelvis.required_drop(carried_hip, ik[leg.foot].ankle, reach)
+        drop, _ = pelvis.required_drop(carried_hip, ik[leg.foot].ankle, _reach(fk, settings))
         required = np.maximum(required, np.where(ik[leg.foot].weight > 0, drop, 0.0))
     return required
+
+
+def _reach(fk: LegFK, settings) -> float:
+    """The longest hip-to-ankle distance the bake gives a leg: never less than the clip's own
+    longest, and never more than ``max_extension`` of the leg otherwise."""
+    length = float(np.median(rotations.length(fk.knee - fk.hip) + rotations.length(fk.ankle - fk.knee)))
+    return max(settings.max_extension * length, float(np.max(rotations.length(fk.ankle - fk.hip))))
 
 
 def _leg_lengths(fk: LegFK) -> tuple[float, float]:

@@ -20,6 +20,7 @@ once per swing, and the swing is reshaped in two ways the method's vertical-only
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,18 +109,23 @@ class KneeModel:
 
     hip : (N, 3) the hip joint on each frame as carried over the terrain (world)
     thigh, shin : the bones' lengths
+    reach : the longest hip-to-ankle distance the bake gives the leg (the pelvis comes down
+        for more)
     rate : the largest knee turn per frame the plan allows (radians), from the clip's own
     """
 
     hip: np.ndarray
     thigh: float
     shin: float
+    reach: float
     rate: float
 
     def bend(self, hip: np.ndarray, ankle: np.ndarray) -> np.ndarray:
         """The knee bend (radians, 0 straight) that puts ``ankle`` at its distance from
-        ``hip`` (both ``(M, 3)``); distances out of reach give the nearest bend."""
-        return bend_at_distance(rotations.length(ankle - hip), self.thigh, self.shin)
+        ``hip`` (both ``(M, 3)``); a distance past the reach gives the bend at the reach, where
+        the pelvis will have come down."""
+        distance = np.minimum(rotations.length(ankle - hip), self.reach)
+        return bend_at_distance(distance, self.thigh, self.shin)
 
 
 @dataclass(frozen=True)
@@ -154,8 +160,9 @@ class SwingShapes:
     Nodes are the frames of each swing from the contact frame before it to the one after it
     (from the clip's first frame, or to its last, for a swing the clip cuts), all swings one
     after another. ``first``, ``last`` and ``open_start``, ``open_end`` are per swing;
-    ``frame``, ``owner``, ``offset`` (the node's place in its swing) and ``height`` (the raise
-    the terrain asks for there, smooth) per node.
+    ``frame``, ``owner``, ``offset`` (the node's place in its swing), ``need`` (the raise the
+    terrain asks for between the node and its neighbours) and ``height`` (the smooth raise over
+    the needs, bumps ``radius`` nodes wide) per node.
     """
 
     count: int
@@ -166,7 +173,22 @@ class SwingShapes:
     frame: np.ndarray
     owner: np.ndarray
     offset: np.ndarray
+    need: np.ndarray
+    radius: float
     height: np.ndarray
+
+    def needing(self, progress: np.ndarray, frames: np.ndarray, height: np.ndarray) -> "SwingShapes":
+        """These shapes with the raise ``height`` ``(M,)`` asked for at fractional frames
+        ``progress`` ``(M,)`` of the swings that ``frames`` ``(M,)`` are in (a timing that
+        moved a frame between the places the terrain was traced at)."""
+        swing = np.searchsorted(self.first, frames, side="right") - 1
+        start = np.concatenate([[0], np.cumsum(self.last - self.first + 1)[:-1]])
+        need = self.need.copy()
+        for node in (np.floor(progress), np.ceil(progress)):
+            rows = start[swing] + np.clip(node.astype(np.int64) - self.first[swing], 0, (self.last - self.first)[swing])
+            np.maximum.at(need, rows, height)
+        envelope = _envelope(need, self.owner, self.offset, self.last - self.first, self.radius)
+        return dataclasses.replace(self, need=need, height=envelope)
 
     def raised(self) -> np.ndarray:
         """The raise of every frame with the swings' timing left as animated, ``(N,)``."""
@@ -220,7 +242,7 @@ def swing_shapes(
     np.maximum.at(node_need, interval_rows, need)
     np.maximum.at(node_need, interval_rows + 1, need)
     height = _envelope(node_need, owner, offset, intervals, radius)
-    return SwingShapes(count, first, last, open_start, open_end, frame, owner, offset, height)
+    return SwingShapes(count, first, last, open_start, open_end, frame, owner, offset, node_need, radius, height)
 
 
 def _inner(offset, owner, intervals, open_start, open_end) -> np.ndarray:
@@ -247,37 +269,94 @@ def time_swings(shapes: SwingShapes, ankle: np.ndarray, knee: KneeModel, max_spe
     if not shapes.height.any():
         return SwingPlan(progress, lift)
     raised_ankle = ankle[shapes.frame] + shapes.height[:, None] * np.array([0.0, 0.0, 1.0])
-    clock = None
     # The knee's bend at a point of the path depends on where the hip is when the foot gets
-    # there: first the animated time, then the time the first round gave.
-    for _ in range(2):
-        when = shapes.frame.astype(float) if clock is None else clock.node_frames
+    # there: at the animated time, and at the time that timing gives; each piece takes the
+    # longer of the two.
+    bends = []
+    for when in (shapes.frame.astype(float), None):
+        if when is None:
+            when = _Clock.of(shapes, bends, knee.rate, max_speedup).node_frames
         hip = resample(knee.hip, when)
-        clock = _Clock.of(shapes, knee.bend(hip, raised_ankle), knee.bend(hip, ankle[shapes.frame]), knee.rate, max_speedup)
+        bends.append((knee.bend(hip, raised_ankle), knee.bend(hip, ankle[shapes.frame])))
+    # Then, frame by frame with the hip where it is on each frame: a piece of the path the knee
+    # would pass faster than its rate takes longer, and the swing is timed again.
+    # A swing that cannot slow down any more (it already needs all its time, and more) is
+    # left as it is: slowing one piece would only hurry the rest.
+    least = None
+    clock = _Clock.of(shapes, bends, knee.rate, max_speedup)
+    for _ in range(_KNEE_ROUNDS):
+        rates = _frame_knee_rates(clock, shapes, ankle, knee)
+        fast = (rates > _KNEE_SLACK) & ~clock.squeezed[shapes.owner]
+        if not fast.any():
+            break
+        slower = clock.slowed(fast, rates, least)
+        tried = _Clock.of(shapes, bends, knee.rate, max_speedup, slower)
+        # (Where the slowing made a swing need more time than it has, it keeps its timing.)
+        keep = tried.squeezed & ~clock.squeezed
+        if keep.all():
+            break
+        vertex_swing = np.searchsorted(clock.start, np.arange(len(clock.time)), side="right") - 1
+        least = np.where(keep[vertex_swing], 0.0 if least is None else least, slower)
+        clock = _Clock.of(shapes, bends, knee.rate, max_speedup, least)
     inner = _inner(shapes.offset, shapes.owner, shapes.last - shapes.first, shapes.open_start, shapes.open_end)
     frames = shapes.frame[inner]
     progress[frames], lift[frames] = clock.place(frames, shapes.owner[inner])
     return SwingPlan(progress, lift)
 
 
-def clear_frames(plan: SwingPlan, sole: np.ndarray, margin: np.ndarray, terrain: Terrain,
-                 above: float, below: float) -> SwingPlan:
-    """``plan`` with each frame the timing moved off its own frame raised, where needed, to
-    clear the terrain by the margin there: the raise was traced at sub-steps of the animated
-    path, and a frame may now fall between them.
+# Rounds of timing a swing again where its knee, frame by frame, would go faster than its rate
+# (more than this part faster).
+_KNEE_ROUNDS = 4
+_KNEE_SLACK = 1.02
+
+
+def _frame_knee_rates(clock, shapes: SwingShapes, ankle: np.ndarray, knee: KneeModel) -> np.ndarray:
+    """How many times its rate the knee turns from each node's frame to the next, with the
+    hip on each frame and the foot where the clock puts it, shape (nodes,); 0 for each swing's
+    first node."""
+    progress, height = clock.place(shapes.frame, shapes.owner)
+    bend = knee.bend(knee.hip[shapes.frame], resample(ankle, progress) + height[:, None] * np.array([0.0, 0.0, 1.0]))
+    rates = np.zeros(len(bend))
+    later = shapes.offset > 0
+    rates[later] = np.abs(np.diff(bend))[later[1:]] / max(knee.rate, 1e-6)
+    return rates
+
+
+# Rounds of timing again where a timed frame, falling between the places the terrain was
+# traced at, still meets it.
+_CLEARING_ROUNDS = 3
+
+
+def plan_swings(shapes: SwingShapes, ankle: np.ndarray, sole: np.ndarray, margin: np.ndarray,
+                terrain: Terrain, above: float, below: float, knee: KneeModel,
+                max_speedup: float) -> SwingPlan:
+    """Time the swings (:func:`time_swings`) and make sure every frame clears the terrain.
+
+    A frame the timing moved may fall between the places the swing was traced at; where it
+    would still meet the terrain, that is asked of the shape there and the swing timed again,
+    so the raise comes smoothly; what is left after a few rounds is raised on the frame.
 
     Parameters
     ----------
-    sole : array, shape (N, P, 3)
-        The footprint on the foot's carried path, every frame (world).
+    ankle, sole, margin : the carried ankle (N, 3) and footprint (N, P, 3), and the clearance
+        (N,), as given to :func:`swing_shapes`
     """
-    moved = np.flatnonzero(plan.progress != np.arange(len(plan.progress)))
-    if moved.size == 0:
-        return plan
-    points = resample(sole, plan.progress[moved]) + plan.lift[moved, None, None] * np.array([0.0, 0.0, 1.0])
-    lift = plan.lift.copy()
-    lift[moved] += clearance_deficit(points, resample(margin, plan.progress[moved]), terrain, above, below)
-    return SwingPlan(plan.progress, lift)
+    frames = np.arange(shapes.count)
+    plan = time_swings(shapes, ankle, knee, max_speedup)
+    for round in range(_CLEARING_ROUNDS + 1):
+        moved = np.flatnonzero(plan.progress != frames)
+        if moved.size == 0:
+            return plan
+        points = resample(sole, plan.progress[moved]) + plan.lift[moved, None, None] * np.array([0.0, 0.0, 1.0])
+        deficit = clearance_deficit(points, resample(margin, plan.progress[moved]), terrain, above, below)
+        short = deficit > 1e-4  # worth timing again for; less is raised on the frame
+        if round == _CLEARING_ROUNDS or not short.any():
+            lift = plan.lift.copy()
+            lift[moved] += deficit
+            return SwingPlan(plan.progress, lift)
+        shapes = shapes.needing(plan.progress[moved[short]], moved[short], plan.lift[moved[short]] + deficit[short])
+        plan = time_swings(shapes, ankle, knee, max_speedup)
+    return plan
 
 
 @dataclass(frozen=True)
@@ -289,16 +368,22 @@ class _Clock:
     u: np.ndarray
     z: np.ndarray
     time: np.ndarray
+    dt: np.ndarray  # how long each vertex's piece (from the vertex before it) takes
+    squeezed: np.ndarray  # per swing: it needs more time than it has, and goes faster alike
     start: np.ndarray  # first vertex of each swing
     stop: np.ndarray
+    node_vertex: np.ndarray  # the vertex of each of the shapes' nodes
     node_frames: np.ndarray  # the frame at which each of the shapes' nodes is passed
     stride: float
 
     @classmethod
-    def of(cls, shapes: SwingShapes, bends, grounded, rate, max_speedup) -> "_Clock":
+    def of(cls, shapes: SwingShapes, bends: list, rate, max_speedup, least=None) -> "_Clock":
         """Time each path: a piece takes the longer of its animated time (sped up alike along
         the swing, to land on time) and the time the knee needs for it at ``rate``; the rise at
-        take-off and the descent at landing take the knee's time."""
+        take-off and the descent at landing take the knee's time. ``bends``: pairs of the
+        knee's bends ``(raised, grounded)`` at the nodes, each with the hip somewhere: the
+        knee's time is the longest they give. ``least``: per vertex, the least time its piece
+        takes (from :meth:`slowed`)."""
         height, first, last = shapes.height, shapes.first, shapes.last
         owner, offset = shapes.owner, shapes.offset
         intervals = last - first
@@ -309,46 +394,72 @@ class _Clock:
         rate = max(rate, 1e-6)
         up = ~shapes.open_start & (height[node_start] > 0)
         down = ~shapes.open_end & (height[end_rows] > 0)
-        up_time = np.where(up, np.abs(bends[node_start] - grounded[node_start]) / rate, 0.0)
-        down_time = np.where(down, np.abs(bends[end_rows] - grounded[end_rows]) / rate, 0.0)
-        knee_time = np.abs(bends[interval_rows + 1] - bends[interval_rows]) / rate
+        # Vertices: the take-off on the ground, the nodes, the landing on the ground (a swing
+        # cut by the clip starts or ends at its height there instead).
+        vertex_owner = np.concatenate([swings, owner, swings])
+        order = np.lexsort((np.concatenate([np.zeros(len(first)), 1.0 + offset, intervals + 2.0]), vertex_owner))
+        vertex_owner = vertex_owner[order]
+        start = np.searchsorted(vertex_owner, swings)
+        stop = np.append(start[1:], len(vertex_owner))
+        node_vertex = start[owner] + 1 + offset
+        least = np.zeros(len(vertex_owner)) if least is None else least
+
+        def longest(change):
+            return np.maximum.reduce([np.abs(change(raised, grounded)) for raised, grounded in bends]) / rate
+
+        up_time = np.where(up, longest(lambda b, g: b[node_start] - g[node_start]), 0.0)
+        up_time = np.maximum(up_time, least[node_vertex[node_start]])
+        down_time = np.where(down, longest(lambda b, g: b[end_rows] - g[end_rows]), 0.0)
+        down_time = np.maximum(down_time, least[stop - 1])
+        knee_time = longest(lambda b, g: b[interval_rows + 1] - b[interval_rows])
+        knee_time = np.maximum(knee_time, least[node_vertex[interval_rows + 1]])
         interval_owner = owner[interval_rows]
 
         def total(speedup):
             times = np.maximum(1.0 / speedup[interval_owner], knee_time)
             return up_time + down_time + np.bincount(interval_owner, weights=times, minlength=len(first))
 
-        low, high = np.ones(len(first)), np.full(len(first), max(max_speedup, 1.0))
+        # A swing the clip ends in has no landing to make on time: it keeps its pace.
+        low = np.ones(len(first))
+        high = np.where(shapes.open_end, 1.0, max(max_speedup, 1.0))
         for _ in range(_BISECTION_STEPS):
             middle = 0.5 * (low + high)
             late = total(middle) > intervals
             low, high = np.where(late, middle, low), np.where(late, high, middle)
         # Past the largest speed-up, everything goes faster alike to land on time.
-        squeeze = np.minimum(1.0, intervals / np.maximum(total(high), 1e-12))
+        squeeze = np.where(shapes.open_end, 1.0, np.minimum(1.0, intervals / np.maximum(total(high), 1e-12)))
         node_dt = np.zeros(len(height))
         node_dt[interval_rows + 1] = np.maximum(1.0 / high[interval_owner], knee_time) * squeeze[interval_owner]
         node_dt[node_start] = up_time * squeeze
 
-        # Vertices: the take-off on the ground, the nodes, the landing on the ground (a swing
-        # cut by the clip starts or ends at its height there instead).
-        vertex_owner = np.concatenate([swings, owner, swings])
-        order = np.lexsort((np.concatenate([np.zeros(len(first)), 1.0 + offset, intervals + 2.0]), vertex_owner))
         u = np.concatenate([first, shapes.frame, last]).astype(float)[order]
         z = np.concatenate([
             np.where(shapes.open_start, height[node_start], 0.0), height,
             np.where(shapes.open_end, height[end_rows], 0.0),
         ])[order]
         dt = np.concatenate([np.zeros(len(first)), node_dt, down_time * squeeze])[order]
-        vertex_owner = vertex_owner[order]
-        start = np.searchsorted(vertex_owner, swings)
-        stop = np.append(start[1:], len(vertex_owner))
         elapsed = np.cumsum(dt)
         elapsed -= np.repeat(elapsed[start] - dt[start], stop - start)
         stride = shapes.count + 1.0
         time = first[vertex_owner] + elapsed + vertex_owner * stride
-        # Node j of a swing is vertex j + 1 of it.
-        node_frames = time[start[owner] + 1 + offset] - owner * stride
-        return cls(u, z, time, start, stop, node_frames, stride)
+        node_frames = time[node_vertex] - owner * stride
+        return cls(u, z, time, dt, squeeze < 1.0 - 1e-9, start, stop, node_vertex, node_frames, stride)
+
+    def slowed(self, fast: np.ndarray, rates: np.ndarray, least=None) -> np.ndarray:
+        """The least time of each vertex's piece for a timing in which the pieces the foot
+        passes between the frames of the nodes ``fast`` and the frames before them take
+        ``rates`` times as long (a knee too fast there by that much)."""
+        least = np.zeros(len(self.time)) if least is None else least.copy()
+        nodes = np.flatnonzero(fast)
+        # The pieces passed from the frame before to the node's frame: from the one after the
+        # vertex the earlier frame lies on, to the one the later frame lies on, and the next.
+        at = self.time[self.node_vertex[nodes]]
+        owner_start = np.searchsorted(self.start, self.node_vertex[nodes], side="right") - 1
+        earlier = np.clip(np.searchsorted(self.time, at - 1.0, side="right"), self.start[owner_start], None)
+        later = np.minimum(np.searchsorted(self.time, at, side="right"), self.stop[owner_start] - 1)
+        which, vertex = arrays.concatenated_ranges(earlier, np.maximum(later - earlier + 1, 0))
+        np.maximum.at(least, vertex, self.dt[vertex] * rates[nodes][which])
+        return least
 
     def place(self, frames: np.ndarray, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Progress and height of swing ``owner``'s foot on ``frames``."""

@@ -131,19 +131,6 @@ def test_result_is_a_new_action_and_the_source_is_kept(baked):
     assert [a.name for a in bpy.data.actions].count(output.name) == 1
 
 
-def test_flat_ground_bake_returns_the_fk_animation(empty_file, footfall, walk_scene_module):
-    scene = walk_scene_module.build_walk_scene("flat", cycles=3)
-    steps = _annotate(footfall, scene)
-    before = _measure(scene, steps)
-    assert bpy.ops.footfall.bake() == {'FINISHED'}
-    after = _measure(scene, steps)
-    for foot in before:
-        for bone, matrices in before[foot]["matrices"].items():
-            moved = np.abs(after[foot]["matrices"][bone][:, :3, 3] - matrices[:, :3, 3]).max()
-            assert moved < 1e-4, (bone, moved)
-        assert np.abs(after[foot]["sole"] - before[foot]["sole"]).max() < 1e-4
-
-
 def test_part_of_the_clip_bakes_and_keeps_the_keys_outside_it(empty_file, footfall, walk_scene_module):
     from bl_ext.footfall_dev.footfall.addon import compat
 

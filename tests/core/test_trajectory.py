@@ -33,14 +33,13 @@ def _swing(frames=16, contact=3, length=0.6, rise=0.0, height=0.05):
 def _knee(ankle, rate_deg=8.0):
     """A hip 0.8 m above the ankle's path, a little ahead of it."""
     hip = ankle + [0.0, -0.1, 0.8]
-    return trajectory.KneeModel(hip, THIGH, SHIN, math.radians(rate_deg))
+    return trajectory.KneeModel(hip, THIGH, SHIN, 0.98 * (THIGH + SHIN), math.radians(rate_deg))
 
 
 def _plan(mask, ankle, sole, terrain, substeps=4, radius=5.0, margin=0.0, rate_deg=8.0, speedup=2.0):
     margins = np.full(len(mask), margin)
     shapes = trajectory.swing_shapes(mask, sole, margins, terrain, 1.0, 1.0, substeps, radius)
-    plan = trajectory.time_swings(shapes, ankle, _knee(ankle, rate_deg), speedup)
-    return shapes, trajectory.clear_frames(plan, sole, margins, terrain, 1.0, 1.0)
+    return shapes, trajectory.plan_swings(shapes, ankle, sole, margins, terrain, 1.0, 1.0, _knee(ankle, rate_deg), speedup)
 
 
 def _placed(values, plan):
@@ -128,13 +127,13 @@ def test_landing_next_to_a_riser_arrives_first_and_comes_down():
 
 def test_a_swing_cut_by_the_clip_is_free_at_its_end():
     """A swing the clip ends in is raised over what it meets but not brought down to the
-    ground on the last frame."""
+    ground on the last frame, and, having no landing to make on time, never hurries."""
     mask, ankle, sole = _swing(frames=16, rise=0.0, height=0.02)
     mask[-3:] = False
     terrain = _riser(-0.4, rise=0.1)
     shapes, plan = _plan(mask, ankle, sole, terrain)
     assert shapes.open_end[-1] and plan.lift[-1] > 0.09
-    assert plan.progress[-1] == len(mask) - 1
+    assert np.all(np.diff(plan.progress) <= 1.0 + 1e-9) and plan.progress[-1] <= len(mask) - 1
 
 
 @settings(max_examples=120, derandomize=True, deadline=None)
