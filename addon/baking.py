@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
-from .core import quality, rotations
+from .core import quality, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
 from .core.steps import StepsByFoot, validate
@@ -381,7 +381,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             # of megabytes; the FK joint paths the legs' results hold stay) go before the
             # report measures the legs.
             samples = None
-        report = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
+        numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
         timings["trace"] = terrain.seconds
         timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
         if not controlled:
@@ -401,7 +401,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
         if controlled:
             miss = rigify.verify(obj, solution, frames, scene)
-            report["rigify_controls_error_mm"] = round(miss * 1000, 3)
+            numbers["rigify_controls_error_mm"] = round(miss * 1000, 3)
             if miss > 1e-3:
                 raise RigError(
                     f"The Rigify controls put the ankles {miss * 1000:.1f} mm from the solved "
@@ -423,20 +423,31 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
                 bpy.data.actions.remove(output)
             compat.assign_action(obj, assigned, slot)
 
-    report.update(
-        armature=obj.name,
-        source_action=source.name,
-        action=output.name,
-        terrain=collection.name,
-        terrain_triangles=terrain.triangle_count,
-        rays=terrain.rays,
-        fps=fps,
-        pelvis_bone=rig.pelvis,
-        fk_sampling=fk_sampling,
-        timings_s={k: round(v, 4) for k, v in timings.items()},
-        blender=bpy.app.version_string,
-    )
+    report = file_report("bake", obj, output, collection, terrain, fps, rig, numbers, fk_sampling, timings)
     return BakeOutcome(output, report)
+
+
+def file_report(measured, obj, action, collection, terrain, fps, rig, numbers, fk_sampling, timings) -> dict:
+    """The per-file report (``core.report``) of ``action``, a bake of ``obj``, on ``terrain``
+    (the ``tracing.TerrainTracer`` of ``collection``): ``numbers`` are the measures
+    (``core.quality``: frames, legs, pelvis), ``measured`` is "bake" or "file"."""
+    return report_schema.file_report(
+        dict(
+            armature=obj.name,
+            source_action=action.footfall.source.name,
+            action=action.name,
+            terrain=collection.name,
+            terrain_triangles=terrain.triangle_count,
+            fps=fps,
+            pelvis_bone=rig.pelvis,
+            **numbers,
+            fk_sampling=fk_sampling,
+            rays=terrain.rays,
+            timings_s={k: round(v, 4) for k, v in timings.items()},
+            blender=bpy.app.version_string,
+        ),
+        measured=measured, ik_tolerance=obj.footfall.tolerance, rigify=rigify.is_generated_rigify(obj),
+    )
 
 
 def bake(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeOutcome:

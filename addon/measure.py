@@ -4,10 +4,14 @@ plays them, with the numbers of the bake report (``core.quality``).
 The bake measures its own solution; this measures what is in the file, so it also checks a
 bake made by another version, edited by hand afterwards, or baked on another machine.
 Numbers that only the solve knows (its IK targets, how far it raised a swing, where it
-predicted a landing) are not in this report; ``not_measured`` names them.
+predicted a landing, how the pelvis height splits into the body's carry and the drop) are null
+in this report, which has the bake report's schema (``core.report``); ``not_measured`` names
+them.
 """
 
 from __future__ import annotations
+
+import time
 
 import bpy
 import numpy as np
@@ -17,13 +21,6 @@ from .core import pose, quality
 from .core.errors import FootfallError
 from .core.solve import LegResult, LegRig, hinge_axis_local, sole_points
 from .core.steps import contact_mask, contact_phases
-
-# Keys of the bake report's legs that need the solve's internals.
-NOT_MEASURED = (
-    "unsupported_steps", "unreachable_frames", "unreachable", "swing_lift_mm_max",
-    "swing_delay_frames_max", "landing_error_mm_max",
-)
-
 
 def baked_action(obj: bpy.types.Object) -> bpy.types.Action:
     """The Footfall output ``obj`` plays; raises FootfallError if it plays none."""
@@ -98,36 +95,34 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
     steps = step_storage.read_steps(action)
     bones = rig_module.bones_to_sample(rig)
     slot = compat.assigned_slot(obj)
+    timings = {}
+    clock = time.perf_counter()
     try:
         fk, fps = _sample_world(scene, obj, source, slot, bones, frames)
         baked, _ = _sample_world(scene, obj, action, slot, bones, frames)
     finally:
         compat.assign_action(obj, action, slot)
         scene.frame_set(scene.frame_current)
+    timings["sample_fk"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
+    timings["build_terrain"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:
         result = _leg_result(leg, fk, baked, steps.get(leg.foot, ()), frames)
-        numbers = quality.leg_report(result, terrain, settings.trace_above, settings.trace_below, frames)
-        legs_report[leg.foot] = {k: v for k, v in numbers.items() if k not in NOT_MEASURED}
-    lift = baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]
-    return {
-        "frames": [int(frames[0]), int(frames[-1])],
-        "legs": legs_report,
-        "pelvis": {
-            # The bake's body offset less its pelvis drop: how much higher the pelvis is.
-            "lift_min_m": round(float(lift.min()), 4),
-            "lift_max_m": round(float(lift.max()), 4),
-            "lift_mean_m": round(float(lift.mean()), 4),
-        },
-        "armature": obj.name,
-        "source_action": source.name,
-        "action": action.name,
-        "terrain": collection.name,
-        "terrain_triangles": terrain.triangle_count,
-        "fps": fps,
-        "pelvis_bone": rig.pelvis,
-        "not_measured": list(NOT_MEASURED),
-        "blender": bpy.app.version_string,
-    }
+        legs_report[leg.foot] = quality.leg_report(
+            result, terrain, settings.trace_above, settings.trace_below, frames
+        )
+    timings["trace"] = terrain.seconds
+    timings["measure"] = time.perf_counter() - clock - terrain.seconds
+    numbers = dict(
+        frames=[int(frames[0]), int(frames[-1])],
+        legs=legs_report,
+        pelvis=quality.pelvis_report(baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]),
+    )
+    return baking.file_report(
+        "file", obj, action, collection, terrain, fps, rig, numbers,
+        "depsgraph (the saved file as Blender plays it)", timings,
+    )

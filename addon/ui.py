@@ -147,7 +147,7 @@ def _draw_report(box, report) -> None:
         column.label(text=f"Planted sliding: max {leg['slide_mm_per_frame_max']:.2f} mm a frame")
         column.label(text=f"Unreachable frames: {leg['unreachable_frames']} of {leg['planted_frames']} planted")
     box.label(text=f"Pelvis drop: max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
-    if "rigify_controls_error_mm" in report:
+    if report.get("rigify_controls_error_mm") is not None:  # null: not a generated Rigify rig
         box.label(text=f"Rigify controls to solved ankles: {report['rigify_controls_error_mm']:.3f} mm")
 
 

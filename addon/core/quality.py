@@ -16,6 +16,9 @@ from .steps import FLAT, ROLL, STRIKE
 
 # Penetration shallower than this is numerical noise, not a foot in the ground; deeper counts.
 PENETRATION_NOISE = 0.0005
+# A knee counts as bent the other way from the FK only where both bend more than this
+# (radians): nearly straight, the sign is noise.
+KNEE_FLIP_MIN_BEND = 1e-3
 # How far to each side a point inside the terrain looks for the surface it went in through
 # (a toe 4 mm past a riser is 4 mm deep, not the riser's height): doubling distances.
 _SIDE_PROBES = 0.001 * 2.0 ** np.arange(8)  # 1 mm .. 128 mm
@@ -118,7 +121,10 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
     missed = np.flatnonzero(active & ~leg.reached)
     miss = length(leg.ankle[missed] - leg.target[missed])
     labels = np.arange(len(planted)) if frames is None else np.asarray(frames)
-    flips = np.flatnonzero((np.sign(bend) * np.sign(fk_bend) < 0) & (np.abs(bend) > 1e-3) & (np.abs(fk_bend) > 1e-3))
+    flips = np.flatnonzero(
+        (np.sign(bend) * np.sign(fk_bend) < 0) & (np.abs(bend) > KNEE_FLIP_MIN_BEND)
+        & (np.abs(fk_bend) > KNEE_FLIP_MIN_BEND)
+    )
     return {
         "planted_frames": int(planted.sum()),
         "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
@@ -147,26 +153,46 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
     }
 
 
+def pelvis_report(
+    lift: np.ndarray,
+    drop: np.ndarray | None = None,
+    required: np.ndarray | None = None,
+    body_offset: np.ndarray | None = None,
+) -> dict:
+    """The pelvis' numbers, metres, over the frames (arrays of shape (N,)).
+
+    lift : how much higher than animated the pelvis is (the body's carry less the drop)
+    drop : how far it was lowered below the carried body so that the legs reach
+    required : the least drop each frame needed
+    body_offset : the body's carry over the terrain
+    Those not given (a saved file does not tell them apart) are None.
+    """
+    def metres(value):
+        return None if value is None else round(float(value), 4) + 0.0  # (+ 0.0: no -0.0)
+
+    known = drop is not None
+    return {
+        "drop_max_m": metres(drop.max() if known else None),
+        "drop_mean_m": metres(drop.mean() if known else None),
+        "drop_beyond_needed_max_m": metres(np.max(drop - required) if known else None),
+        "body_offset_min_m": metres(body_offset.min() if known else None),
+        "body_offset_max_m": metres(body_offset.max() if known else None),
+        "lift_min_m": metres(lift.min()),
+        "lift_max_m": metres(lift.max()),
+        "lift_mean_m": metres(lift.mean()),
+    }
+
+
 def clip_report(solution: ClipSolution, terrain: Terrain, above: float, below: float) -> dict:
     """The measured quality of a solved clip, as plain JSON-ready data."""
-    lift = solution.body_offset - solution.pelvis_drop
     return {
         "frames": [int(solution.frames[0]), int(solution.frames[-1])],
         "legs": {
             foot: leg_report(leg, terrain, above, below, solution.frames)
             for foot, leg in solution.legs.items()
         },
-        "pelvis": {
-            "drop_max_m": round(float(solution.pelvis_drop.max()), 4) + 0.0,
-            "drop_mean_m": round(float(solution.pelvis_drop.mean()), 4) + 0.0,
-            "drop_beyond_needed_max_m": round(
-                float(np.max(solution.pelvis_drop - solution.pelvis_required)), 4
-            ) + 0.0,
-            "body_offset_min_m": round(float(solution.body_offset.min()), 4) + 0.0,
-            "body_offset_max_m": round(float(solution.body_offset.max()), 4) + 0.0,
-            # The body's carry less the pelvis drop: how much higher the pelvis is than animated.
-            "lift_min_m": round(float(lift.min()), 4) + 0.0,
-            "lift_max_m": round(float(lift.max()), 4) + 0.0,
-            "lift_mean_m": round(float(lift.mean()), 4) + 0.0,
-        },
+        "pelvis": pelvis_report(
+            solution.body_offset - solution.pelvis_drop, solution.pelvis_drop,
+            solution.pelvis_required, solution.body_offset,
+        ),
     }

@@ -4,6 +4,7 @@ import hashlib
 import importlib.util
 import json
 import math
+import re
 
 import pytest
 
@@ -173,6 +174,7 @@ def test_validate_says_which_files_would_bake_and_saves_nothing(
 
 
 def test_report_measures_a_baked_file_as_the_bake_did(footfall, input_blend, tmp_path, capsys):
+    """One schema: the same keys in both reports, what the file cannot tell null and named."""
     baked, bake_report, measured = tmp_path / "baked.blend", tmp_path / "bake.json", tmp_path / "m.json"
     assert footfall.operators.cli.execute(
         ["bake", str(input_blend), "--output", str(baked), "--report", str(bake_report)]
@@ -182,14 +184,51 @@ def test_report_measures_a_baked_file_as_the_bake_did(footfall, input_blend, tmp
     assert code == 0, capsys.readouterr().err
     assert _digest(baked) == before
     expected, data = json.loads(bake_report.read_text()), json.loads(measured.read_text())
+    assert (data["format"], data["version"], data["measured"]) == ("footfall.report", 1, "file")
+    assert (expected["format"], expected["version"], expected["measured"]) == ("footfall.report", 1, "bake")
+    assert list(data) == list(expected), "the same keys, in the same order"
+    assert expected["not_measured"] == []
     assert data["action"] == "Walk.footfall" and data["source_action"] == "Walk"
     assert data["frames"] == expected["frames"] and set(data["legs"]) == set(expected["legs"])
+    unknown = set(data["not_measured"])
+    assert {"legs.unreachable_frames", "pelvis.drop_max_m", "pelvis.drop_beyond_needed_max_m"} <= unknown
     for foot, leg in data["legs"].items():
-        assert set(leg) == set(expected["legs"][foot]) - set(data["not_measured"])
+        assert list(leg) == list(expected["legs"][foot]), foot
         for key, value in leg.items():
-            assert value == pytest.approx(expected["legs"][foot][key], abs=0.02), (foot, key)
-    for key in ("lift_min_m", "lift_max_m", "lift_mean_m"):
-        assert data["pelvis"][key] == pytest.approx(expected["pelvis"][key], abs=0.002), key
+            if f"legs.{key}" in unknown:
+                assert value is None, (foot, key)
+            else:
+                assert value == pytest.approx(expected["legs"][foot][key], abs=0.02), (foot, key)
+    for key, value in data["pelvis"].items():
+        if f"pelvis.{key}" in unknown:
+            assert value is None, key
+        else:
+            assert value == pytest.approx(expected["pelvis"][key], abs=0.002), key
+    # The pelvis' height change is the body's carry less the drop (which is never negative).
+    pelvis = expected["pelvis"]
+    assert pelvis["lift_max_m"] <= pelvis["body_offset_max_m"] + 1e-4
+    assert pelvis["lift_min_m"] >= pelvis["body_offset_min_m"] - pelvis["drop_max_m"] - 1e-4
+
+
+def test_report_states_each_threshold_beside_its_count(footfall, input_blend, tmp_path, capsys):
+    report = tmp_path / "bake.json"
+    assert footfall.operators.cli.execute([
+        "bake", str(input_blend), "--output", str(tmp_path / "out.blend"), "--report", str(report),
+        "--tolerance", "0.0002",
+    ]) == 0, capsys.readouterr().err
+    text = report.read_text()
+    assert not re.search(r"-0(?:\.0+)?(?![.0-9])", text), "a negative zero"
+    for leg in json.loads(text)["legs"].values():
+        keys = list(leg)
+        for count, threshold, value in [
+            ("unreachable_frames", "unreachable_frames_farther_than_mm", 0.2),
+            ("swing_penetration_frames", "swing_penetration_frames_deeper_than_mm", 0.5),
+            ("knee_flip_frames", "knee_flip_frames_bent_more_than_deg", 0.057296),
+        ]:
+            assert keys[keys.index(count) + 1] == threshold
+            assert leg[threshold] == pytest.approx(value)
+        deepest_counts = leg["swing_penetration_mm_max"] > leg["swing_penetration_frames_deeper_than_mm"]
+        assert deepest_counts == (leg["swing_penetration_frames"] > 0)
 
 
 def test_report_of_a_file_that_is_not_baked_says_so(footfall, input_blend, capsys):
