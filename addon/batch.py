@@ -1,12 +1,14 @@
 """Many bakes at once: one child process per file, a few at a time, with a result per file.
 
 The runner knows nothing about Blender: it is given the command line that starts a child
-running ``footfall bake`` (a Blender binary, or the bpy wheel's ``tools/footfall_cli.py``) and
-the files to bake. What it guarantees:
+running ``footfall bake`` (a Blender binary, or the bpy wheel with the extension's own
+``operators/wheel_cli.py``) and the files to bake. What it guarantees:
 
 - one file that fails (bad input, a crash, a timeout) fails alone, with its reason;
 - an output appears under its final name only once complete: the child writes a partial
-  file next to it, renamed when the child succeeded;
+  file next to it, renamed when the child succeeded; partial files and the batch's working
+  folder are named for this process (``temporaries``), so that after a kill the next bake or
+  batch knows them for abandoned;
 - Ctrl-C (KeyboardInterrupt; the command line turns SIGTERM into one too) stops the
   children, removes every partial file and returns what was done, with ``interrupted`` set.
 
@@ -20,7 +22,6 @@ import json
 import os
 import pathlib
 import queue
-import secrets
 import shutil
 import signal
 import subprocess
@@ -29,6 +30,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 from typing import Callable
+
+from . import temporaries
 
 # A child's progress lines are passed on; its last error line is the file's reason; its last
 # other "footfall: " line is the file's summary.
@@ -93,12 +96,12 @@ class _Running:
 
     def __init__(self, index, job, result, command, workdir, events, env):
         self.index, self.job, self.result = index, job, result
-        token = secrets.token_hex(4)
+        mark = temporaries.new_mark()
         # Next to the output, so the final rename stays on one file system. Every temporary
-        # the child writes for it (its own temporary, Blender's "@" file) contains the token.
-        self.partial = job.output.parent / f".{job.output.stem}.footfall-partial-{token}.blend"
-        self.pattern = f"*footfall-partial-{token}*"
-        self.report_path = workdir / f"{token}.json"
+        # the child writes for it (its own temporary, Blender's "@" file) contains the mark.
+        self.partial = temporaries.temporary_file(job.output, mark)
+        self.pattern = f"*{mark}*"
+        self.report_path = workdir / f"{mark}.json"
         self.started = time.perf_counter()
         argv = [*command, *job.argv, "--output", str(self.partial),
                 "--report", str(self.report_path)]
@@ -149,6 +152,7 @@ def run(
     timeout_s: float | None = None,
     child_env: Callable[[pathlib.Path], dict] | None = None,
     log: Callable[[str], None] = lambda line: print(line, flush=True),
+    verbose: bool = False,
 ) -> BatchOutcome:
     """Bake every job in a child process, ``parallel`` at a time.
 
@@ -160,6 +164,7 @@ def run(
     timeout_s : a child running longer is killed and its file fails
     child_env : given a private folder for the child, returns its environment (None: ours)
     log : where the progress lines go
+    verbose : pass on every line a child prints, not only its progress
     """
     started = time.perf_counter()
     results = [FileResult(job.input, job.output) for job in jobs]
@@ -168,7 +173,7 @@ def run(
     pending = list(enumerate(jobs))
     running: dict[int, _Running] = {}
     events: queue.SimpleQueue = queue.SimpleQueue()
-    workdir = pathlib.Path(tempfile.mkdtemp(prefix="footfall-batch-"))
+    workdir = temporaries.temporary_folder(pathlib.Path(tempfile.gettempdir()), "batch")
 
     def tag(index):
         return f"footfall: [{index + 1:>{width}}/{count}]"
@@ -240,6 +245,8 @@ def run(
                     child.lines.append(line)
                     if line.startswith(PROGRESS_PREFIX):
                         log(f"{tag(index)} {child.job.input.name}: {line[len(PROGRESS_PREFIX):]}")
+                    elif verbose:
+                        log(f"{tag(index)} {child.job.input.name}: {line}")
             if timeout_s is not None:
                 now = time.perf_counter()
                 for child in [c for c in running.values() if now - c.started > timeout_s]:

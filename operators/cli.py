@@ -12,8 +12,10 @@ Commands (each has ``--help``):
 - ``report``: the quality numbers of a file that is already baked.
 
 Exit codes: 0 success, 1 the work could not be done (for ``batch`` and ``validate``: a file
-failed), 2 wrong arguments, 130 interrupted. A failure prints one line, ``footfall: error:
-...``, on stderr.
+failed), 2 wrong arguments (an input that does not exist or is not a .blend file, an output
+that would overwrite an input, ...), 130 interrupted. A failure prints one line, ``footfall:
+error: ...``, on stderr. Standard output and error carry only Footfall's lines, ``footfall:
+...``: Blender's own output is kept back (``console``) unless ``--verbose`` is given.
 """
 
 from __future__ import annotations
@@ -21,10 +23,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import glob
+import gzip
 import json
 import math
 import os
 import pathlib
+import re
 import signal
 import sys
 import tempfile
@@ -35,22 +39,24 @@ import traceback
 import _bpy
 import bpy
 
-from ..addon import baking, batch
+from . import console as console_module
+from ..addon import baking, batch, temporaries
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
 from ..addon.properties import FOOTFALL_PG_settings
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-# Under the bpy wheel there is no Blender binary: the same commands run from this script.
-WHEEL_ENTRY = ROOT / "tools" / "footfall_cli.py"
+# Under the bpy wheel there is no Blender binary: a batch's children run this script, from the
+# same extension folder as this file (an installed extension, or a checkout linked in).
+WHEEL_ENTRY = pathlib.Path(__file__).absolute().with_name("wheel_cli.py")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # Clips of this many frames or more print progress lines: one per bake phase and, while the FK
 # is sampled through the depsgraph, one every PROGRESS_CHUNK frames.
 PROGRESS_CHUNK, PROGRESS_MIN_FRAMES = 100, 300
 
 
-class UsageError(Exception):
-    """The command line itself is wrong."""
+class UsageError(FootfallError):
+    """The command line is wrong: exit code 2. In ``batch`` and ``validate`` a file's own
+    input fails that file alone, like any other FootfallError."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,6 +68,21 @@ def _prog() -> str:
     if bpy.app.binary_path:
         return "blender --background --command footfall"
     return "python tools/footfall_cli.py"
+
+
+_NEGATIVE_RANGE = re.compile(r"-\d+:-?\d+")
+
+
+def _negative_frames_joined(argv: list[str]) -> list[str]:
+    """``--frames -10:50`` as ``--frames=-10:50``: argparse takes a value that starts with a
+    minus and is not a plain number for an option of its own."""
+    joined = []
+    for item in argv:
+        if joined and joined[-1] == "--frames" and _NEGATIVE_RANGE.fullmatch(item):
+            joined[-1] = f"--frames={item}"
+        else:
+            joined.append(item)
+    return joined
 
 
 def _frame_range(text: str) -> tuple[int, int]:
@@ -178,8 +199,16 @@ def _add_scene_options(parser, terrain=True) -> None:
                             help="collection of ground meshes (default: the armature's Terrain "
                             "setting)")
     parser.add_argument("--frames", metavar="START:END", type=_frame_range,
-                        help="frame range (default: the scene's; detect-steps: the whole "
-                        "animation); write --frames=-10:50 for a negative start")
+                        help="frame range, e.g. 1:120 or -10:50 (default: those the file's Frames "
+                        "setting chooses, the action's own unless set otherwise; detect-steps: "
+                        "the whole animation)")
+    _add_verbose_option(parser)
+
+
+def _add_verbose_option(parser) -> None:
+    parser.add_argument("--verbose", action="store_true",
+                        help="let Blender's own output through (kept back otherwise, and shown "
+                        "when it could not read a file)")
 
 
 def _add_bake_options(parser, steps_help) -> None:
@@ -188,13 +217,20 @@ def _add_bake_options(parser, steps_help) -> None:
     _add_setting_options(parser)
 
 
+def _add_compress_option(parser) -> None:
+    parser.add_argument("--compress", action=argparse.BooleanOptionalAction, default=None,
+                        help="save the baked file compressed, or not (default: as the input "
+                        "file is saved)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     prog = _prog()
     parser = _Parser(
         prog=prog,
         description="Footfall: bake walks onto terrain, headless.",
         epilog="Exit codes: 0 success, 1 failed (batch, validate: a file failed), 2 wrong "
-        "arguments, 130 interrupted.",
+        "arguments (among them an input that does not exist or is not a .blend file, an output "
+        "that would overwrite an input), 130 interrupted.",
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
@@ -209,6 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where to save the baked file (never the input)")
     bake.add_argument("--report", metavar="REPORT.json", type=pathlib.Path,
                       help="write the bake report (quality numbers, timings) as JSON")
+    _add_compress_option(bake)
     _add_bake_options(bake, "footfall.steps JSON to use instead of the steps stored in the file")
 
     run = commands.add_parser(
@@ -234,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "quality numbers")
     run.add_argument("--timeout", metavar="S", type=_positive_seconds,
                      help="a file still baking after this many seconds fails")
+    _add_compress_option(run)
     _add_bake_options(run, "steps JSON for every file; {stem} is replaced by the input's name "
                       "without .blend (steps/{stem}.json)")
 
@@ -292,18 +330,15 @@ def _find_armature(name: str | None) -> bpy.types.Object:
 
 
 def _write_atomically(path: pathlib.Path, write) -> None:
-    """Write through a temporary file in the same folder, then rename: never half a file."""
+    """Write through a temporary file beside ``path`` (named for this process, see
+    ``addon.temporaries``), then rename: never half a file under the final name."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
-    os.close(handle)
-    # Blender keeps a .blend1 backup of a file it overwrites: let it write a new one.
-    os.remove(temporary)
+    temporary = temporaries.temporary_file(path)
     try:
-        write(temporary)
+        write(str(temporary))
         os.replace(temporary, path)
     except BaseException:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+        temporary.unlink(missing_ok=True)
         raise
 
 
@@ -319,9 +354,33 @@ def _write_json(path: pathlib.Path, data: dict) -> None:
     _write(path, lambda temporary: pathlib.Path(temporary).write_text(text))
 
 
-def _check_input(path: pathlib.Path) -> None:
-    if not path.is_file():
-        raise FootfallError(f"Input file '{path}' does not exist")
+# How a .blend file begins: its header, or the magic number of its compression (zstd from
+# Blender 3.0 on, gzip before).
+_BLEND_HEADER, _ZSTD_MAGIC, _GZIP_MAGIC = b"BLENDER", b"\x28\xb5\x2f\xfd", b"\x1f\x8b"
+
+
+def _check_blend(path: pathlib.Path) -> bool:
+    """Refuse an input that does not exist or is not a .blend file, judged by its content;
+    returns whether it is saved compressed."""
+    if not path.exists():
+        raise UsageError(f"Input file '{path}' does not exist")
+    if path.is_dir():
+        raise UsageError(f"Input '{path}' is a folder: give a .blend file")
+    try:
+        with path.open("rb") as file:
+            start = file.read(len(_BLEND_HEADER))
+        if start.startswith(_GZIP_MAGIC):
+            with gzip.open(path) as file:
+                start = file.read(len(_BLEND_HEADER))
+            if start == _BLEND_HEADER:
+                return True
+        elif start.startswith(_ZSTD_MAGIC):
+            return True
+    except OSError as error:
+        raise UsageError(f"Cannot read input file '{path}': {error}") from None
+    if start != _BLEND_HEADER:
+        raise UsageError(f"'{path}' is not a .blend file (judged by its content, not its name)")
+    return False
 
 
 def _check_written(inputs: list[pathlib.Path], written: dict) -> None:
@@ -332,26 +391,48 @@ def _check_written(inputs: list[pathlib.Path], written: dict) -> None:
         if path is None:
             continue
         if path.is_dir():
-            raise FootfallError(f"{option} '{path}' is a folder: give a file name")
+            raise UsageError(f"{option} '{path}' is a folder: give a file name")
         if path.resolve() in resolved_inputs:
-            raise FootfallError(f"{option} must not be the input file: the input is never overwritten")
+            raise UsageError(f"{option} must not be the input file: the input is never overwritten")
         if path.resolve() in seen:
-            raise FootfallError(f"{seen[path.resolve()]} and {option} must be different files")
+            raise UsageError(f"{seen[path.resolve()]} and {option} must be different files")
         seen[path.resolve()] = option
 
 
-def _open(path: pathlib.Path) -> None:
+def _remove_abandoned(folders, console) -> None:
+    """Remove what killed Footfall processes left in the folders this run writes to (their
+    temporaries, see ``addon.temporaries``), one line for each folder that had some."""
+    for folder in dict.fromkeys(pathlib.Path(f).absolute() for f in folders):
+        removed = temporaries.remove_abandoned(folder)
+        if removed:
+            names = ", ".join(p.name for p in removed[:3]) + (", ..." if len(removed) > 3 else "")
+            console.say(f"footfall: removed {len(removed)} temporary file(s) that Footfall "
+                        f"processes no longer running left in {folder}: {names}")
+
+
+def _system_temp() -> pathlib.Path:
+    """The system's temporary folder, where a batch keeps its working folder (and Blender its
+    own)."""
+    return pathlib.Path(tempfile.gettempdir())
+
+
+def _open(path: pathlib.Path, console) -> None:
+    """Open ``path``; where Blender cannot read it, what Blender said is shown too."""
+    mark = console.mark()
     try:
         bpy.ops.wm.open_mainfile(filepath=str(path.resolve()), load_ui=False)
     except RuntimeError as error:
+        console.show_blender_output_since(mark)
         reason = str(error).strip().splitlines()[0].removeprefix("Error: ")
-        raise FootfallError(f"Cannot open '{path}' as a .blend file: {reason}") from None
+        raise UsageError(f"Cannot open '{path}' as a .blend file: {reason}") from None
 
 
 def _read_steps(path: str | None) -> core_steps.StepsByFoot | None:
     if path is None:
         return None
     path = pathlib.Path(path)
+    if not path.is_file():
+        raise UsageError(f"Steps file '{path}' does not exist")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
@@ -366,12 +447,8 @@ def _request(args, steps=None) -> baking.BakeRequest:
     )
 
 
-def _progress(text: str) -> None:
-    print(f"{batch.PROGRESS_PREFIX}{text}", flush=True)
-
-
 @contextlib.contextmanager
-def _sampling_progress(total: int):
+def _sampling_progress(total: int, progress):
     """A progress line every chunk of frames while the FK pose is sampled through the
     depsgraph (the slow path, for rigs with constraints or drivers): it steps one
     ``frame_set`` a frame, which a frame-change handler counts without the bake knowing."""
@@ -380,7 +457,7 @@ def _sampling_progress(total: int):
     def count(_scene, _depsgraph=None):
         seen[0] += 1
         if seen[0] < total and seen[0] % PROGRESS_CHUNK == 0:
-            _progress(f"sampled {seen[0]}/{total} frames")
+            progress(f"sampled {seen[0]}/{total} frames")
 
     bpy.app.handlers.frame_change_post.append(count)
     try:
@@ -389,30 +466,34 @@ def _sampling_progress(total: int):
         bpy.app.handlers.frame_change_post.remove(count)
 
 
-def _bake_open_file(args, steps) -> baking.BakeOutcome:
+def _bake_open_file(args, steps, console) -> baking.BakeOutcome:
     """Bake the armature of the open file as ``args`` say (settings set in memory only),
     with progress lines for long clips."""
+
+    def progress(text):
+        console.say(f"{batch.PROGRESS_PREFIX}{text}")
+
     obj = _find_armature(args.armature)
     _apply_settings(obj, _settings(args))
     request = _request(args, steps)
     scene = bpy.context.scene
-    start, end = baking.requested_range(scene, request)
+    start, end = baking.requested_range(scene, request, baking.source_action(obj))
     frames = end - start + 1
     loud = frames >= PROGRESS_MIN_FRAMES  # short clips bake in a blink: no progress lines
     phases = baking.bake_steps(scene, obj, request)
-    with _sampling_progress(frames) if loud else contextlib.nullcontext():
+    with _sampling_progress(frames, progress) if loud else contextlib.nullcontext():
         while True:
             try:
                 fraction, doing = next(phases)
             except StopIteration as finished:
                 return finished.value
             if loud:
-                _progress(f"{fraction:4.0%} {doing[0].lower()}{doing[1:]} ({frames} frames)")
+                progress(f"{fraction:4.0%} {doing[0].lower()}{doing[1:]} ({frames} frames)")
 
 
 # --- The commands ---------------------------------------------------------------------------
 
-def _save_copy(path: str) -> None:
+def _save_copy(path: str, compress: bool) -> None:
     """Save the open file to ``path`` as it is in memory.
 
     Through ``_bpy.ops.call``, not ``bpy.ops``: ``bpy.ops`` evaluates the view layer before
@@ -421,38 +502,44 @@ def _save_copy(path: str) -> None:
     100,000-frame clip. Nothing a headless run writes needs the evaluated pose; opening
     the file evaluates it.
     """
-    _bpy.ops.call("wm.save_as_mainfile", {"filepath": path, "copy": True, "compress": False})
+    _bpy.ops.call("wm.save_as_mainfile", {"filepath": path, "copy": True, "compress": compress})
 
 
-def _bake(args) -> int:
-    _check_input(args.input)
+def _bake(args, console) -> int:
+    compressed = _check_blend(args.input)
     _check_written([args.input], {"--output": args.output, "--report": args.report})
     steps = _read_steps(args.steps)
-    _open(args.input)
-    outcome = _bake_open_file(args, steps)
+    written = [args.output.parent] + ([args.report.parent] if args.report is not None else [])
+    _remove_abandoned([*written, _system_temp()], console)
+    _open(args.input, console)
+    outcome = _bake_open_file(args, steps, console)
     report_text = json.dumps(outcome.report, indent=2) + "\n"
-    _write(args.output, _save_copy)
+    compress = compressed if args.compress is None else args.compress
+    _write(args.output, lambda path: _save_copy(path, compress))
     if args.report is not None:
         _write(args.report, lambda path: pathlib.Path(path).write_text(report_text))
-    print(f"footfall: {outcome.summary()} -> {args.output}", flush=True)
+    console.say(f"footfall: {outcome.summary()} -> {args.output}")
     return EXIT_OK
 
 
 def _expand_inputs(items: list[str]) -> tuple[list[pathlib.Path], list[batch.FileResult]]:
     """Files named by paths, folders and glob patterns, each once, in order; and a failed
-    result for each folder or pattern that names none."""
+    result for each path, folder or pattern that names none."""
     found, empty, seen = [], [], set()
     for item in items:
         path = pathlib.Path(item)
         if glob.has_magic(item):
             matches = [pathlib.Path(p) for p in sorted(glob.glob(item, recursive=True))]
             matches = [p for p in matches if p.is_file()]
+            reason = f"no .blend file matches '{item}'"
         elif path.is_dir():
             matches = sorted(p for p in path.glob("*.blend") if not p.name.startswith("."))
+            reason = f"no .blend file in folder '{item}'"
         else:
-            matches = [path]
+            matches = [path] if path.exists() else []
+            reason = f"Input file '{item}' does not exist"
         if not matches:
-            empty.append(batch.FileResult(path, path, "failed", f"no .blend file matches '{item}'"))
+            empty.append(batch.FileResult(path, path, "failed", reason))
         for match in matches:
             if match.resolve() not in seen:
                 seen.add(match.resolve())
@@ -462,26 +549,23 @@ def _expand_inputs(items: list[str]) -> tuple[list[pathlib.Path], list[batch.Fil
 
 def _child_command() -> list[str]:
     """How a child process runs ``footfall``: the Blender binary with the same user
-    configuration (where the extension is enabled), or, under the bpy wheel, this Python
-    with ``tools/footfall_cli.py``."""
+    configuration (where the extension is enabled), or, under the bpy wheel, this Python with
+    the extension's own wheel entry, which enables this same Footfall from its folder."""
     if bpy.app.binary_path:
         return [bpy.app.binary_path, "--background", "--command", "footfall"]
-    if not WHEEL_ENTRY.is_file():
-        raise FootfallError(
-            f"batch under the bpy wheel needs {WHEEL_ENTRY} (the source tree's tools/): run it "
-            "from a Footfall checkout, or from Blender"
-        )
-    return [sys.executable, str(WHEEL_ENTRY)]
+    # -P: the entry's folder (operators/) stays off the module path.
+    return [sys.executable, "-P", str(WHEEL_ENTRY)]
 
 
-def _child_env(private: pathlib.Path) -> dict | None:
-    """A wheel child gets its own user and temporary folders (removed after the batch); a
-    Blender child keeps the user's configuration, where Footfall is enabled."""
-    if bpy.app.binary_path:
-        return None
+def _child_env(private: pathlib.Path) -> dict:
+    """Each child keeps its temporary files (Blender's among them) in its own folder inside the
+    batch's, so they go with it. A wheel child also gets its own user folder: it enables
+    Footfall from the extension's folder itself. A Blender child keeps the user's
+    configuration, where Footfall is enabled."""
     env = dict(os.environ)
-    env["BLENDER_USER_RESOURCES"] = str(private / "user")
     env["TMPDIR"] = str(private)
+    if not bpy.app.binary_path:
+        env["BLENDER_USER_RESOURCES"] = str(private / "user")
     return env
 
 
@@ -493,18 +577,22 @@ def _batch_jobs(args, inputs: list[pathlib.Path]) -> list[batch.FileJob]:
         forwarded += ["--terrain", args.terrain]
     if args.frames is not None:
         forwarded.append(f"--frames={args.frames[0]}:{args.frames[1]}")
+    if args.compress is not None:
+        forwarded.append("--compress" if args.compress else "--no-compress")
+    if args.verbose:
+        forwarded.append("--verbose")
     forwarded += _setting_argv(_settings(args))
     jobs, outputs = [], {}
     for path in inputs:
         output = path if args.in_place else args.output_dir / path.name
         if not args.in_place:
             if output.resolve() == path.resolve():
-                raise FootfallError(
+                raise UsageError(
                     f"--output-dir would overwrite the input '{path}': choose another folder, "
                     "or --in-place"
                 )
             if output.resolve() in outputs:
-                raise FootfallError(
+                raise UsageError(
                     f"'{outputs[output.resolve()]}' and '{path}' would both be saved as "
                     f"'{output}': bake them into different folders"
                 )
@@ -516,26 +604,31 @@ def _batch_jobs(args, inputs: list[pathlib.Path]) -> list[batch.FileJob]:
     if args.report is not None:
         resolved = args.report.resolve()
         if args.report.is_dir():
-            raise FootfallError(f"--report '{args.report}' is a folder: give a file name")
+            raise UsageError(f"--report '{args.report}' is a folder: give a file name")
         if resolved in outputs or resolved in {p.resolve() for p in inputs}:
-            raise FootfallError("--report must not be one of the inputs or outputs")
+            raise UsageError("--report must not be one of the inputs or outputs")
     return jobs
 
 
-def _batch(args) -> int:
+def _batch(args, console) -> int:
     if args.output_dir is not None and args.output_dir.exists() and not args.output_dir.is_dir():
-        raise FootfallError(f"--output-dir '{args.output_dir}' is a file: give a folder")
+        raise UsageError(f"--output-dir '{args.output_dir}' is a file: give a folder")
     inputs, empty = _expand_inputs(args.inputs)
-    jobs = _batch_jobs(args, [p for p in inputs if p.is_file()])
+    if not inputs:
+        raise UsageError("nothing to bake: " + "; ".join(r.reason for r in empty))
+    jobs = _batch_jobs(args, inputs)
     command = _child_command()
+    for result in empty:
+        console.error(result.reason)
+    folders = {job.output.parent for job in jobs}
+    if args.report is not None:
+        folders.add(args.report.parent)
+    _remove_abandoned([*sorted(folders), _system_temp()], console)
     where = "in place" if args.in_place else f"into {args.output_dir}"
-    print(f"footfall: batch: {len(jobs)} files, {args.jobs} at a time, {where}", flush=True)
-    outcome = batch.run(jobs, command, args.jobs, args.timeout, _child_env)
-    baked = {r.input: r for r in outcome.results}
-    results = [
-        baked.get(p) or batch.FileResult(p, p, "failed", f"Input file '{p}' does not exist")
-        for p in inputs
-    ] + empty
+    console.say(f"footfall: batch: {len(jobs)} files, {args.jobs} at a time, {where}")
+    outcome = batch.run(jobs, command, args.jobs, args.timeout, _child_env, log=console.say,
+                        verbose=args.verbose)
+    results = outcome.results + empty
     counts = {status: sum(r.status == status for r in results)
               for status in ("ok", "failed", "interrupted", "not_run")}
     if outcome.interrupted:
@@ -555,24 +648,22 @@ def _batch(args) -> int:
         })
     written = f"; report {args.report}" if args.report is not None else ""
     if outcome.interrupted:
-        print(
-            f"footfall: error: interrupted: {counts['ok']} baked, {counts['interrupted']} "
-            f"stopped, {counts['not_run']} not started; no partial files left{written}",
-            file=sys.stderr, flush=True,
+        console.error(
+            f"interrupted: {counts['ok']} baked, {counts['interrupted']} stopped, "
+            f"{counts['not_run']} not started; no partial files left{written}"
         )
         return EXIT_INTERRUPTED
     failed = [r for r in results if r.status != "ok"]
-    print(f"footfall: batch: {counts['ok']} baked, {len(failed)} failed in "
-          f"{outcome.wall_s:.1f} s{written}", flush=True)
+    console.say(f"footfall: batch: {counts['ok']} baked, {len(failed)} failed in "
+                f"{outcome.wall_s:.1f} s{written}")
     if failed:
         names = ", ".join(r.input.name for r in failed[:5]) + (", ..." if len(failed) > 5 else "")
-        print(f"footfall: error: {len(failed)} of {len(results)} files failed: {names}",
-              file=sys.stderr, flush=True)
+        console.error(f"{len(failed)} of {len(results)} files failed: {names}")
         return EXIT_FAILED
     return EXIT_OK
 
 
-def _validate(args) -> int:
+def _validate(args, console) -> int:
     _check_written(list(args.inputs), {"--report": args.report})
     steps = _read_steps(args.steps)
     results = []
@@ -580,20 +671,20 @@ def _validate(args) -> int:
         result = batch.FileResult(path, path)
         started = time.perf_counter()
         try:
-            _check_input(path)
-            _open(path)
-            outcome = _bake_open_file(args, steps)
+            _check_blend(path)
+            _open(path, console)
+            outcome = _bake_open_file(args, steps, console)
         except Exception as error:  # one file fails alone, a bug included
             reason = str(error) if isinstance(error, FootfallError) else f"internal error {error!r}"
             result.status, result.reason = "failed", reason
-            print(f"footfall: error: {path}: {reason}", file=sys.stderr, flush=True)
+            console.error(f"{path}: {reason}")
         else:
             report = outcome.report
             result.status, result.report = "ok", report
             legs = ", ".join(report["legs"])
-            print(f"footfall: ok: {path}: armature '{report['armature']}', legs {legs}, "
-                  f"terrain '{report['terrain']}' ({report['terrain_triangles']} triangles), "
-                  f"frames {report['frames'][0]}-{report['frames'][1]}", flush=True)
+            console.say(f"footfall: ok: {path}: armature '{report['armature']}', legs {legs}, "
+                        f"terrain '{report['terrain']}' ({report['terrain_triangles']} "
+                        f"triangles), frames {report['frames'][0]}-{report['frames'][1]}")
         result.wall_s = time.perf_counter() - started
         results.append(result)
     failed = sum(r.status != "ok" for r in results)
@@ -608,12 +699,12 @@ def _validate(args) -> int:
     return EXIT_FAILED if failed else EXIT_OK
 
 
-def _detect_steps(args) -> int:
+def _detect_steps(args, console) -> int:
     from ..addon import detection
 
-    _check_input(args.input)
+    _check_blend(args.input)
     _check_written([args.input], {"--output": args.output})
-    _open(args.input)
+    _open(args.input, console)
     obj = _find_armature(args.armature)
     scene = bpy.context.scene
     # Default: the detector's own, every keyed frame of the animation.
@@ -625,31 +716,35 @@ def _detect_steps(args) -> int:
         raise FootfallError(f"No steps found in the animation of '{obj.name}'")
     _write_json(args.output, core_steps.to_json_dict(steps))
     counts = ", ".join(f"{len(s)} of {foot}" for foot, s in sorted(steps.items()))
-    print(f"footfall: suggested steps for '{obj.name}' ({counts}) -> {args.output}", flush=True)
+    console.say(f"footfall: suggested steps for '{obj.name}' ({counts}) -> {args.output}")
     return EXIT_OK
 
 
-def _report(args) -> int:
+def _report(args, console) -> int:
     from ..addon import measure
 
-    _check_input(args.input)
+    _check_blend(args.input)
     _check_written([args.input], {"--report": args.report})
-    _open(args.input)
+    _open(args.input, console)
     obj = _find_armature(args.armature)
     numbers = measure.measure(bpy.context.scene, obj, _request(args))
     if args.report is not None:
         _write_json(args.report, numbers)
     first, last = numbers["frames"]
     written = f" -> {args.report}" if args.report is not None else ""
-    print(f"footfall: measured '{numbers['action']}' against '{numbers['source_action']}' on "
-          f"'{numbers['terrain']}', frames {first}-{last}{written}", flush=True)
+    console.say(f"footfall: measured '{numbers['action']}' against '{numbers['source_action']}' "
+                f"on '{numbers['terrain']}', frames {first}-{last}{written}")
     for foot, leg in numbers["legs"].items():
         bend = leg["knee_bend_deg"]
-        print(f"footfall: {foot}: planted error max {leg['plant_error_mm']['max'] or 0:.1f} mm "
-              f"(FK {leg['fk_plant_error_mm']['max'] or 0:.1f} mm), slide max "
-              f"{leg['slide_mm_per_frame_max']:.1f} mm/frame, swing penetration "
-              f"{leg['swing_penetration_frames']} frames, knee {bend['min']:.0f} to "
-              f"{bend['max']:.0f} deg", flush=True)
+        console.say(
+            f"footfall: {foot}: planted error max {leg['plant_error_mm']['max'] or 0:.1f} mm "
+            f"(FK {leg['fk_plant_error_mm']['max'] or 0:.1f} mm), slide max "
+            f"{leg['slide_mm_per_frame_max']:.1f} mm/frame, swing penetration "
+            f"{leg['swing_penetration_frames']} frames deeper than "
+            f"{leg['swing_penetration_frames_deeper_than_mm']:g} mm "
+            f"(deepest {leg['swing_penetration_mm_max']:.1f} mm), knee {bend['min']:.0f} to "
+            f"{bend['max']:.0f} deg"
+        )
     return EXIT_OK
 
 
@@ -687,30 +782,30 @@ def _interruptible():
 def execute(argv: list[str]) -> int:
     """Run a Footfall command line; returns the exit code."""
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(_negative_frames_joined(argv))
     except UsageError as error:
-        print(f"footfall: error: {error}", file=sys.stderr, flush=True)
+        print(f"{console_module.ERROR_PREFIX}{error}", file=sys.stderr, flush=True)
         return EXIT_USAGE
     except SystemExit as done:  # --help
         return int(done.code or 0)
-    try:
-        with _interruptible():
-            return COMMANDS[args.command](args)
-    except FootfallError as error:
-        print(f"footfall: error: {error}", file=sys.stderr, flush=True)
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        print(f"footfall: error: interrupted; {args.command} stopped, no partial files left",
-              file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
-    except Exception as error:  # a bug: one line, the traceback on request
-        if os.environ.get("FOOTFALL_DEBUG"):
-            traceback.print_exc()
-        print(
-            f"footfall: error: internal error {error!r} (set FOOTFALL_DEBUG=1 for the traceback)",
-            file=sys.stderr, flush=True,
-        )
-        return EXIT_FAILED
+    with console_module.blender_output_kept_back(args.verbose) as console:
+        try:
+            with _interruptible():
+                return COMMANDS[args.command](args, console)
+        except UsageError as error:
+            console.error(str(error))
+            return EXIT_USAGE
+        except FootfallError as error:
+            console.error(str(error))
+            return EXIT_FAILED
+        except KeyboardInterrupt:
+            console.error(f"interrupted; {args.command} stopped, no partial files left")
+            return EXIT_INTERRUPTED
+        except Exception as error:  # a bug: one line, the traceback on request
+            if os.environ.get("FOOTFALL_DEBUG"):
+                traceback.print_exc(file=console.err)
+            console.error(f"internal error {error!r} (set FOOTFALL_DEBUG=1 for the traceback)")
+            return EXIT_FAILED
 
 
 _handle = None

@@ -1,12 +1,19 @@
 """Footfall inside the bpy wheel, enabled the way Blender enables an extension.
 
-The source tree is linked into a development extension repository, so ``bl_ext`` imports it
-exactly as it would a user's install. Used by the tests, the demo and the benchmark.
+The source tree is linked into an extension repository folder of this process's own, so
+``bl_ext`` imports it exactly as it would a user's install; the extension's own wheel entry
+(``operators/wheel_cli.py``) enables it from there. Used by the tests, the demo, the benchmark
+and ``tools/footfall_cli.py``.
+
+Everything this process writes for that (the link, Blender's user folder unless one is set)
+is in one temporary folder named for the process (``addon/temporaries.py``), removed at exit;
+after a kill, the next ``bake`` or ``batch`` removes it.
 """
 
 from __future__ import annotations
 
 import atexit
+import importlib.util
 import os
 import pathlib
 import shutil
@@ -17,44 +24,65 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 REPOSITORY = "footfall_dev"
 MODULE = f"bl_ext.{REPOSITORY}.footfall"
 
+_private = None
+
+
+def _load(name: str, path: pathlib.Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def private_folder() -> pathlib.Path:
+    """This process's own temporary folder, in the system's, removed at exit."""
+    global _private
+    if _private is None:
+        temporaries = _load("footfall_temporaries", ROOT / "addon" / "temporaries.py")
+        _private = temporaries.temporary_folder(pathlib.Path(tempfile.gettempdir()), "wheel")
+        atexit.register(shutil.rmtree, _private, ignore_errors=True)  # the link, not the tree
+        (_private / "repository").mkdir()
+        (_private / "repository" / "footfall").symlink_to(ROOT, target_is_directory=True)
+    return _private
+
+
+def _repository() -> pathlib.Path:
+    """The extension repository folder this tree is linked into, as ``footfall``."""
+    return private_folder() / "repository"
+
 
 def import_bpy():
     """Import bpy with a private user folder, so nothing is written to ~/.config/blender."""
-    if "BLENDER_USER_RESOURCES" not in os.environ:
-        folder = tempfile.mkdtemp(prefix="footfall-user-")
-        atexit.register(shutil.rmtree, folder, ignore_errors=True)
-        os.environ["BLENDER_USER_RESOURCES"] = folder
+    os.environ.setdefault("BLENDER_USER_RESOURCES", str(private_folder() / "user"))
     import bpy
 
     return bpy
 
 
+def _wheel_entry():
+    """The extension's wheel entry, from the linked folder (it finds its repository there)."""
+    return _load("footfall_wheel_cli", _repository() / "footfall" / "operators" / "wheel_cli.py")
+
+
 def enable_footfall():
     """Enable Footfall from this source tree; returns its package."""
-    bpy = import_bpy()
-    import addon_utils
-
-    if MODULE in sys.modules and MODULE in bpy.context.preferences.addons:
-        return sys.modules[MODULE]
-    folder = pathlib.Path(tempfile.mkdtemp(prefix="footfall-repo-"))
-    atexit.register(shutil.rmtree, folder, ignore_errors=True)  # the link, not the tree
-    (folder / "footfall").symlink_to(ROOT, target_is_directory=True)
-    bpy.context.preferences.extensions.repos.new(
-        name=REPOSITORY, module=REPOSITORY, custom_directory=str(folder), source='USER'
-    )
-
-    def fail(error):
-        raise error
-
-    addon_utils.enable(MODULE, default_set=True, handle_error=fail)
-    return sys.modules[MODULE]
+    import_bpy()
+    return _wheel_entry().enable(_repository(), REPOSITORY)
 
 
 def disable_footfall():
     """Unregister everything before the interpreter exits (bpy 4.2 crashes otherwise)."""
-    import addon_utils
+    _wheel_entry().disable(sys.modules[MODULE])
 
-    addon_utils.disable(MODULE, default_set=True)
+
+def run_cli(argv: list[str]) -> int:
+    """The command line on this tree, as the extension's wheel entry runs it; Blender's own
+    temporary files go inside this process's folder too. Returns the exit code."""
+    os.environ.setdefault("BLENDER_USER_RESOURCES", str(private_folder() / "user"))
+    # Python's tempfile has read the system's temporary folder already (private_folder), and
+    # keeps it: only Blender, imported after this, takes this process's folder for its own.
+    os.environ["TMPDIR"] = str(private_folder())
+    return _wheel_entry().main(argv)
 
 
 def load_sample_scenes():

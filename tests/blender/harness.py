@@ -5,6 +5,7 @@ import hashlib
 import importlib.util
 import os
 import pathlib
+import subprocess
 import sys
 import tempfile
 
@@ -28,10 +29,49 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402  (importable only once bpy is)
 
 
+CLI = ROOT / "tools" / "footfall_cli.py"
+
+
+def run_cli(*argv, env=None, timeout=300, python=(sys.executable,)):
+    """``tools/footfall_cli.py ARGV`` in its own process, as a user runs it."""
+    return subprocess.run(
+        [*python, str(CLI), *map(str, argv)], capture_output=True, text=True, timeout=timeout,
+        env=env, stdin=subprocess.DEVNULL,
+    )
+
+
+def not_footfalls(text: str) -> list[str]:
+    """The lines of ``text`` that are not Footfall's own (``footfall: ...``)."""
+    return [line for line in text.splitlines() if not line.startswith("footfall: ")]
+
+
 def load_sample_scenes():
     """The sample scene builder (not part of the extension), loaded with its package."""
     blender_env.load_sample_scenes()
     return importlib.import_module("sample_scenes.walk_scene")
+
+
+def save_walk(footfall, module, path, terrain="stairs", cycles=2, shift=0, compress=False):
+    """A new file holding the sample walk (``module``: the scene builder) with its steps stored
+    on the action and its terrain set, saved as ``path``; with ``shift``, its keys and steps
+    that many frames earlier. Returns the built scene."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = module.build_walk_scene(terrain, cycles=cycles)
+    action = scene.armature.animation_data.action
+    if shift:
+        compat = footfall.addon.compat
+        for fcurve in compat.action_fcurves(action, compat.assigned_slot(scene.armature)):
+            for key in fcurve.keyframe_points:
+                for point in (key.co, key.handle_left, key.handle_right):
+                    point.x -= shift
+    pairs = {foot: [(plant - shift, lift - shift) for plant, lift in steps]
+             for foot, steps in scene.steps.items()}
+    footfall.addon.step_storage.write_steps(action, footfall.addon.core.steps.from_pairs(pairs))
+    scene.armature.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = scene.armature
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=compress)
+    pathlib.Path(f"{path}1").unlink(missing_ok=True)  # Blender's backup of a second save
+    return scene
 
 
 # --- Measuring baked animation, independently of Footfall's own code ----------------------

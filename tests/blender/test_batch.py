@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from harness import ROOT, action_digest, bpy
+from harness import ROOT, action_digest, bpy, save_walk
 
 GOOD = {"stairs_a": ("stairs", 2), "slope_b": ("slope", 2), "long_c": ("stairs", 13)}
 # long_c samples its FK through the depsgraph (a constraint that does nothing blocks the fast
@@ -32,24 +32,13 @@ def _save(path):
     pathlib.Path(f"{path}1").unlink(missing_ok=True)  # Blender's backup of a second save
 
 
-def _save_walk(footfall, module, path, terrain="stairs", cycles=2):
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    scene = module.build_walk_scene(terrain, cycles=cycles)
-    steps = footfall.addon.core.steps.from_pairs(scene.steps)
-    footfall.addon.step_storage.write_steps(scene.armature.animation_data.action, steps)
-    scene.armature.footfall.terrain = scene.terrain
-    bpy.context.view_layer.objects.active = scene.armature
-    _save(path)
-    return scene
-
-
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory, footfall, walk_scene_module):
     """A folder of shots: three that bake (one long enough for progress lines) and three that
     cannot, each for its own reason."""
     folder = tmp_path_factory.mktemp("shots")
     for name, (terrain, cycles) in GOOD.items():
-        scene = _save_walk(footfall, walk_scene_module, folder / f"{name}.blend", terrain, cycles)
+        scene = save_walk(footfall, walk_scene_module, folder / f"{name}.blend", terrain, cycles)
     constraint = scene.armature.pose.bones["hips"].constraints.new('COPY_LOCATION')
     constraint.influence = 0.0
     _save(folder / "long_c.blend")
@@ -58,12 +47,12 @@ def shots(tmp_path_factory, footfall, walk_scene_module):
     bpy.ops.mesh.primitive_plane_add()
     _save(folder / "no_armature.blend")
 
-    scene = _save_walk(footfall, walk_scene_module, folder / "bad_steps.blend")
+    scene = save_walk(footfall, walk_scene_module, folder / "bad_steps.blend")
     step = scene.armature.animation_data.action.footfall.steps.add()
     step.foot, step.plant, step.lift = "foot.L", 30, 20
     _save(folder / "bad_steps.blend")
 
-    scene = _save_walk(footfall, walk_scene_module, folder / "no_terrain.blend")
+    scene = save_walk(footfall, walk_scene_module, folder / "no_terrain.blend")
     scene.armature.footfall.terrain = None
     _save(folder / "no_terrain.blend")
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -186,22 +175,35 @@ def test_wrong_batch_arguments_fail_before_any_work(footfall, shots, tmp_path, c
     before = {p.name: _digest(p) for p in shots.iterdir()}
     code = footfall.operators.cli.execute([a.format(shots=shots, tmp=tmp_path) for a in argv])
     out, err = capsys.readouterr()
-    assert code in (1, 2)
+    assert code == 2
     assert len(err.splitlines()) == 1 and message in err, err
     assert "start" not in out and not list(tmp_path.iterdir())
     assert {p.name: _digest(p) for p in shots.iterdir()} == before
 
 
-def test_missing_inputs_and_empty_patterns_are_failed_entries(footfall, shots, tmp_path):
+def test_missing_inputs_and_empty_patterns_fail_alone_or_refuse_the_batch(footfall, shots, tmp_path, capsys):
     report = tmp_path / "r.json"
+    missing, empty = tmp_path / "nope.blend", tmp_path / "none*.blend"
     code = footfall.operators.cli.execute([
-        "batch", str(tmp_path / "nope.blend"), str(tmp_path / "none*.blend"),
+        "batch", str(missing), str(empty), "--output-dir", str(tmp_path / "out"), "--report", str(report),
+    ])
+    assert code == 2, "nothing matched at all: the arguments are wrong"
+    assert capsys.readouterr().err.splitlines() == [
+        f"footfall: error: nothing to bake: Input file '{missing}' does not exist; no .blend file "
+        f"matches '{empty}'"
+    ]
+    assert not report.exists() and not (tmp_path / "out").exists()
+    code = footfall.operators.cli.execute([
+        "batch", str(shots / "stairs_a.blend"), str(missing), str(empty),
         "--output-dir", str(tmp_path / "out"), "--report", str(report),
     ])
-    files = json.loads(report.read_text())["files"]
     assert code == 1
-    assert [f["status"] for f in files] == ["failed", "failed"]
-    assert "does not exist" in files[0]["reason"] and "no .blend file matches" in files[1]["reason"]
+    err = capsys.readouterr().err.splitlines()
+    assert err[:2] == [f"footfall: error: Input file '{missing}' does not exist",
+                       f"footfall: error: no .blend file matches '{empty}'"]
+    files = json.loads(report.read_text())["files"]
+    assert [f["status"] for f in files] == ["ok", "failed", "failed"]
+    assert "does not exist" in files[1]["reason"] and "no .blend file matches" in files[2]["reason"]
 
 
 # --- The runner itself, with stand-in children (no Blender: fast) -------------------------

@@ -77,39 +77,6 @@ def test_steps_json_and_frames_override_the_file(footfall, input_blend, tmp_path
     assert sorted((m.name, m.frame) for m in baked.pose_markers) == sorted(wanted)
 
 
-@pytest.mark.parametrize(
-    "argv, code, message",
-    [
-        ([], 2, "required: COMMAND"),
-        (["frobnicate"], 2, "invalid choice: 'frobnicate'"),
-        (["bake"], 2, "required: INPUT.blend, --output"),
-        (["bake", "{input}"], 2, "required: --output"),
-        (["bake", "{input}", "--output", "{out}", "--frames", "1-20"], 2, "is not START:END"),
-        (["bake", "{missing}", "--output", "{out}"], 1, "does not exist"),
-        (["bake", "{input}", "--output", "{input}"], 1, "must not be the input"),
-        (["bake", "{input}", "--output", "{out}", "--armature", "Nobody"], 1, "No object named 'Nobody'"),
-        (["bake", "{input}", "--output", "{out}", "--terrain", "Moon"], 1, "No collection named 'Moon'"),
-        (["bake", "{input}", "--output", "{out}", "--steps", "{bad_steps}"], 1, "not valid JSON"),
-        (["bake", "{input}", "--output", "{out}", "--frames", "1:9999"], 1, "outside action 'Walk'"),
-    ],
-    ids=["nothing", "unknown-command", "bake-alone", "no-output", "bad-frames", "missing-input",
-         "output-is-input", "unknown-armature", "unknown-terrain", "malformed-steps", "frames-outside"],
-)
-def test_wrong_arguments_fail_with_one_line_and_write_nothing(
-    footfall, input_blend, tmp_path, capsys, argv, code, message
-):
-    bad_steps = tmp_path / "bad.json"
-    bad_steps.write_text('{"format": "footfall.steps", "version": 1, "feet": {')
-    names = {"input": input_blend, "out": tmp_path / "out.blend", "missing": tmp_path / "nope.blend",
-             "bad_steps": bad_steps}
-    before = _digest(input_blend)
-    assert footfall.operators.cli.execute([a.format(**names) for a in argv]) == code
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("footfall: error: ") and message in err[0], err
-    assert not (tmp_path / "out.blend").exists()
-    assert _digest(input_blend) == before
-
-
 def test_help_exits_zero(footfall, capsys):
     assert footfall.operators.cli.execute(["bake", "--help"]) == 0
     assert "--output" in capsys.readouterr().out

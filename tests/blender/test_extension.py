@@ -1,5 +1,7 @@
 """The extension as users get it: validated, built, installed from the zip, registered."""
 
+import os
+import pathlib
 import subprocess
 import sys
 
@@ -30,7 +32,7 @@ def test_built_zip_holds_the_extension_and_nothing_for_developers(tmp_path):
     names = zipfile.ZipFile(archive).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "addon/core/ccd.py" in names and "operators/cli.py" in names
-    leaked = [n for n in names if n.split("/")[0] in {"tests", "sample_scenes", ".ci", "tools", ".venv"}]
+    leaked = [n for n in names if n.split("/")[0] in {"tests", "sample_scenes", ".ci", "tools", ".venv", ".git"}]
     assert not leaked, leaked
 
 
@@ -65,3 +67,75 @@ print("INSTALL-OK")
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=300
     )
     assert done.returncode == 0 and "INSTALL-OK" in done.stdout, done.stdout + done.stderr
+
+
+def test_batch_runs_from_the_installed_extension_without_the_source_tree(
+    tmp_path, footfall, walk_scene_module
+):
+    """The bpy wheel, a fresh user folder, the zip installed as a user installs it, no source
+    tree on the path: a batch of two files with --jobs 2, its children running the installed
+    Footfall, writes both files and its report."""
+    import json
+
+    from harness import bpy, not_footfalls, save_walk
+
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for name in ("a", "b"):
+        save_walk(footfall, walk_scene_module, shots / f"{name}.blend")
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    archive = _extension_tool().build(tmp_path / "dist")
+    user, out, report = tmp_path / "user", tmp_path / "out", tmp_path / "report.json"
+    script = f"""
+import os, pathlib, sys
+os.environ["BLENDER_USER_RESOURCES"] = {str(user)!r}
+import importlib.util
+source = [pathlib.Path(p or ".").absolute() for p in sys.path]
+assert not {{pathlib.Path({str(ROOT)!r}), pathlib.Path({str(ROOT / "tools")!r})}} & set(source), sys.path
+assert importlib.util.find_spec("blender_env") is None and importlib.util.find_spec("operators") is None
+import bpy, addon_utils
+from bl_pkg import bl_extension_cli
+code = bl_extension_cli.cli_extension_handler(
+    ["install-file", "--repo", "user_default", "--enable", "--no-prefs", {str(archive)!r}])
+assert code in (0, None), code
+module = "bl_ext.user_default.footfall"
+footfall = sys.modules[module]
+installed = pathlib.Path(footfall.__file__).parent
+assert installed.is_relative_to({str(user)!r}) and not (installed / "tools").exists(), installed
+entry = pathlib.Path(footfall.operators.cli._child_command()[-1])
+assert entry.is_relative_to(installed), entry
+sys.stdout.flush()
+code = footfall.operators.cli.execute(
+    ["batch", {str(shots)!r}, "--output-dir", {str(out)!r}, "--jobs", "2", "--report", {str(report)!r}])
+addon_utils.disable(module, default_set=True)
+sys.exit(code)
+"""
+    done = subprocess.run(
+        [sys.executable, "-I", "-c", script], capture_output=True, text=True, timeout=600, cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    # What the batch printed (after the installer's line).
+    lines = done.stdout.splitlines()
+    first = lines.index(f"footfall: batch: 2 files, 2 at a time, into {out}")
+    last = next(i for i, line in enumerate(lines) if line.startswith("footfall: batch: 2 baked, 0 failed"))
+    assert not not_footfalls("\n".join(lines[first:last + 1])), done.stdout
+    assert done.stderr == "", done.stderr
+    data = json.loads(report.read_text())
+    assert data["format"] == "footfall.batch" and data["status"] == "ok"
+    assert [f["status"] for f in data["files"]] == ["ok", "ok"]
+    for entry in data["files"]:
+        assert entry["report"]["format"] == "footfall.report" and entry["report"]["measured"] == "bake"
+        assert pathlib.Path(entry["output"]).is_file()
+    assert sorted(p.name for p in out.iterdir()) == ["a.blend", "b.blend"]
+
+    # The installed extension's own wheel entry, run from the shell.
+    entry = user / "extensions" / "user_default" / "footfall" / "operators" / "wheel_cli.py"
+    done = subprocess.run(
+        [sys.executable, "-P", str(entry), "bake", str(shots / "a.blend"), "--output",
+         str(tmp_path / "direct.blend")],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+        env=dict(os.environ, BLENDER_USER_RESOURCES=str(user)),
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert not not_footfalls(done.stdout) and done.stderr == "", done.stdout + done.stderr
+    assert (tmp_path / "direct.blend").is_file()
