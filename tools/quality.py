@@ -57,46 +57,13 @@ COLUMNS = (
 )
 
 
-def _bake(footfall, obj, steps: dict, terrain, frames) -> None:
-    """Store the steps with their whole heel-toe cycle (steps version 2) and bake."""
-    bpy = blender_env.import_bpy()
-    core_steps = footfall.addon.core.steps
-    stored = {foot: [core_steps.Step(**step) for step in foot_steps] for foot, foot_steps in steps.items()}
-    footfall.addon.step_storage.write_steps(obj.animation_data.action, core_steps.from_steps(stored))
-    obj.footfall.terrain = terrain
-    bpy.context.view_layer.objects.active = obj
-    result = bpy.ops.footfall.bake(frame_start=int(frames[0]), frame_end=int(frames[-1]))
-    if result != {'FINISHED'}:
-        raise RuntimeError(f"bake returned {result}")
-
-
 def generated_scene(footfall, sample_scenes, seed: int) -> dict:
     """Draw, build, bake and measure the scene of ``seed``."""
-    import numpy as np
+    from sample_scenes import bakes
 
-    bpy = blender_env.import_bpy()
-    from sample_scenes import build, measurement, scenes
-
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    spec = scenes.draw_scene(seed)
-    built = build.build_scene(spec, verify=False)
-    legs = measurement.SAMPLE_LEGS
-    if built.mesh is not None:
-        footprint = measurement.footprint_from_mesh(built.mesh, legs)
-    else:
-        footprint = measurement.footprint_from_bones(
-            built.armature, legs, spec.proportions.heel_back, spec.proportions.foot_width)
-    frames = np.arange(spec.frame_start, spec.frame_end + 1)
-    fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    if built.mesh is None:
-        # Bones alone do not say how long and wide the foot is: its settings do, as for any
-        # character without a mesh.
-        built.armature.footfall.heel_length = spec.proportions.heel_back
-        built.armature.footfall.sole_width = spec.proportions.foot_width
-    _bake(footfall, built.armature, built.steps, built.terrain, frames)
-    baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    numbers = measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps)
-    return {"name": f"seed {seed}", "kind": spec.kind, "label": spec.label(), "numbers": numbers}
+    measured = bakes.bake_scene(footfall, seed)
+    return {"name": f"seed {seed}", "kind": measured.spec.kind, "label": measured.spec.label(),
+            "numbers": measured.numbers}
 
 
 def _clip_steps(stem: str):
@@ -118,7 +85,7 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
     import numpy as np
 
     bpy = blender_env.import_bpy()
-    from sample_scenes import build, measurement, scenes
+    from sample_scenes import bakes, build, measurement, scenes
 
     steps = _clip_steps(path.stem)
     row = {"name": path.stem, "kind": "mocap", "label": path.name}
@@ -148,7 +115,7 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
     x = float(np.mean([leg["ankle"][:, 0].mean() for leg in fk.legs.values()]))
     description = scenes.stairs_profile(edges, plants[0][0] - 2.0, plants[-1][1] + 2.0, "mocap", 0.7, x)
     terrain = build.build_terrain(description)
-    _bake(footfall, obj, steps, terrain, frames)
+    bakes.bake_steps(footfall, obj, steps, terrain, frames)
     baked = measurement.sample(obj, legs, footprint, frames, "Hips")
     fps = scene.render.fps / scene.render.fps_base
     numbers = measurement.measure(fk, baked, description, steps, fps)

@@ -10,10 +10,10 @@ the level stride over stairs (extreme: 3x the knee's own pace); rubble narrower 
 import numpy as np
 import pytest
 
-from harness import blender_env, bpy
+from harness import blender_env
 
 blender_env.load_sample_scenes()
-from sample_scenes import build, measurement, scenes  # noqa: E402
+from sample_scenes import bakes  # noqa: E402
 
 # The limits: planted within 5 mm, sliding at most 1 mm/frame, nothing more than 5 mm
 # inside, knee changes at most 2x the clip's own (3x for the level stride), no flips.
@@ -22,32 +22,12 @@ KNEE = {"stairs_stride": 3.0}
 
 
 def _bake(footfall, seed):
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    spec = scenes.draw_scene(seed)
-    built = build.build_scene(spec, verify=False)
-    legs = measurement.SAMPLE_LEGS
-    if built.mesh is not None:
-        footprint = measurement.footprint_from_mesh(built.mesh, legs)
-    else:
-        footprint = measurement.footprint_from_bones(
-            built.armature, legs, spec.proportions.heel_back, spec.proportions.foot_width)
-        # Bones alone do not say how long and wide the foot is: the settings do.
-        built.armature.footfall.heel_length = spec.proportions.heel_back
-        built.armature.footfall.sole_width = spec.proportions.foot_width
-    frames = np.arange(spec.frame_start, spec.frame_end + 1)
-    fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    core = footfall.addon.core.steps
-    steps = core.from_steps({foot: [core.Step(**s) for s in v] for foot, v in built.steps.items()})
-    footfall.addon.step_storage.write_steps(built.armature.animation_data.action, steps)
-    built.armature.footfall.terrain = built.terrain
-    bpy.context.view_layer.objects.active = built.armature
-    assert bpy.ops.footfall.bake(frame_start=int(frames[0]), frame_end=int(frames[-1])) == {'FINISHED'}
-    baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    numbers = measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps)
-    print(f"{spec.label()}: planted {numbers['planted_error_m'] * 1000:.1f} mm, inside "
+    measured = bakes.bake_scene(footfall, seed)
+    numbers = measured.numbers
+    print(f"{measured.spec.label()}: planted {numbers['planted_error_m'] * 1000:.1f} mm, inside "
           f"{numbers['swing_penetration_m'] * 1000:.1f}/{numbers['contact_penetration_m'] * 1000:.1f} mm, "
           f"slide {numbers['sliding_m'] * 1000:.2f} mm/f, knee {numbers['knee_ratio']:.2f}x FK")
-    return spec, fk, baked, numbers
+    return measured.spec, measured.fk, measured.baked, numbers
 
 
 @pytest.mark.parametrize("seed", [10, 41], ids=["bones-24fps", "skinned-60fps"])

@@ -1,0 +1,54 @@
+"""A generated scene baked by Footfall and measured (by :mod:`.measurement`, no Footfall code):
+what ``make quality`` runs for each seed and the tests keep a handful of."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from . import build, measurement, scenes
+
+
+@dataclass(frozen=True)
+class MeasuredBake:
+    spec: scenes.SceneSpec
+    fk: measurement.Sample
+    baked: measurement.Sample
+    numbers: dict
+
+
+def bake_steps(footfall, obj: bpy.types.Object, steps: dict, terrain: bpy.types.Collection, frames) -> None:
+    """Store ``steps`` ({foot: [{"strike"?, "plant", "roll"?, "lift"}]}, the whole heel-toe
+    cycle) on ``obj``'s action and bake ``frames`` onto ``terrain`` with ``bpy.ops.footfall.bake``."""
+    core_steps = footfall.addon.core.steps
+    stored = {foot: [core_steps.Step(**step) for step in foot_steps] for foot, foot_steps in steps.items()}
+    footfall.addon.step_storage.write_steps(obj.animation_data.action, core_steps.from_steps(stored))
+    obj.footfall.terrain = terrain
+    bpy.context.view_layer.objects.active = obj
+    result = bpy.ops.footfall.bake(frame_start=int(frames[0]), frame_end=int(frames[-1]))
+    if result != {'FINISHED'}:
+        raise RuntimeError(f"bake returned {result}")
+
+
+def bake_scene(footfall, seed: int) -> MeasuredBake:
+    """Draw, build, bake and measure the scene of ``seed`` in a new file."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    spec = scenes.draw_scene(seed)
+    built = build.build_scene(spec, verify=False)
+    legs = measurement.SAMPLE_LEGS
+    if built.mesh is not None:
+        footprint = measurement.footprint_from_mesh(built.mesh, legs)
+    else:
+        footprint = measurement.footprint_from_bones(
+            built.armature, legs, spec.proportions.heel_back, spec.proportions.foot_width)
+        # Bones alone do not say how long and wide the foot is: its settings do, as for any
+        # character without a mesh.
+        built.armature.footfall.heel_length = spec.proportions.heel_back
+        built.armature.footfall.sole_width = spec.proportions.foot_width
+    frames = np.arange(spec.frame_start, spec.frame_end + 1)
+    fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
+    bake_steps(footfall, built.armature, built.steps, built.terrain, frames)
+    baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
+    return MeasuredBake(spec, fk, baked, measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps))
