@@ -120,7 +120,10 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
     fps = scene.render.fps / scene.render.fps_base
     numbers = measurement.measure(fk, baked, description, steps, fps)
     speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
-    return {**row, "label": f"{path.name} ({speed:.2f} m/s)", "numbers": numbers}
+    # The bake blends clips faster than Run Speed towards FK by design: listed, not held.
+    running = speed > obj.footfall.run_speed
+    label = f"{path.name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
+    return {**row, "label": label, "numbers": numbers, "running": running}
 
 
 def _cell(value, scale, form):
@@ -138,13 +141,15 @@ def print_table(rows: list[dict]) -> None:
                                                 for key, _, scale, form in COLUMNS])
     for r in measured:
         if r["kind"] == "mocap":
-            lines.append([r["name"], "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS])
+            name = r["name"] + (" (run)" if r.get("running") else "")
+            lines.append([name, "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS])
     widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(headings)]
     print("| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |")
     print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     for line in lines:
         print("| " + " | ".join(c.ljust(w) for c, w in zip(line, widths)) + " |")
-    print("(worst over the scenes of each kind; mocap clips one row each, after the kinds)")
+    print("(worst over the scenes of each kind; mocap clips one row each, after the kinds; "
+          "\"(run)\": faster than Run Speed, blended towards FK by design, not held to the limits)")
     for r in rows:
         if "skipped" in r:
             print(f"{r['label']}: {r['skipped']}")
@@ -154,7 +159,7 @@ def print_table(rows: list[dict]) -> None:
             continue
         frame_key = FRAME_KEYS.get(key)
         described = []
-        for r in sorted(measured, key=lambda r: -r["numbers"][key])[:3]:
+        for r in sorted((r for r in measured if not r.get("running")), key=lambda r: -r["numbers"][key])[:3]:
             feet = r["numbers"]["feet"].values()
             frame = max(feet, key=lambda f: f.get(key, f["knee_change_deg"]))[frame_key] if frame_key else None
             described.append(f"{r['name']} ({r['kind']}) {_cell(r['numbers'][key], scale, form)}"

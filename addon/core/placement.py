@@ -309,11 +309,18 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     )
     held_sole = geometry.sole(held_ankle, held_foot, held_toe)
     # The FK foot's turn since its first flat frame (strike) or its last (roll), in the
-    # anchor's tilted frame: the foot turns as animated, on the terrain's slope.
+    # anchor's tilted frame: the foot pitches as animated, on the terrain's slope.
     since = np.where(phase == STRIKE, plant, np.where(phase == ROLL, heel_off - 1, frame))
     since = np.clip(since - first_frame, 0, count - 1)
-    fk_turn = unit_foot[at] @ np.swapaxes(unit_foot[since], -1, -2)
-    turn = tilt[owner] @ fk_turn @ np.swapaxes(tilt[owner], -1, -2)
+    # Only the FK foot's pitch (how far its ankle-to-toe line has tipped since), about the
+    # ground's axis across the held foot: a foot that also twists or rolls sideways as it
+    # lands or pushes off would drag the heel's (the toes') sides along the ground.
+    held_forward = geometry.toe_joint(held_ankle, held_foot) - held_ankle
+    across = rotations.normalize(rotations.cross(tilt @ UP, held_forward))[owner]
+    forward = geometry.toe_joint(fk.ankle, fk.foot) - fk.ankle
+    elevation = np.arctan2(forward[:, 2], rotations.length(forward[:, :2]))
+    # (A turn about the ground's up x forward, right-handed, tips the toe down.)
+    turn = rotations.axis_angle_matrix(across, elevation[since] - elevation[at])
     pivot = np.where(
         (phase == STRIKE)[:, None], held_sole[owner, footprint.HEEL],
         np.where((phase == ROLL)[:, None], geometry.toe_joint(held_ankle, held_foot)[owner], held_ankle[owner]),

@@ -39,8 +39,8 @@ class BakeSettings:
     # this much faster to make the held-back time good again.
     swing_knee_speed: float = 1.25
     swing_speedup: float = 2.0
-    walk_speed: float = 2.0
-    run_speed: float = 4.0
+    walk_speed: float = 2.8
+    run_speed: float = 3.5
     run_ik_weight: float = 0.5
     ccd: ccd.CCDSettings = field(default_factory=ccd.CCDSettings)
 

@@ -295,8 +295,8 @@ BVH_CLIPS = {
     # 2.6 m/s: short stances. RightFoot: ankle 0.054-0.058 at frames 17-29, rising from 30;
     # 0.084-0.092 at 108-120. LeftFoot: 0.066-0.072 at 62-73 (74: 0.085); 0.097-0.105 at
     # 153-165. Plants (ankle y, toe tip y): R 1.64 / 1.46, L 0.70 / 0.52, R -0.38 / -0.56,
-    # L -1.43 / -1.61. Baked with Walk Speed 3.5 m/s: the default (2 m/s) starts easing the
-    # IK weight towards the Run IK Weight at a run's speed, on purpose (method part 6).
+    # L -1.43 / -1.61. Baked with Walk Speed 3.5 m/s, well above the jog's speed: the IK
+    # weight eases towards the Run IK Weight from Walk Speed, on purpose (the speed rule).
     "run": BvhClip(
         "cmu_mb_02_03_run_jog.bvh", (10, 170), 0.50,
         {"LeftFoot": [(62, 74), (153, 166)], "RightFoot": [(17, 30), (108, 121)]},
