@@ -32,10 +32,9 @@ import threading
 import time
 import traceback
 
-import _bpy
 import bpy
 
-from ..addon import baking, batch
+from ..addon import baking, batch, saving
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
 from ..addon.properties import FOOTFALL_PG_settings
@@ -412,16 +411,10 @@ def _bake_open_file(args, steps) -> baking.BakeOutcome:
 
 # --- The commands ---------------------------------------------------------------------------
 
-def _save_copy(path: str) -> None:
-    """Save the open file to ``path`` as it is in memory.
-
-    Through ``_bpy.ops.call``, not ``bpy.ops``: ``bpy.ops`` evaluates the view layer before
-    and after every operator (``bpy/ops.py``), and here that would evaluate the baked action,
-    and the source action it points to, only to exit: a copy of each, 300 MB apiece for a
-    100,000-frame clip. Nothing a headless run writes needs the evaluated pose; opening
-    the file evaluates it.
-    """
-    _bpy.ops.call("wm.save_as_mainfile", {"filepath": path, "copy": True, "compress": False})
+def _save_copy(path: str, compress: bool = False) -> None:
+    """Save the open file to ``path`` as it is in memory, without evaluating the baked action
+    only to exit (see :func:`saving.save_copy`)."""
+    saving.save_copy(path, compress=compress)
 
 
 def _bake(args) -> int:

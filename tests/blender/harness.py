@@ -34,6 +34,19 @@ def load_sample_scenes():
     return importlib.import_module("sample_scenes.walk_scene")
 
 
+def annotated_walk(footfall, walk_scene_module, terrain="stairs", cycles=3):
+    """The sample walk over ``terrain`` as an animator leaves it ready to bake: its steps stored
+    on its action, its terrain set, the armature active. Returns the armature."""
+    scene = walk_scene_module.build_walk_scene(terrain, cycles=cycles)
+    obj = scene.armature
+    footfall.addon.step_storage.write_steps(
+        obj.animation_data.action, footfall.addon.core.steps.from_pairs(scene.steps)
+    )
+    obj.footfall.terrain = scene.terrain
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
 # --- Measuring baked animation, independently of Footfall's own code ----------------------
 
 def world_matrices(obj, bones, frames):
