@@ -6,11 +6,12 @@ shin reaches for it, and Bake Action (visual keying) keys every bone on every fr
 
     python tools/bench.py [--repeat 3] [--quick]
 
-Prints per-frame times (medians of the repetitions), the ratio, Footfall's phases and peak
-memory, with the bpy version and the machine. For the 2400-frame clips it also measures both
-results with Footfall's own yardstick (``footfall report``: planted error, sliding, swing
-penetration, knee bend) as Blender plays them. The constraint workflow keeps the animated body
-height, as it is described, so on the stairs its legs cannot reach the upper treads.
+Prints per-frame times (medians of the repetitions), the ratio (the median of the repetitions'
+pairs, with the lowest and highest), Footfall's phases and peak memory, with the bpy version,
+the machine and how loaded it was. For the 2400-frame clips it also measures both results with
+Footfall's own yardstick (``footfall report``: planted error, sliding, swing penetration, knee
+bend) as Blender plays them. The constraint workflow keeps the animated body height, as it is
+described, so on the stairs its legs cannot reach the upper treads.
 """
 
 from __future__ import annotations
@@ -284,7 +285,11 @@ def _run(case: str, frames: int, repeat: int, measure_quality: bool = False) -> 
     }
     if theirs:
         result["constraint_ms_per_frame"] = statistics.median(theirs) / baked * 1000
-        result["ratio"] = result["constraint_ms_per_frame"] / result["footfall_ms_per_frame"]
+        # Each repetition bakes the same scene both ways, one after the other: the ratio of a
+        # pair is free of the load the machine had then, which drifts between repetitions.
+        pairs = sorted(constraint / footfall for constraint, footfall in zip(theirs, ours))
+        result["ratio"] = statistics.median(pairs)
+        result["ratio_spread"] = [pairs[0], pairs[-1]]
     if quality:
         result["quality"] = quality
     return result
@@ -397,6 +402,14 @@ def _batch_timing(files: int = 6, repeat: int = 2) -> dict:
             "jobs_2_s": round(seconds[2], 2), "speedup": round(seconds[1] / seconds[2], 2)}
 
 
+def _load() -> str:
+    """The machine's load averages: other work running beside the bench slows both bakes."""
+    try:
+        return ", ".join(f"{value:.2f}" for value in os.getloadavg())
+    except OSError:  # not on this system
+        return "unknown"
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -408,8 +421,9 @@ def main(argv: list[str]) -> int:
     repeat = 1 if args.quick else args.repeat
     print(f"Footfall bench: bpy {bpy.app.version_string}, Python {platform.python_version()}, "
           f"{platform.machine()} {os.cpu_count()} cores, {platform.processor() or platform.platform()}")
+    print(f"load average at the start (1, 5, 15 min): {_load()}")
     print(f"{'case':<16}{'frames':>7}{'bones':>7}{'tris':>9}{'footfall ms/f':>15}"
-          f"{'constraint ms/f':>17}{'ratio':>8}  phases (ms) / fk sampling")
+          f"{'constraint ms/f':>17}{'ratio (spread)':>20}  phases (ms) / fk sampling")
     results = []
     try:
         cases = [("stairs", 240), ("stairs", 2400), ("stairs-1M", 2400), ("metarig", 240), ("metarig", 2400)]
@@ -418,9 +432,10 @@ def main(argv: list[str]) -> int:
             result["requested"] = frames
             results.append(result)
             constraint = f"{result['constraint_ms_per_frame']:.3f}" if "ratio" in result else "-"
-            ratio = f"{result['ratio']:.1f}x" if "ratio" in result else "-"
+            ratio = (f"{result['ratio']:.1f}x ({result['ratio_spread'][0]:.1f}-{result['ratio_spread'][1]:.1f})"
+                     if "ratio" in result else "-")
             print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
-                  f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>8}  "
+                  f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>20}  "
                   f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
             for workflow, numbers in result.get("quality", {}).items():
                 print(f"  quality, {workflow + ' bake:':<18} planted error {numbers['planted_error_mm']:.1f} mm, "
@@ -466,6 +481,7 @@ def main(argv: list[str]) -> int:
     for text, value, met in checks:
         shown = f"{value:.0f}" if "(MB)" in text else f"x{value:.2f}"
         print(f"target: {text}: {shown}, {'met' if met else 'NOT MET'}")
+    print(f"load average at the end (1, 5, 15 min): {_load()}")
     return 0
 
 
