@@ -423,7 +423,7 @@ def main(argv: list[str]) -> int:
           f"{platform.machine()} {os.cpu_count()} cores, {platform.processor() or platform.platform()}")
     print(f"load average at the start (1, 5, 15 min): {_load()}")
     print(f"{'case':<16}{'frames':>7}{'bones':>7}{'tris':>9}{'footfall ms/f':>15}"
-          f"{'constraint ms/f':>17}{'ratio (spread)':>20}  phases (ms) / fk sampling")
+          f"{'constraint ms/f':>17}{'ratio (spread)':>22}  phases (ms) / fk sampling")
     results = []
     try:
         cases = [("stairs", 240), ("stairs", 2400), ("stairs-1M", 2400), ("metarig", 240), ("metarig", 2400)]
@@ -435,7 +435,7 @@ def main(argv: list[str]) -> int:
             ratio = (f"{result['ratio']:.1f}x ({result['ratio_spread'][0]:.1f}-{result['ratio_spread'][1]:.1f})"
                      if "ratio" in result else "-")
             print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
-                  f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>20}  "
+                  f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>22}  "
                   f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
             for workflow, numbers in result.get("quality", {}).items():
                 print(f"  quality, {workflow + ' bake:':<18} planted error {numbers['planted_error_mm']:.1f} mm, "
