@@ -28,7 +28,7 @@ from .core import pose as pose_math, rotations
 from .core.errors import RigError
 from .core.solve import UP, evaluate_legs, to_armature_space, world_to_armature
 
-# The leg chain's roles and the ORG bone names Rigify gives them (4.2, 4.5 and 5.0 alike).
+# The leg chain's roles and the ORG bone names Rigify gives them (4.2 to 5.3 alike).
 _ORG_ROLES = ("thigh", "shin", "foot", "toe")
 _TORSO = "torso"
 _IK_FK = "IK_FK"  # 0: IK, 1: FK
