@@ -39,7 +39,9 @@ def save_copy(path: str, compress: bool = False) -> None:
             compat.assign_action(obj, None, None)
 
     let_go()
-    bpy.app.handlers.save_pre.append(play)
+    # First of the save handlers and last of the post-save ones: any other handler sees the
+    # file as it is written.
+    bpy.app.handlers.save_pre.insert(0, play)
     bpy.app.handlers.save_post.append(let_go)
     try:
         bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, compress=compress)

@@ -32,6 +32,23 @@ def _evaluated_actions(obj):
     return seen, record
 
 
+def test_other_save_handlers_see_the_file_as_it_is_written(footfall, baked_unevaluated, tmp_path):
+    obj, baked, _slot = baked_unevaluated
+    seen = []
+
+    def other_add_on(*_arguments):
+        seen.append(obj.animation_data.action)
+
+    bpy.app.handlers.save_pre.append(other_add_on)
+    bpy.app.handlers.save_post.append(other_add_on)
+    try:
+        footfall.addon.saving.save_copy(str(tmp_path / "baked.blend"))
+    finally:
+        bpy.app.handlers.save_pre.remove(other_add_on)
+        bpy.app.handlers.save_post.remove(other_add_on)
+    assert seen == [baked, baked]
+
+
 def _pose(obj, frames):
     scene = bpy.context.scene
     poses = []
