@@ -98,11 +98,11 @@ endif
 # --- Environments ------------------------------------------------------------------------------
 
 # One environment per Blender version, made by its Python; the marker file records a complete
-# install. pip shows its progress: the bpy wheel is about 450 MB to download.
+# install. pip shows its progress: a bpy wheel is 350 to 430 MB to download.
 .SECONDEXPANSION:
 $(VENV)/bpy-%/.installed: requirements/test.txt requirements/python$$(call python_of,$$*).txt
 	@echo "footfall: setting up $(VENV)/bpy-$*/ with Python $(call python_of,$*) ($(python_$(call python_of,$*))):" \
-	  "bpy $*, numpy and the test tools, a download of about 450 MB (1.1 GB installed)"
+	  "bpy $*, numpy and the test tools, a download of about 400 MB (1.1 GB installed)"
 	[ -x $(call venv_python,$*) ] || $(python_$(call python_of,$*)) -m venv $(VENV)/bpy-$*
 	$(call venv_python,$*) -m pip install --progress-bar on --disable-pip-version-check \
 	  "bpy==$*" -r requirements/python$(call python_of,$*).txt -r requirements/test.txt
