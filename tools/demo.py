@@ -105,7 +105,7 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
                   label=f"{foot} baked")
         planted = footfall.addon.core.steps.planted_mask(steps[foot], frames)
         side.plot(-ik_point[planted, 1], ik_point[planted, 2], "o", ms=3, color=colours[foot])
-        clearance = footfall.addon.core.quality.sole_clearance
+        clearance = footfall.addon.core.quality.lowest_clearance
         above, below = obj.footfall.trace_above, obj.footfall.trace_below
         fk_error = clearance(fk[foot], terrain, above, below, trace_from=ik[foot])
         ik_error = clearance(ik[foot], terrain, above, below)
