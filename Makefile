@@ -102,7 +102,7 @@ endif
 .SECONDEXPANSION:
 $(VENV)/bpy-%/.installed: requirements/test.txt requirements/python$$(call python_of,$$*).txt
 	@echo "footfall: setting up $(VENV)/bpy-$*/ with Python $(call python_of,$*) ($(python_$(call python_of,$*))):" \
-	  "bpy $*, numpy and the test tools, a download of about 400 MB (1.1 GB installed)"
+	  "bpy $* (about 400 MB to download and 1.1 GB installed, unless it is there already), numpy and the test tools"
 	[ -x $(call venv_python,$*) ] || $(python_$(call python_of,$*)) -m venv $(VENV)/bpy-$*
 	$(call venv_python,$*) -m pip install --progress-bar on --disable-pip-version-check \
 	  "bpy==$*" -r requirements/python$(call python_of,$*).txt -r requirements/test.txt
