@@ -74,9 +74,24 @@ def disable(package) -> None:
     addon_utils.disable(package.__name__, default_set=True)
 
 
+def _console_module():
+    """Footfall's ``operators/console.py``, loaded from its file: it imports no bpy, and the
+    package cannot be imported yet."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "footfall_wheel_console", PACKAGE_FOLDER / "operators" / "console.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main(argv: list[str]) -> int:
     try:
-        import bpy  # noqa: F401  (Footfall needs it; nothing else here does yet)
+        # Importing bpy prints already (5.3's colour management logs its config on stdout):
+        # kept back like the rest of Blender's output, unless the command is verbose.
+        with _console_module().blender_output_kept_back("--verbose" in argv):
+            import bpy  # noqa: F401  (Footfall needs it; nothing else here does yet)
     except ImportError as error:
         print(NO_BPY.format(version=sys.version.split()[0], executable=sys.executable,
                             error=error), file=sys.stderr, flush=True)
