@@ -308,12 +308,14 @@ def _write_output(obj, source, slot, solution, channels, rig, new_steps, samples
                     output, output_slot, f'pose.bones["{name}"].{path}', index, name, frames,
                     values[:, index],
                 )
-        location = channels.location[rig.pelvis] + solution.pelvis_location_delta
-        for index in range(3):
-            keys.write_channel(
-                output, output_slot, f'pose.bones["{rig.pelvis}"].location', index, rig.pelvis,
-                frames, location[:, index],
-            )
+        locations = {rig.pelvis: channels.location[rig.pelvis] + solution.pelvis_location_delta,
+                     **solution.locations}
+        for name, location in locations.items():
+            for index in range(3):
+                keys.write_channel(
+                    output, output_slot, f'pose.bones["{name}"].location', index, name,
+                    frames, location[:, index],
+                )
     except Exception:
         bpy.data.actions.remove(output)
         raise

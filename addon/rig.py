@@ -53,8 +53,9 @@ def side_of(name: str) -> str | None:
     for side, patterns in _SIDE_PATTERNS.items():
         if any(re.search(pattern, lowered) for pattern in patterns):
             return side
-    # A lower-case side letter glued to a capitalised word: lThigh, rFoot (Daz style).
-    glued = re.match(r"^([lr])[A-Z]", bare)
+    # A lower-case side letter glued to a capitalised word: lThigh, rFoot (Daz style); or a
+    # capital one ending a word: FootL, UpperLegR (Quaternius style).
+    glued = re.match(r"^([lr])[A-Z]", bare) or re.search(r"[a-z]([LR])$", bare)
     return glued.group(1).upper() if glued else None
 
 
@@ -115,15 +116,51 @@ def _toe_of(foot: bpy.types.Bone) -> bpy.types.Bone | None:
     return plain[0] if len(plain) == 1 else None
 
 
+# A foot that is not its shin's child (an IK-target foot) starts where its shin ends: within
+# this fraction of the leg's length (thigh and shin).
+_TARGET_FOOT_GAP = 0.05
+
+
+def _gap(shin: bpy.types.Bone, foot: bpy.types.Bone) -> float:
+    """How far ``foot``'s head lies from ``shin``'s end, as a fraction of the leg's length."""
+    leg = shin.length + (shin.parent.length if shin.parent else 0.0)
+    apart = np.linalg.norm(np.array(shin.tail_local) - np.array(foot.head_local))
+    return float(apart / leg) if leg > 0 else np.inf
+
+
+def _shin_of(armature: bpy.types.Armature, foot: bpy.types.Bone) -> bpy.types.Bone | None:
+    """The shin of ``foot``: its parent, unless that is no leg bone and ends elsewhere (the
+    foot is an IK target, keyed on its own, as in many game rigs); then the bone, child of a
+    thigh, whose end lies nearest the foot's head, within ``_TARGET_FOOT_GAP``."""
+    parent = foot.parent
+    carried = parent is not None and parent.parent is not None
+    if carried and (foot.use_connect or role_of(parent.name) == "shin" or _gap(parent, foot) <= _TARGET_FOOT_GAP):
+        return parent
+    around = {foot.name, *(b.name for b in foot.parent_recursive), *(b.name for b in foot.children_recursive)}
+    ends = [
+        bone for bone in armature.bones
+        if bone.parent is not None and bone.name not in around
+        and role_of(bone.name) not in ("foot", "toe") and not set(_words(bone.name)) & set(_HELPER_WORDS)
+        and _gap(bone, foot) <= _TARGET_FOOT_GAP
+    ]
+    if ends:
+        return min(ends, key=lambda bone: _gap(bone, foot))
+    return parent if carried else None
+
+
 def _named_feet(armature: bpy.types.Armature) -> list[tuple[str | None, tuple]]:
-    """Legs ending in a bone named as a foot: the shin is its parent, the thigh the shin's
-    (their own names are not required to match)."""
+    """Legs ending in a bone named as a foot: the shin is its parent (or, for an IK-target
+    foot, the bone that ends at its head), the thigh the shin's parent (their own names are
+    not required to match)."""
     found = []
     for bone in armature.bones:
-        if role_of(bone.name) != "foot" or bone.parent is None or bone.parent.parent is None:
+        if role_of(bone.name) != "foot":
+            continue
+        shin = _shin_of(armature, bone)
+        if shin is None:
             continue
         toe = _toe_of(bone)
-        chain = (bone.parent.parent.name, bone.parent.name, bone.name, toe.name if toe else None)
+        chain = (shin.parent.name, shin.name, bone.name, toe.name if toe else None)
         found.append((side_of(bone.name), chain))
     return found
 
@@ -175,8 +212,9 @@ def find_legs(armature: bpy.types.Armature, obj: bpy.types.Object | None = None)
     """Legs found by name and hierarchy, left first.
 
     A leg ends in a bone named as a foot (``foot.L``, ``LeftFoot``, ``LeftAnkle``, ``foot_l``,
-    ``mixamorig:LeftFoot``), its parent is the shin and the shin's parent the thigh; or it is a
-    chain of numbered leg joints (``leg_joint_L_1...``). The side comes from the names, or,
+    ``mixamorig:LeftFoot``), its parent is the shin and the shin's parent the thigh (a foot
+    keyed on its own, an IK target that is no child of the shin, belongs to the shin that ends
+    at its head); or it is a chain of numbered leg joints (``leg_joint_L_1...``). The side comes from the names, or,
     where they do not say, from the rest pose (the leg is then marked ``guessed``).
 
     Raises RigError when a side has no leg or more than one candidate (naming them), and for
@@ -211,30 +249,45 @@ def find_legs(armature: bpy.types.Armature, obj: bpy.types.Object | None = None)
         legs.extend(LegBones(side, *chain, guessed=chain in guessed) for chain in chains)
     if not legs:
         raise RigError(
-            f"No legs found in armature '{armature.name}': name the bones like thigh.L/shin.L/"
+            f"No legs found in armature '{obj.name if obj else armature.name}': name the bones like thigh.L/shin.L/"
             "foot.L or LeftUpLeg/LeftLeg/LeftFoot, or set them in the Footfall panel"
         )
     return legs
 
 
-def check_leg(armature: bpy.types.Armature, leg: LegBones) -> None:
-    """Raise RigError unless the leg's bones exist, are parented in order and have length."""
+def check_leg(obj: bpy.types.Object, leg: LegBones) -> None:
+    """Raise RigError unless the leg's bones exist in ``obj``'s armature, are parented in
+    order and have length."""
+    armature = obj.data
     for role in ("thigh", "shin", "foot", "toe"):
         name = getattr(leg, role)
         if name is None and role == "toe":
             continue
         if not name or name not in armature.bones:
-            raise RigError(f"Leg bone '{name}' ({role}) is not in armature '{armature.name}'")
+            raise RigError(f"Leg bone '{name}' ({role}) is not in armature '{obj.name}'")
         if armature.bones[name].length < 1e-5:
             raise RigError(f"Bone '{name}' has zero length: the leg chain cannot be solved")
     chain = [leg.thigh, leg.shin, leg.foot] + ([leg.toe] if leg.toe else [])
+    shin, foot = armature.bones[leg.shin], armature.bones[leg.foot]
+    # An IK-target foot hangs from another bone than the shin (and not below it): keyed on
+    # its own, the bake moves it to where the shin ends.
+    target_foot = foot.parent not in (shin, *shin.children_recursive)
     for parent, child in zip(chain, chain[1:]):
         actual = armature.bones[child].parent
+        if child == leg.foot and target_foot:
+            continue
         if actual is None or actual.name != parent:
             raise RigError(
                 f"Bone '{child}' must be a child of '{parent}' for the leg chain "
                 f"{' > '.join(chain)}"
             )
+    if target_foot and _gap(shin, foot) > _TARGET_FOOT_GAP:
+        raise RigError(
+            f"Bone '{leg.foot}' is not a child of '{leg.shin}' (its parent is "
+            f"'{foot.parent.name if foot.parent else 'none'}') and its head lies "
+            f"{_gap(shin, foot):.0%} of the leg's length from the shin's end: a foot keyed on "
+            f"its own must start where its shin ends (within {_TARGET_FOOT_GAP:.0%})"
+        )
 
 
 def _check_not_constrained(obj: bpy.types.Object, names) -> None:
@@ -312,6 +365,30 @@ def _weighted_vertices(obj: bpy.types.Object, meshes, bones: set[str]) -> dict[s
     return {name: np.concatenate(parts) for name, parts in found.items()}
 
 
+def _parented_vertices(obj: bpy.types.Object, bones: set[str]) -> dict[str, np.ndarray]:
+    """Rest positions (armature space) of the vertices of meshes parented to ``bones`` (the
+    rigid parts of a game character's feet, directly or through other objects): bone name ->
+    array, shape (V, 3)."""
+    to_armature = np.linalg.inv(np.array(obj.matrix_world))
+    found: dict[str, list[np.ndarray]] = {}
+    for mesh_obj in bpy.data.objects:
+        if mesh_obj.type != 'MESH' or not len(mesh_obj.data.vertices):
+            continue
+        holder = mesh_obj
+        while holder.parent is not None and holder.parent != obj:
+            holder = holder.parent
+        if holder.parent != obj or holder.parent_type != 'BONE' or holder.parent_bone not in bones:
+            continue
+        # The part follows its bone's pose: taken back to the bone's rest, it is where it rests.
+        bone = holder.parent_bone
+        back_to_rest = np.array(obj.data.bones[bone].matrix_local) @ np.linalg.inv(np.array(obj.pose.bones[bone].matrix))
+        co = np.empty(len(mesh_obj.data.vertices) * 3)
+        mesh_obj.data.vertices.foreach_get("co", co)
+        matrix = back_to_rest @ to_armature @ np.array(mesh_obj.matrix_world)
+        found.setdefault(bone, []).append(co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3])
+    return {name: np.concatenate(parts) for name, parts in found.items()}
+
+
 def _up_in_armature(obj: bpy.types.Object) -> np.ndarray:
     """World up (+Z) as a unit direction in the armature's space, with the object as it is
     now (the bake reads the rig before it samples the clip)."""
@@ -336,7 +413,8 @@ def _sole(
     the foot and in its middle, in their bones' rest frames.
 
     The sole lies in the rest pose's floor: the plane, horizontal in world space, through the
-    lowest vertex the foot and toe bones move in the character's mesh, or without a mesh
+    lowest vertex the foot and toe bones move in the character's mesh (skinned to them, or
+    rigid parts parented to them), or without a mesh
     through the lowest of the foot's joints and heel bones (a BVH skeleton's toe end, the
     Rigify metarig's ``heel.02``); or ``sole_height`` (armature units) below the ankle where
     set. With a mesh the outline is the mesh's: the heel and toe tip rows at the rearmost and
@@ -468,15 +546,16 @@ def rig_rest(
     if not allow_constraints:
         _refuse_control_rig(armature)
     for leg in legs:
-        check_leg(armature, leg)
+        check_leg(obj, leg)
     pelvis = pelvis_of(armature, legs)
     if not allow_constraints:
         _check_not_constrained(obj, [pelvis] + [n for l in legs for n in (l.thigh, l.shin, l.foot)])
     # Uniform scale (the core refuses any other): the sole height is given in world units.
     scale = float(np.linalg.norm(np.array(obj.matrix_world)[:3, 0])) or 1.0
-    skin = _weighted_vertices(
-        obj, skinned_meshes(obj), {name for leg in legs for name in (leg.foot, leg.toe) if name}
-    )
+    feet = {name for leg in legs for name in (leg.foot, leg.toe) if name}
+    skin = _weighted_vertices(obj, skinned_meshes(obj), feet)
+    for name, vertices in _parented_vertices(obj, feet).items():
+        skin[name] = np.concatenate([skin[name], vertices]) if name in skin else vertices
     leg_rigs = tuple(
         LegRig(leg.thigh, leg.shin, leg.foot, leg.toe,
                _sole(obj, leg, sole_height / scale, sole_width / scale, heel_length / scale, skin))

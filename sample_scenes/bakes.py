@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import build, measurement, scenes
+from . import build, measurement, robot, scenes
 
 
 @dataclass(frozen=True)
@@ -47,8 +47,22 @@ def bake_scene(footfall, seed: int) -> MeasuredBake:
         # character without a mesh.
         built.armature.footfall.heel_length = spec.proportions.heel_back
         built.armature.footfall.sole_width = spec.proportions.foot_width
+    return _bake_built(footfall, spec, built, legs, footprint, "hips", built.steps)
+
+
+def bake_robot(footfall, seed: int) -> MeasuredBake:
+    """The scene of ``seed`` walked by the IK-target-feet robot (:mod:`.robot`, flat feet to
+    the lift), baked and measured, in a new file."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    spec = robot.rigid_feet(scenes.draw_scene(seed))
+    built = robot.build_robot(spec)
+    steps = {leg.foot: built.steps[f"foot.{leg.foot[-1]}"] for leg in robot.LEGS}
+    return _bake_built(footfall, spec, built, robot.LEGS, robot.footprint(built.armature), "Body", steps)
+
+
+def _bake_built(footfall, spec, built, legs, footprint, pelvis: str, steps: dict) -> MeasuredBake:
     frames = np.arange(spec.frame_start, spec.frame_end + 1)
-    fk = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    bake_steps(footfall, built.armature, built.steps, built.terrain, frames)
-    baked = measurement.sample(built.armature, legs, footprint, frames, "hips")
-    return MeasuredBake(spec, fk, baked, measurement.measure(fk, baked, built.description, built.steps, spec.gait.fps))
+    fk = measurement.sample(built.armature, legs, footprint, frames, pelvis)
+    bake_steps(footfall, built.armature, steps, built.terrain, frames)
+    baked = measurement.sample(built.armature, legs, footprint, frames, pelvis)
+    return MeasuredBake(spec, fk, baked, measurement.measure(fk, baked, built.description, steps, spec.gait.fps))

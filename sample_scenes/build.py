@@ -93,7 +93,7 @@ def designed_matrices(obj: bpy.types.Object, design: gait_module.WalkDesign, fra
     return out
 
 
-def _fcurves(action):
+def action_fcurves(action):
     """The action's F-curves on every supported Blender (slotted from 4.4, legacy before)."""
     if hasattr(action, "layers") and action.layers:
         return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags
@@ -101,33 +101,35 @@ def _fcurves(action):
     return list(action.fcurves)
 
 
-def key_pose(obj: bpy.types.Object, frames: np.ndarray, matrices: dict, action_name: str = "Walk") -> None:
-    """Key every bone's quaternion (and the hips' location) on every frame so that Blender
-    evaluates ``matrices`` {bone: (N, 4, 4) armature space}. The first frame goes in with
-    ``keyframe_insert`` (which makes the F-curves the same way on every Blender), the rest in
-    bulk with ``foreach_set``."""
+def key_pose(obj: bpy.types.Object, frames: np.ndarray, matrices: dict, action_name: str = "Walk",
+             located: frozenset = frozenset()) -> None:
+    """Key every bone's quaternion (and the location of the root bones and of ``located``)
+    on every frame so that Blender evaluates ``matrices`` {bone: (N, 4, 4) armature space;
+    a bone's parent has them too}. The first frame goes in with ``keyframe_insert`` (which
+    makes the F-curves the same way on every Blender), the rest in bulk with ``foreach_set``."""
     bones = obj.data.bones
-    rest = {bone: _matrix(bones[bone].matrix_local) for bone in matrices}
     values = {}
     pose_bones = obj.pose.bones
     for bone, world in matrices.items():
-        parent = gait_module.PARENTS[bone]
+        parent = bones[bone].parent
+        rest = _matrix(bones[bone].matrix_local)
         if parent is None:
-            basis = np.linalg.inv(rest[bone]) @ world
+            basis = np.linalg.inv(rest) @ world
         else:
-            basis = np.linalg.inv(np.linalg.inv(rest[parent]) @ rest[bone]) @ np.linalg.inv(matrices[parent]) @ world
+            relative = np.linalg.inv(_matrix(parent.matrix_local)) @ rest
+            basis = np.linalg.inv(relative) @ np.linalg.inv(matrices[parent.name]) @ world
         quats = np.array([Matrix(b[:3, :3].tolist()).to_quaternion() for b in basis])
         flips = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0  # one hemisphere: no spins
         quats[1:] *= np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)[:, None]
         values[(f'pose.bones["{bone}"].rotation_quaternion', bone)] = quats
         pose_bones[bone].rotation_quaternion = quats[0]
         pose_bones[bone].keyframe_insert("rotation_quaternion", frame=int(frames[0]), group=bone)
-        if parent is None:
+        if parent is None or bone in located:
             values[(f'pose.bones["{bone}"].location', bone)] = basis[:, :3, 3]
             pose_bones[bone].location = basis[0, :3, 3]
             pose_bones[bone].keyframe_insert("location", frame=int(frames[0]), group=bone)
     obj.animation_data.action.name = action_name
-    curves = {(fc.data_path, fc.array_index): fc for fc in _fcurves(obj.animation_data.action)}
+    curves = {(fc.data_path, fc.array_index): fc for fc in action_fcurves(obj.animation_data.action)}
     frames = np.asarray(frames, dtype=float)
     for (path, _bone), channel in values.items():
         for index in range(channel.shape[1]):

@@ -36,7 +36,7 @@ class Leg:
     thigh: str
     shin: str
     foot: str
-    toe: str
+    toe: str | None
 
 
 SAMPLE_LEGS = tuple(Leg(f"thigh.{s}", f"shin.{s}", f"foot.{s}", f"toe.{s}") for s in "LR")
@@ -125,10 +125,12 @@ def sample(obj: bpy.types.Object, legs, footprint: Footprint, frames, pelvis: st
             mesh_world = np.array(evaluated.matrix_world)
             co = co.reshape(-1, 3) @ mesh_world[:3, :3].T + mesh_world[:3, 3]
         for leg in legs:
-            matrices = {b: world @ np.array(pose[b].matrix) for b in (leg.thigh, leg.shin, leg.foot, leg.toe)}
+            matrices = {b: world @ np.array(pose[b].matrix) for b in (leg.thigh, leg.shin, leg.foot, leg.toe) if b}
             now = out[leg.foot]
             now["hip"][i], now["knee"][i] = matrices[leg.thigh][:3, 3], matrices[leg.shin][:3, 3]
-            now["ankle"][i], now["ball"][i] = matrices[leg.foot][:3, 3], matrices[leg.toe][:3, 3]
+            now["ankle"][i] = matrices[leg.foot][:3, 3]
+            # (A foot without a toe bone: its own tail is the toe joint.)
+            now["ball"][i] = matrices[leg.toe][:3, 3] if leg.toe else (world @ np.append(pose[leg.foot].tail, 1.0))[:3]
             now["thigh"][i] = matrices[leg.thigh]
             if footprint.mesh is not None:
                 now["footprint"][i] = co[footprint.vertices[leg.foot]]
@@ -172,6 +174,7 @@ def _hinge_bend(leg_sample, local_hinge):
     upper = leg_sample["knee"] - leg_sample["hip"]
     lower = leg_sample["ankle"] - leg_sample["knee"]
     hinge = np.einsum("nij,j->ni", leg_sample["thigh"][:, :3, :3], local_hinge)
+    hinge /= np.linalg.norm(hinge, axis=1, keepdims=True)  # (a scaled armature scales it)
     return np.arctan2(np.einsum("ni,ni->n", np.cross(upper, lower), hinge), np.einsum("ni,ni->n", upper, lower))
 
 

@@ -4,7 +4,9 @@
     python tools/quality.py [--seeds 60] [--first 0] [--no-mocap] [--json out/quality.json]
 
 Bakes seeded random scenes (``sample_scenes/scenes.py``: rigs, gaits and terrains drawn from
-each seed, skinned or bones only) and the motion capture in ``tests/data/mocap/`` over stairs
+each seed, skinned or bones only; the stairs a tread a step walked again by a game rig whose
+feet are IK targets, ``sample_scenes/robot.py``) and the motion capture in
+``tests/data/mocap/`` over stairs
 laid under each clip's path (risers between its own plants), each with
 ``bpy.ops.footfall.bake``, and measures them with ``sample_scenes/measurement.py`` (no
 Footfall code) on what Blender evaluates. Prints a table per terrain kind and the seeds of the
@@ -30,14 +32,6 @@ BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
 CMU_LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
             ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
 MOCAP_RISE = 0.15
-# Plants and lifts hand-annotated in tests/blender/test_real_characters.py (BVH_CLIPS), used
-# until tests/data/mocap/steps/<clip>.json has the whole heel-toe cycle for the clip.
-INTERIM_STEPS = {
-    "cmu_mb_02_01_walk": {"LeftFoot": [(13, 67), (149, 200)], "RightFoot": [(81, 136), (214, 267)]},
-    "cmu_mb_02_03_run_jog": {"LeftFoot": [(62, 74), (153, 166)], "RightFoot": [(17, 30), (108, 121)]},
-    "cmu_mb_03_01_walk_uneven_terrain": {"LeftFoot": [(2, 75), (184, 224)],
-                                         "RightFoot": [(88, 122), (253, 320)]},
-}
 FRAME_KEYS = {"planted_error_m": "planted_frame", "swing_penetration_m": "swing_frame",
               "contact_penetration_m": "contact_frame", "sliding_m": "sliding_frame",
               "knee_change_deg": "knee_change_frame", "knee_ratio": "knee_change_frame"}
@@ -66,15 +60,26 @@ def generated_scene(footfall, sample_scenes, seed: int) -> dict:
             "numbers": measured.numbers}
 
 
+# The stairs a tread a step are walked by the IK-target-feet robot too (sample_scenes/robot.py).
+ROBOT_KINDS = ("stairs", "stairs_updown")
+
+
+def robot_scene(footfall, sample_scenes, seed: int) -> dict:
+    """The scene of ``seed`` walked by the robot whose feet are IK targets."""
+    from sample_scenes import bakes
+
+    measured = bakes.bake_robot(footfall, seed)
+    return {"name": f"seed {seed}", "kind": f"{measured.spec.kind}, IK-target feet",
+            "label": measured.spec.label(), "numbers": measured.numbers}
+
+
 def _clip_steps(stem: str):
-    """The clip's steps: {foot: [{"plant", "lift", "strike"?, "roll"?}]}, from its steps JSON,
-    or the interim plant/lift annotations, or None."""
+    """The clip's steps: {foot: [{"plant", "lift", "strike"?, "roll"?}]}, from its steps JSON
+    (checked by hand: tests/blender/test_detection.py), or None."""
     path = STEPS / f"{stem}.json"
     if path.exists():
         document = json.loads(path.read_text())
         return {foot: [dict(step) for step in steps] for foot, steps in document["feet"].items()}
-    if stem in INTERIM_STEPS:
-        return {foot: [{"plant": p, "lift": l} for p, l in pairs] for foot, pairs in INTERIM_STEPS[stem].items()}
     return None
 
 
@@ -195,6 +200,9 @@ def main(argv=None) -> int:
         for seed in range(args.first, args.first + args.seeds):
             rows.append(generated_scene(footfall, sample_scenes, seed))
             _progress(rows[-1])
+            if rows[-1]["kind"] in ROBOT_KINDS:
+                rows.append(robot_scene(footfall, sample_scenes, seed))
+                _progress(rows[-1])
         if not args.no_mocap:
             for path in sorted(MOCAP.glob("*.bvh")):
                 rows.append(mocap_clip(footfall, sample_scenes, path))

@@ -84,6 +84,11 @@ class RigRest:
     rest: dict[str, np.ndarray]
     parent: dict[str, str | None]
 
+    def foot_is_target(self, leg: LegRig) -> bool:
+        """Whether ``leg``'s foot hangs from another bone than its shin (an IK-target foot,
+        as many game rigs key it): the bake moves it to the solved shin's end."""
+        return self.parent[leg.foot] != leg.shin
+
 
 @dataclass(frozen=True)
 class PoseSamples:
@@ -148,6 +153,8 @@ class ClipSolution:
     """Local channels to key, and what they do.
 
     rotations : bone name -> basis quaternions, shape (N, 4), (w, x, y, z)
+    locations : bone name -> location channels, shape (N, 3), of the bones the bake moves
+        (IK-target feet, :meth:`RigRest.foot_is_target`)
     pelvis_location_delta : (N, 3) change of the pelvis bone's location channels
     body_offset : (N,) world-vertical carry of the body over the terrain
     pelvis_drop : (N,) how far the pelvis was lowered below the carried body for reach
@@ -162,6 +169,7 @@ class ClipSolution:
     pelvis_drop: np.ndarray
     pelvis_required: np.ndarray
     legs: dict[str, LegResult]
+    locations: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _translation(matrices: np.ndarray) -> np.ndarray:
@@ -388,6 +396,10 @@ def solve_clip(
             leg, rig, samples, world, to_armature, legs_fk[leg.foot], ik[leg.foot], lift, settings,
         )
         new_rotations.update(leg_rotations)
+    new_locations = {
+        leg.foot: _target_foot_location(rig, samples, new_rotations, armature_lift, leg)
+        for leg in rig.legs if rig.foot_is_target(leg)
+    }
 
     results = {}
     for leg in rig.legs:
@@ -399,7 +411,7 @@ def solve_clip(
             phases=contact_phases(supported, frames),
             unsupported=tuple(unsupported[leg.foot]),
             target=ik[leg.foot].ankle,
-            **_solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local),
+            **_solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local),
             fk_knee=fk.knee,
             fk_hip=fk.hip,
             fk_ankle=fk.ankle,
@@ -421,17 +433,18 @@ def solve_clip(
         rig.rest[pelvis_parent] if pelvis_parent else None,
     )
     return ClipSolution(
-        frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results
+        frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results,
+        new_locations,
     )
 
 
-def _solved_paths(rig, samples, new_rotations, armature_lift, leg, hinge_local) -> dict:
+def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local) -> dict:
     """The joints, sole and knee hinge of one leg as baked, for its :class:`LegResult`.
 
     One leg at a time, and only these paths kept: for a long clip the (N, 4, 4) stacks of
     every leg bone would be the largest thing the solve holds.
     """
-    world = evaluate_legs(rig, samples, new_rotations, armature_lift, legs=(leg,))
+    world = evaluate_legs(rig, samples, new_rotations, armature_lift, legs=(leg,), new_locations=new_locations)
     return {  # (copies: views would keep the stacks)
         "hip": _translation(world[leg.thigh]).copy(),
         "knee": _translation(world[leg.shin]).copy(),
@@ -689,6 +702,12 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk: LegFK, ik: _FootIK, li
         # it nor a bone above it turned (most frames of the thigh and shin on a carried walk),
         # unless its channels are not what poses it.
         changed |= arrays.reduce_last_axis(np.logical_or, (turn != np.eye(3)).reshape(-1, 9))
+        if name == leg.foot and rig.foot_is_target(leg):
+            # An IK-target foot hangs from its own parent: only its own turn changes its
+            # rotation (the bake moves it onto the shin, :func:`_target_foot_location`).
+            changed = arrays.reduce_last_axis(np.logical_or, (turn != np.eye(3)).reshape(-1, 9))
+            foot_parent = rig.parent[name]
+            parent_ik = samples.pose[foot_parent][:, :3, :3] if foot_parent else None
         changed |= name in samples.constrained
         rows = np.flatnonzero(changed)
         parent_rest = rig.rest[rig.parent[name]] if rig.parent[name] else None
@@ -718,6 +737,29 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk: LegFK, ik: _FootIK, li
     return new_rotations, (solution.reached, hinge_local, hinge)
 
 
+def _target_foot_location(rig, samples, new_rotations, armature_lift, leg) -> np.ndarray:
+    """The location channels, ``(N, 3)``, that put an IK-target foot where its solved shin
+    ends: its head keeps the place on the shin it has in the FK pose on each frame (the point
+    the leg's solve carried), so the foot stays on the leg wherever the IK weight blends."""
+    shin = _posed_leg(rig, samples, new_rotations, {}, armature_lift, leg)[leg.shin]
+    fk_head = samples.pose[leg.foot][:, :, 3]
+    head = np.einsum("nij,nj->ni", shin @ pose.invert(samples.pose[leg.shin]), fk_head)
+    carrier = _parent_pose(rig, samples, leg.foot, armature_lift)
+    return np.einsum("nij,nj->ni", pose.invert(pose.times_constant(carrier, _relative(rig, leg.foot))), head)[:, :3]
+
+
+def _parent_pose(rig, samples, name, armature_lift) -> np.ndarray:
+    """The armature-space pose ``(N, 4, 4)`` of ``name``'s parent as the bake leaves it: as
+    sampled, carried by the lift where it hangs below the pelvis."""
+    parent = rig.parent[name]
+    if parent is None:
+        return np.tile(np.eye(4), (len(samples.frames), 1, 1))
+    parent_pose = np.array(samples.pose[parent], copy=True)
+    if _is_descendant(rig, parent, rig.pelvis):
+        parent_pose[:, :3, 3] += armature_lift
+    return parent_pose
+
+
 def world_to_armature(object_matrix: np.ndarray) -> np.ndarray | None:
     """The turn from world into armature space on each frame, ``(N, 3, 3)``; None for an
     armature object at the origin, whose armature space is world space."""
@@ -732,32 +774,35 @@ def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) 
     return (to_armature @ world_offset[..., None])[..., 0]
 
 
-def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None):
+def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None, new_locations=None):
     """World matrices of every bone of ``legs`` (by default all the rig's) as Blender will
     evaluate the keys: the same composition, ``parent_pose @ rest_relative @ basis``, with
-    the new rotations."""
-    count = len(samples.frames)
+    the new rotations (and the new locations of the bones the bake moves)."""
     solved_world = {}
     for leg in rig.legs if legs is None else legs:
-        parent = rig.parent[leg.thigh]
-        if parent is None:
-            parent_pose = np.tile(np.eye(4), (count, 1, 1))
-        else:
-            parent_pose = samples.pose[parent].copy()
-            if _is_descendant(rig, parent, rig.pelvis):
-                parent_pose[:, :3, 3] += armature_lift
-        for name in leg.bones:
-            if name not in samples.basis_rotation:
-                basis = samples.basis[name]
-            else:
-                basis = pose.compose_basis(
-                    rotations.matrix_from_quat(new_rotations.get(name, samples.basis_rotation[name])),
-                    samples.basis_location[name],
-                    samples.basis_scale[name],
-                )
-            parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
-            solved_world[name] = pose.to_world(samples.object_matrix, parent_pose)
+        for name, posed in _posed_leg(rig, samples, new_rotations, new_locations or {}, armature_lift, leg).items():
+            solved_world[name] = pose.to_world(samples.object_matrix, posed)
     return solved_world
+
+
+def _posed_leg(rig, samples, new_rotations, new_locations, armature_lift, leg) -> dict:
+    """Armature-space pose matrices ``(N, 4, 4)`` of ``leg``'s bones with the new channels."""
+    posed = {}
+    parent_pose = _parent_pose(rig, samples, leg.thigh, armature_lift)
+    for name in leg.bones:
+        if name == leg.foot and rig.foot_is_target(leg):
+            parent_pose = _parent_pose(rig, samples, name, armature_lift)
+        if name not in samples.basis_rotation:
+            basis = samples.basis[name]
+        else:
+            basis = pose.compose_basis(
+                rotations.matrix_from_quat(new_rotations.get(name, samples.basis_rotation[name])),
+                new_locations.get(name, samples.basis_location[name]),
+                samples.basis_scale[name],
+            )
+        parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
+        posed[name] = parent_pose
+    return posed
 
 
 def _check_uniform_scale(object_matrix: np.ndarray) -> None:
