@@ -9,6 +9,8 @@ of the "Words used here" (README, "Quality"):
   and toe tip each at both sides (``footprint_from_bones``);
 - planted error: the lowest footprint point's clearance on planted frames
   (``plant <= f < roll``, or ``< lift`` without a roll);
+- pivot error: in the heel strike the heel's, in the roll the ball's (or, where the toes
+  stand on the ground, the toe tip's) distance from the ground;
 - sliding: horizontal motion per frame of the pinned contact: the whole footprint while flat,
   the heel from the strike on, the ball until the lift;
 - penetration: a footprint point or foot joint (ankle, ball) below the surface, swing and
@@ -203,6 +205,26 @@ def _with_inside(footprint: np.ndarray) -> np.ndarray:
     return np.concatenate([footprint, between.reshape(len(footprint), -1, 3)], axis=1)
 
 
+def _pivot_gap(leg_sample, terrain, frames, steps, heel, ball) -> np.ndarray:
+    """Per frame, how far what the foot turns about is from the ground, NaN off the strike and
+    roll: the heel's points in the strike, the ball's in the roll (or the toe tip's, where the
+    toes stand on the ground on the last flat frame: they hold the roll). Steps whose flat
+    frames lie before the clip are left out: no ground is known for them to turn on."""
+    footprint = leg_sample["footprint"]
+    tip = footprint[:, 2 * footprint.shape[1] // 3:] if footprint.shape[1] == 6 else None
+    gap = np.full(len(frames), np.nan)
+    for step in steps:
+        masks = _phase_masks(frames, [step])
+        if not masks["flat"].any():
+            continue
+        last_flat = np.flatnonzero(masks["flat"])[-1]
+        toes_down = tip is not None and np.nanmin(np.abs(terrain.clearance(tip[last_flat]))) <= 0.002
+        for phase, points in (("strike", footprint[:, heel]), ("roll", tip if toes_down else footprint[:, ball])):
+            if masks[phase].any():
+                gap[masks[phase]] = np.nanmin(np.abs(terrain.clearance(points[masks[phase]])), axis=1)
+    return gap
+
+
 def _roll_pitch(pitch, frames, steps):
     """Each rolling frame's pitch since the step's last flat frame (radians), NaN elsewhere:
     the foot's pitch relative to the ground it stood flat on, whatever that ground's slope (and
@@ -257,6 +279,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
         slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "lift"),
                                            motion[:, ball].max(1), 0))
         sliding, sliding_frame = _largest(slide, frames[:-1])
+        pivot, pivot_frame = _largest(_pivot_gap(leg, terrain, frames, steps.get(foot, []), heel, ball), frames)
         hinge = _fk_hinge(fk_leg)
         fk_bend, bend = _hinge_bend(fk_leg, hinge), _hinge_bend(leg, hinge)
         change, change_frame = _largest(np.abs(np.diff(bend)), frames[1:])
@@ -271,6 +294,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
                 pitch_error = float(np.degrees(np.nanmax(np.abs(relative))))
         out["feet"][foot] = {
             "planted_error_m": planted, "planted_frame": planted_frame,
+            "pivot_error_m": pivot, "pivot_frame": pivot_frame,
             "swing_penetration_m": swing, "swing_frame": swing_frame,
             "contact_penetration_m": contact, "contact_frame": contact_frame,
             "sliding_m": sliding, "sliding_frame": sliding_frame,
@@ -284,6 +308,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
     fk_acceleration = np.abs(np.diff(fk.pelvis[:, 2], 2)) * fps**2
     out.update({
         "planted_error_m": max(f["planted_error_m"] for f in feet),
+        "pivot_error_m": max(f["pivot_error_m"] for f in feet),
         "swing_penetration_m": max(f["swing_penetration_m"] for f in feet),
         "contact_penetration_m": max(f["contact_penetration_m"] for f in feet),
         "sliding_m": max(f["sliding_m"] for f in feet),

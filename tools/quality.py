@@ -32,12 +32,14 @@ BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
 CMU_LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
             ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
 MOCAP_RISE = 0.15
-FRAME_KEYS = {"planted_error_m": "planted_frame", "swing_penetration_m": "swing_frame",
+FRAME_KEYS = {"planted_error_m": "planted_frame", "pivot_error_m": "pivot_frame",
+              "swing_penetration_m": "swing_frame",
               "contact_penetration_m": "contact_frame", "sliding_m": "sliding_frame",
               "knee_change_deg": "knee_change_frame", "knee_ratio": "knee_change_frame"}
 COLUMNS = (
     # key, heading, scale, format
     ("planted_error_m", "planted mm", 1000, "{:.1f}"),
+    ("pivot_error_m", "pivot mm", 1000, "{:.1f}"),
     ("swing_penetration_m", "swing in mm", 1000, "{:.1f}"),
     ("contact_penetration_m", "contact in mm", 1000, "{:.1f}"),
     ("sliding_m", "slide mm/f", 1000, "{:.2f}"),
@@ -126,7 +128,7 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
     numbers = measurement.measure(fk, baked, description, steps, fps)
     speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
     # The bake blends clips faster than Run Speed towards FK by design: listed, not held.
-    running = speed > obj.footfall.run_speed
+    running = bool(speed > obj.footfall.run_speed)
     label = f"{path.name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
     return {**row, "label": label, "numbers": numbers, "running": running}
 
