@@ -2,7 +2,7 @@
 terrain and Bake with its last report, legs, steps per foot with marking and suggestions,
 the problems that keep a bake from running (each with its fix), the trajectory overlay and
 the settings. Also the *Footfall Steps* menu in the Dope Sheet, Timeline, Graph Editor and
-Pose menus.
+Pose menus, and *Footfall Stairs Sample* in the 3D View's Add menu.
 
 The same panels are drawn in both editors: each panel's drawing is written once (``_Main``,
 ``_Legs``, ...) and registered per editor.
@@ -431,6 +431,14 @@ def _menu_entry(self, context):
     self.layout.menu("FOOTFALL_MT_steps")
 
 
+def add_sample_entry(self, context):
+    """*Footfall Stairs Sample*, at the end of the 3D View's Add menu (the other terrains are in
+    the operator's redo panel)."""
+    self.layout.separator()
+    self.layout.operator("footfall.add_sample", text="Footfall Stairs Sample",
+                         icon='OUTLINER_OB_ARMATURE').terrain = 'STAIRS'
+
+
 # Menus of the editors the animator marks steps in (TIME_MT_marker exists up to 4.5).
 MENUS = ("DOPESHEET_MT_marker", "TIME_MT_marker", "GRAPH_MT_marker", "VIEW3D_MT_pose")
 
@@ -459,6 +467,7 @@ def register():
         menu = getattr(bpy.types, name, None)
         if menu is not None:
             menu.append(_menu_entry)
+    bpy.types.VIEW3D_MT_add.append(add_sample_entry)
     markers.register()
     overlay.register()
 
@@ -466,6 +475,7 @@ def register():
 def unregister():
     overlay.unregister()
     markers.unregister()
+    bpy.types.VIEW3D_MT_add.remove(add_sample_entry)
     for name in MENUS:
         menu = getattr(bpy.types, name, None)
         if menu is not None:

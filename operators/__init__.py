@@ -2,10 +2,10 @@
 
 import bpy
 
-from . import annotate, bake, cli, legs, steps, trajectories
+from . import annotate, bake, cli, legs, sample, steps, trajectories
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
-    bake.classes + legs.classes + steps.classes + trajectories.classes
+    bake.classes + legs.classes + sample.classes + steps.classes + trajectories.classes
 )
 
 

@@ -1,7 +1,10 @@
 """Scenes for Footfall's tests, demo and measurements (not part of the extension).
 
-``walk_scene.py`` is the classic sample walk (also run as a script); ``gait``, ``terrain`` and
-``scenes`` design walks, terrains and seeded random scenes in numpy; ``build`` and
-``character`` build them in Blender; ``measurement`` measures a bake against the terrain's own
-description. Load the package from its folder (``tools/blender_env.load_sample_scenes``).
+``gait``, ``terrain`` and ``scenes`` design walks, terrains and seeded random scenes in numpy;
+``build`` builds them in Blender, dressed with the extension's sample character
+(``sample/character.py``, the one *Add › Footfall Stairs Sample* uses); ``measurement``
+measures a bake against the terrain's own description; ``bakes`` bakes and measures one. The
+classic sample walk is the extension's own (``sample/walk_scene.py``). Load the package from
+its folder (``tools/blender_env.load_sample_scenes``), which makes this tree importable as
+``footfall`` for it.
 """

@@ -1,6 +1,7 @@
 """Build a scene spec (``scenes.draw_scene``) in the open Blender file: the armature and its
-walk keyed on every frame (quaternions), the character mesh (or none), and the terrain in the
-collection "Terrain". Nothing here uses Footfall.
+walk keyed on every frame (quaternions), the character mesh (the extension's sample character,
+or none), and the terrain in the collection "Terrain". Nothing here bakes or measures with
+Footfall.
 
     from sample_scenes import build, scenes
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -14,9 +15,11 @@ from dataclasses import dataclass
 
 import bpy
 import numpy as np
-from mathutils import Matrix
 
-from . import character, gait as gait_module
+from footfall.sample import character
+from footfall.sample.walk_scene import build_armature, evaluation_error, key_pose
+
+from . import gait as gait_module
 
 TERRAIN_COLLECTION = "Terrain"
 
@@ -34,36 +37,6 @@ class BuiltScene:
 
 def _matrix(m) -> np.ndarray:
     return np.array([list(row) for row in m], dtype=float)
-
-
-def build_armature(rest: dict, name: str = "Walker") -> bpy.types.Object:
-    """An armature with the sample's bones, from ``rest`` {bone: (head, tail)} (armature space,
-    roll 0: every bone in a plane x = const, so it turns about +X)."""
-    scene = bpy.context.scene
-    data = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, data)
-    scene.collection.objects.link(obj)
-    view_layer = bpy.context.view_layer
-    for other in view_layer.objects:
-        other.select_set(False)
-    view_layer.objects.active = obj
-    obj.select_set(True)
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        edit = {}
-        for bone in gait_module.BONE_ORDER:
-            head, tail = rest[bone]
-            edit[bone] = data.edit_bones.new(bone)
-            edit[bone].head, edit[bone].tail, edit[bone].roll = tuple(head), tuple(tail), 0.0
-        for bone, parent in gait_module.PARENTS.items():
-            if parent:
-                edit[bone].parent = edit[parent]
-                edit[bone].use_connect = bone in gait_module.CONNECTED
-    finally:
-        bpy.ops.object.mode_set(mode="OBJECT")
-    for pose_bone in obj.pose.bones:
-        pose_bone.rotation_mode = "QUATERNION"
-    return obj
 
 
 def _rotation_x(angles: np.ndarray) -> np.ndarray:
@@ -99,57 +72,6 @@ def action_fcurves(action):
         return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags
                 for fc in bag.fcurves]
     return list(action.fcurves)
-
-
-def key_pose(obj: bpy.types.Object, frames: np.ndarray, matrices: dict, action_name: str = "Walk",
-             located: frozenset = frozenset()) -> None:
-    """Key every bone's quaternion (and the location of the root bones and of ``located``)
-    on every frame so that Blender evaluates ``matrices`` {bone: (N, 4, 4) armature space;
-    a bone's parent has them too}. The first frame goes in with ``keyframe_insert`` (which
-    makes the F-curves the same way on every Blender), the rest in bulk with ``foreach_set``."""
-    bones = obj.data.bones
-    values = {}
-    pose_bones = obj.pose.bones
-    for bone, world in matrices.items():
-        parent = bones[bone].parent
-        rest = _matrix(bones[bone].matrix_local)
-        if parent is None:
-            basis = np.linalg.inv(rest) @ world
-        else:
-            relative = np.linalg.inv(_matrix(parent.matrix_local)) @ rest
-            basis = np.linalg.inv(relative) @ np.linalg.inv(matrices[parent.name]) @ world
-        quats = np.array([Matrix(b[:3, :3].tolist()).to_quaternion() for b in basis])
-        flips = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0  # one hemisphere: no spins
-        quats[1:] *= np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)[:, None]
-        values[(f'pose.bones["{bone}"].rotation_quaternion', bone)] = quats
-        pose_bones[bone].rotation_quaternion = quats[0]
-        pose_bones[bone].keyframe_insert("rotation_quaternion", frame=int(frames[0]), group=bone)
-        if parent is None or bone in located:
-            values[(f'pose.bones["{bone}"].location', bone)] = basis[:, :3, 3]
-            pose_bones[bone].location = basis[0, :3, 3]
-            pose_bones[bone].keyframe_insert("location", frame=int(frames[0]), group=bone)
-    obj.animation_data.action.name = action_name
-    curves = {(fc.data_path, fc.array_index): fc for fc in action_fcurves(obj.animation_data.action)}
-    frames = np.asarray(frames, dtype=float)
-    for (path, _bone), channel in values.items():
-        for index in range(channel.shape[1]):
-            points = curves[(path, index)].keyframe_points
-            points.add(len(frames) - len(points))
-            points.foreach_set("co", np.column_stack([frames, channel[:, index]]).ravel())
-            curves[(path, index)].update()
-
-
-def evaluation_error(obj: bpy.types.Object, frames, matrices: dict) -> float:
-    """Largest distance (m) between the joints Blender evaluates and ``matrices``, with the
-    bones' axes compared as well (a unit vector off by e counts e)."""
-    scene = bpy.context.scene
-    error = 0.0
-    for index, frame in enumerate(frames):
-        scene.frame_set(int(frame))
-        for bone, world in matrices.items():
-            error = max(error, float(np.abs(_matrix(obj.pose.bones[bone].matrix) - world[index]).max()))
-    scene.frame_set(int(frames[0]))
-    return error
 
 
 def build_terrain(description, name: str = TERRAIN_COLLECTION) -> bpy.types.Collection:

@@ -14,13 +14,11 @@ import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-if "footfall" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location(
-        "footfall", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)]
-    )
-    _module = importlib.util.module_from_spec(_spec)
-    sys.modules["footfall"] = _module
-    _spec.loader.exec_module(_module)
+_spec = importlib.util.spec_from_file_location("footfall_blender_env", ROOT / "tools" / "blender_env.py")
+blender_env = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = blender_env
+_spec.loader.exec_module(blender_env)
+blender_env.source_package()
 
 from footfall.addon import temporaries  # noqa: E402  (bpy-free)
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
+import importlib
 import io
 import json
 import os
@@ -36,11 +36,8 @@ ROOT = blender_env.ROOT
 
 
 def _walk_scene():
-    spec = importlib.util.spec_from_file_location("walk_scene", ROOT / "sample_scenes" / "walk_scene.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    """The sample walk's builder, the extension's own (``sample/walk_scene.py``)."""
+    return importlib.import_module(blender_env.MODULE + ".sample.walk_scene")
 
 
 def _annotated_walk(footfall, frames: int, terrain: str = "stairs"):
@@ -63,7 +60,7 @@ def _dense_terrain(collection, triangles: int, cycles: int):
     import numpy as np
 
     bpy = blender_env.import_bpy()
-    walk_scene = sys.modules["walk_scene"]
+    walk_scene = _walk_scene()
     for obj in list(collection.objects):
         bpy.data.objects.remove(obj)
     y0, y1 = 4.0, -(cycles * 1.2 + 6.0)

@@ -85,13 +85,27 @@ def run_cli(argv: list[str]) -> int:
     return _wheel_entry().main(argv)
 
 
+def source_package():
+    """This tree as the package ``footfall``, the name Blender gives the extension's folder, but
+    neither enabled nor registered: its bpy-free core for plain Python, and its sample for the
+    development scenes. Returns the package."""
+    if "footfall" not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            "footfall", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)]
+        )
+        package = importlib.util.module_from_spec(spec)
+        sys.modules["footfall"] = package
+        spec.loader.exec_module(package)
+    return sys.modules["footfall"]
+
+
 def load_sample_scenes():
     """The sample scenes package (``sample_scenes/``, not part of the extension), loaded from
-    its folder as ``sample_scenes``."""
-    import importlib.util
-
+    its folder as ``sample_scenes``; it dresses its scenes with the extension's sample
+    character (:func:`source_package`)."""
     if "sample_scenes" in sys.modules:
         return sys.modules["sample_scenes"]
+    source_package()
     spec = importlib.util.spec_from_file_location(
         "sample_scenes", ROOT / "sample_scenes" / "__init__.py",
         submodule_search_locations=[str(ROOT / "sample_scenes")],

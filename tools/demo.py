@@ -1,5 +1,5 @@
-"""The demo: build the stairs sample, bake it headless through Footfall's command line, and
-picture the feet before and after.
+"""The demo: build the stairs sample (as *Add › Footfall Stairs Sample* does), bake it headless
+through Footfall's command line, and picture the feet before and after.
 
     python tools/demo.py --output-dir out        (what `make demo` runs)
 
@@ -10,36 +10,14 @@ OUT/stairs_report.json and OUT/stairs_feet.png.
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import json
 import pathlib
 import sys
 
 import blender_env
+import sample_scene
 
 ROOT = blender_env.ROOT
-
-
-def _sample_scenes():
-    spec = importlib.util.spec_from_file_location("walk_scene", ROOT / "sample_scenes" / "walk_scene.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def build_input(path: pathlib.Path) -> None:
-    """The stairs sample with its steps stored on the action and its terrain set."""
-    bpy = blender_env.import_bpy()
-    storage = importlib.import_module(blender_env.MODULE + ".addon.step_storage")
-    steps = importlib.import_module(blender_env.MODULE + ".addon.core.steps")
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    scene = _sample_scenes().build_walk_scene("stairs")
-    storage.write_steps(scene.armature.animation_data.action, steps.from_pairs(scene.steps))
-    scene.armature.footfall.terrain = scene.terrain
-    bpy.context.view_layer.objects.active = scene.armature
-    path.parent.mkdir(parents=True, exist_ok=True)
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=False)
 
 
 def _soles(obj, action, frames):
@@ -141,7 +119,7 @@ def main(argv: list[str]) -> int:
     footfall = blender_env.enable_footfall()
     try:
         source = out / "stairs_input.blend"
-        build_input(source)
+        sample_scene.build("stairs", source)
         code = footfall.operators.cli.execute([
             "bake", str(source),
             "--output", str(out / "stairs_baked.blend"),

@@ -2,7 +2,7 @@
 
 import pytest
 
-from harness import blender_env, bpy, load_sample_scenes
+from harness import blender_env, bpy, load_walk_scene
 
 
 @pytest.fixture(scope="session")
@@ -22,4 +22,4 @@ def empty_file(footfall):
 
 @pytest.fixture(scope="session")
 def walk_scene_module():
-    return load_sample_scenes()
+    return load_walk_scene()

@@ -23,7 +23,8 @@ def _load(name, path):
     return module
 
 
-blender_env = _load("footfall_blender_env", ROOT / "tools" / "blender_env.py")
+# tests/conftest.py has loaded it (for the package ``footfall``): one instance, one private folder.
+blender_env = sys.modules.get("footfall_blender_env") or _load("footfall_blender_env", ROOT / "tools" / "blender_env.py")
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-tests-"))
 bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402  (importable only once bpy is)
@@ -45,10 +46,16 @@ def not_footfalls(text: str) -> list[str]:
     return [line for line in text.splitlines() if not line.startswith("footfall: ")]
 
 
-def load_sample_scenes():
-    """The sample scene builder (not part of the extension), loaded with its package."""
-    blender_env.load_sample_scenes()
-    return importlib.import_module("sample_scenes.walk_scene")
+def load_tool(name):
+    """``tools/<name>.py`` as the tools import each other, with this process's ``blender_env``."""
+    sys.modules.setdefault("blender_env", blender_env)
+    return sys.modules.get(name) or _load(name, ROOT / "tools" / f"{name}.py")
+
+
+def load_walk_scene():
+    """The sample walk's builder (the extension's ``sample/walk_scene.py``), from this tree."""
+    blender_env.source_package()
+    return importlib.import_module("footfall.sample.walk_scene")
 
 
 def save_walk(footfall, module, path, terrain="stairs", cycles=2, shift=0, compress=False):

@@ -5,6 +5,8 @@ import pathlib
 import subprocess
 import sys
 
+import numpy as np
+
 from harness import ROOT
 
 TOOLS = ROOT / "tools" / "extension.py"
@@ -17,6 +19,21 @@ def _extension_tool():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _installing(user: pathlib.Path, archive: pathlib.Path) -> str:
+    """The start of a child's script: a fresh Blender with its own user folder ``user``
+    installs and enables ``archive`` as a user does; ``module`` names the package."""
+    return f"""
+import os, sys
+os.environ["BLENDER_USER_RESOURCES"] = {str(user)!r}
+import bpy, addon_utils
+from bl_pkg import bl_extension_cli
+code = bl_extension_cli.cli_extension_handler(
+    ["install-file", "--repo", "user_default", "--enable", "--no-prefs", {str(archive)!r}])
+assert code in (0, None), code
+module = "bl_ext.user_default.footfall"
+"""
 
 
 def test_manifest_passes_blenders_validator_with_tag_check():
@@ -32,26 +49,19 @@ def test_built_zip_holds_the_extension_and_nothing_for_developers(tmp_path):
     names = zipfile.ZipFile(archive).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "addon/core/ccd.py" in names and "operators/cli.py" in names
-    leaked = [n for n in names if n.split("/")[0] in {"tests", "sample_scenes", ".ci", "tools", ".venv", ".git"}]
+    assert "sample/walk_scene.py" in names and "sample/character.py" in names  # Add › Footfall Stairs Sample
+    leaked = [n for n in names if n.split("/")[0] in {"tests", "sample_scenes", ".ci", "tools", "docs", ".venv", ".git"}]
     assert not leaked, leaked
 
 
 def test_zip_installs_enables_registers_and_unregisters_cleanly(tmp_path):
     """A fresh Blender (own user folder) installs the zip like a user, bakes nothing, exits."""
     archive = _extension_tool().build(tmp_path / "dist")
-    script = f"""
-import os, sys
-os.environ["BLENDER_USER_RESOURCES"] = {str(tmp_path / "user")!r}
-import bpy, addon_utils
-from bl_pkg import bl_extension_cli
-code = bl_extension_cli.cli_extension_handler(
-    ["install-file", "--repo", "user_default", "--enable", "--no-prefs", {str(archive)!r}])
-assert code in (0, None), code
-module = "bl_ext.user_default.footfall"
+    script = _installing(tmp_path / "user", archive) + """
 assert module in bpy.context.preferences.addons.keys(), list(bpy.context.preferences.addons.keys())
 for op in ("bake", "import_steps", "export_steps", "add_step", "remove_step", "store_legs",
            "clear_legs", "mark_plant", "mark_lift", "delete_step", "clear_steps", "jump_step",
-           "detect_steps", "accept_steps", "fix_step", "sync_markers", "update_overlay"):
+           "detect_steps", "accept_steps", "fix_step", "sync_markers", "update_overlay", "add_sample"):
     assert hasattr(bpy.ops.footfall, op), op
     getattr(bpy.ops.footfall, op).get_rna_type()
 for name in ("FOOTFALL_PT_main", "FOOTFALL_OT_bake"):
@@ -139,3 +149,60 @@ sys.exit(code)
     assert done.returncode == 0, done.stdout + done.stderr
     assert not not_footfalls(done.stdout) and done.stderr == "", done.stdout + done.stderr
     assert (tmp_path / "direct.blend").is_file()
+
+
+_KEYS = """
+def keys(action, slot):
+    return {f"{fc.data_path}[{fc.array_index}]": [tuple(k.co) for k in fc.keyframe_points]
+            for fc in compat.action_fcurves(action, slot)}
+"""
+
+
+def test_installed_zip_adds_the_sample_and_bakes_what_make_demo_bakes(tmp_path, footfall):
+    """A fresh Blender (own user folder) installs the zip, and in its default file (the cube,
+    the camera, the light) *Add › Footfall Stairs Sample* and *Bake Footfall* give what
+    ``make demo`` bakes: the same report figures (planted error, unreachable frames, pelvis)
+    and the same keys."""
+    import json
+
+    from harness import bpy, load_tool
+
+    demo_input, demo_output, demo_report = (tmp_path / name for name in
+                                            ("stairs_input.blend", "stairs_baked.blend", "stairs_report.json"))
+    load_tool("sample_scene").build("stairs", demo_input)  # what make demo runs
+    assert footfall.operators.cli.execute(
+        ["bake", str(demo_input), "--output", str(demo_output), "--report", str(demo_report)]) == 0
+    archive = _extension_tool().build(tmp_path / "dist")
+    script = _installing(tmp_path / "user", archive) + f"""
+import json
+compat = sys.modules[module].addon.compat
+{_KEYS}
+bpy.ops.wm.read_homefile(use_factory_startup=True)
+assert "Cube" in bpy.data.objects
+assert bpy.ops.footfall.add_sample(terrain='STAIRS') == {{'FINISHED'}}
+assert bpy.ops.footfall.bake() == {{'FINISHED'}}
+obj = bpy.context.active_object
+print("SAMPLE", json.dumps({{"report": json.loads(obj.footfall.last_report),
+                            "keys": keys(obj.animation_data.action, compat.assigned_slot(obj))}}))
+addon_utils.disable(module, default_set=True)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    installed = json.loads(next(line for line in done.stdout.splitlines() if line.startswith("SAMPLE "))[7:])
+
+    demo = json.loads(demo_report.read_text())
+    for report in (demo, installed["report"]):
+        assert report["frames"] == [1, 145]
+    for foot in ("foot.L", "foot.R"):
+        for figure in ("plant_error_mm", "unreachable_frames", "planted_frames", "slide_mm_per_frame_max"):
+            assert installed["report"]["legs"][foot][figure] == demo["legs"][foot][figure], (foot, figure)
+    assert installed["report"]["pelvis"] == demo["pelvis"]
+    bpy.ops.wm.open_mainfile(filepath=str(demo_output), load_ui=False)
+    obj = bpy.data.objects["Walker"]
+    namespace = {"compat": footfall.addon.compat}
+    exec(_KEYS, namespace)
+    baked = namespace["keys"](obj.animation_data.action, footfall.addon.compat.assigned_slot(obj))
+    assert sorted(baked) == sorted(installed["keys"]) and len(baked) > 40
+    difference = max(np.abs(np.array(baked[c]) - np.array(installed["keys"][c])).max() for c in baked)
+    assert difference <= 1e-6, difference
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)

@@ -196,7 +196,7 @@ def test_classic_walk_dressed_as_a_character(walk_scene_module):
     assert not [o for o in bpy.data.objects if o.type == "MESH" and o.name not in plain.terrain.all_objects]
     _new_file()
     dressed = walk_scene_module.build_walk_scene("flat", cycles=2, character=True)
-    mesh = bpy.data.objects[sample_scenes.character.MESH_NAME]
+    mesh = bpy.data.objects[walk_scene_module.character_mesh.MESH_NAME]
     footprint = measurement.footprint_from_mesh(mesh, measurement.SAMPLE_LEGS)
     assert all(len(v) == 6 for v in footprint.vertices.values())
     frames = np.arange(bpy.context.scene.frame_start, bpy.context.scene.frame_end + 1)

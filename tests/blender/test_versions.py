@@ -20,14 +20,12 @@ from harness import ROOT, bpy
 OLDEST_LINE = (4, 2)
 
 MAKE_OLD_FILE = """
-import json, sys, importlib.util
+import json, sys
 sys.path.insert(0, "tools")
 import blender_env
 bpy = blender_env.import_bpy()
 footfall = blender_env.enable_footfall()
-spec = importlib.util.spec_from_file_location("walk_scene", "sample_scenes/walk_scene.py")
-walk_scene = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(walk_scene)
+walk_scene = footfall.sample.walk_scene
 bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
 scene = walk_scene.build_walk_scene("stairs", cycles=3)
 obj = scene.armature

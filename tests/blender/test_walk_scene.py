@@ -1,4 +1,4 @@
-"""The sample walk scene (sample_scenes/walk_scene.py) measured the way Blender evaluates it.
+"""The sample walk scene (sample/walk_scene.py) measured the way Blender evaluates it.
 
 Every terrain kind is built in a fresh empty file, then every frame is evaluated with
 ``scene.frame_set`` and the pose bone matrices are read back: sole points (heel, ball, toe tip,
@@ -6,7 +6,6 @@ per the sole convention of docs/method.md), hip, knee and ankle positions.
 """
 
 import functools
-import importlib.util
 import math
 import os
 import pathlib
@@ -22,24 +21,15 @@ import pytest  # noqa: E402
 bpy = pytest.importorskip("bpy")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "sample_scenes" / "walk_scene.py"
+SCRIPT = ROOT / "tools" / "sample_scene.py"
 KINDS = ("stairs", "slope", "flat", "stairs_updown", "rubble", "heightfield")
 SOLIDS = ("Stairs", "Rubble")  # closed meshes: their bottoms, at z = 0, face down
 FEET = ("foot.L", "foot.R")
 
 
-def _load_module():
-    name = "footfall_sample_walk_scene"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+from harness import load_walk_scene  # noqa: E402
 
-
-ws = _load_module()
+ws = load_walk_scene()
 
 
 def _np(m):

@@ -1,4 +1,5 @@
-"""A character mesh for the sample's armatures: shoes whose bottoms are the sole, and a simple
+"""A character mesh for the sample's armatures (the sample walk's, and the development scenes'
+of ``sample_scenes/``, which share its bones): shoes whose bottoms are the sole, and a simple
 body (boxes for the legs, the pelvis, the torso and the head), each part weighted to its bone.
 
 The shoe runs from the heel (``heel_back`` behind the ankle) past the toe joint to the toe
@@ -13,9 +14,10 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import gait as gait_module
-
 MESH_NAME = "Character"
+# Its materials, by slot: the body's, and the shoes' (every face whose vertices the foot and toe
+# bones move), with their viewport colours.
+MATERIALS = (("Character Body", (0.62, 0.50, 0.40, 1.0)), ("Character Shoes", (0.16, 0.13, 0.12, 1.0)))
 # Box half-thickness of each body part, as a fraction of the leg's length (thigh + shin).
 _THICKNESS = {"thigh": 0.07, "shin": 0.05, "hips": 0.12, "spine": 0.11}
 
@@ -69,7 +71,7 @@ def character_geometry(rest: dict, heel_back: float, width: float):
     leg = np.linalg.norm(rest["thigh.L"][1] - rest["thigh.L"][0]) + np.linalg.norm(rest["shin.L"][1] - rest["shin.L"][0])
     thick = {part: fraction * leg for part, fraction in _THICKNESS.items()}
     parts = []
-    for side in gait_module.SIDES:
+    for side in sorted(name.split(".")[1] for name in rest if name.startswith("foot.")):
         parts.append(_shoe(rest, side, heel_back, width))
         hip, knee = rest[f"thigh.{side}"]
         ankle = rest[f"shin.{side}"][1]
@@ -93,7 +95,8 @@ def character_geometry(rest: dict, heel_back: float, width: float):
 
 def add_character(obj: bpy.types.Object, heel_back: float, width: float) -> bpy.types.Object:
     """The character mesh "Character" for armature ``obj`` (the sample's bones), skinned to it
-    (an Armature modifier, one vertex group per bone, weights 1); returns the mesh object."""
+    (an Armature modifier, one vertex group per bone, weights 1), with the body's and the shoes'
+    materials (``MATERIALS``); returns the mesh object."""
     rest = {b.name: (np.array(b.head_local), np.array(b.tail_local)) for b in obj.data.bones}
     vertices, faces, bones = character_geometry(rest, heel_back, width)
     world = np.array(obj.matrix_world)
@@ -101,6 +104,13 @@ def add_character(obj: bpy.types.Object, heel_back: float, width: float) -> bpy.
     mesh = bpy.data.meshes.new(MESH_NAME)
     mesh.from_pydata([tuple(map(float, v)) for v in vertices], [], faces)
     mesh.validate()
+    mesh.update()
+    for name, colour in MATERIALS:
+        material = bpy.data.materials.new(name)
+        material.diffuse_color = colour
+        mesh.materials.append(material)
+    shoe = [bones[face[0]].split(".")[0] in ("foot", "toe") for face in faces]
+    mesh.polygons.foreach_set("material_index", np.array(shoe, dtype=np.int32))
     mesh.update()
     mesh_obj = bpy.data.objects.new(MESH_NAME, mesh)
     bpy.context.scene.collection.objects.link(mesh_obj)

@@ -1,4 +1,5 @@
-"""Build a Footfall test/demo scene from nothing: a walking armature and a terrain.
+"""The sample walk and its terrains, built from nothing in the open file: a walking armature
+"Walker" (its action "Walk"), optionally dressed as a character, and a terrain.
 
 The walk is a flat-ground FK walk (per-bone local rotations, root motion on the ``hips``
 location) generated procedurally with numpy; the terrain (stairs, a slope, flat ground, stairs
@@ -7,21 +8,14 @@ up and down again, rubble boxes on a floor or a smooth random heightfield; see
 onto the terrain is Footfall's job, not this module's: on the stairs the FK feet sink into the
 treads. ``terrain_height`` gives the height of each terrain in numpy, without Blender meshes.
 
-Usage from Python (inside the bpy wheel or Blender; the file is not part of the extension
-package, so load it by path)::
+*Add › Footfall Stairs Sample* (``footfall.add_sample``) builds it with the character and
+stores its steps; the tests, the demo and the benchmark build it from Python::
 
-    spec = importlib.util.spec_from_file_location("walk_scene", ".../sample_scenes/walk_scene.py")
-    walk_scene = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(walk_scene)
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = walk_scene.build_walk_scene("stairs")
     scene.steps["foot.L"]        # [(19, 32), (43, 56), ...]: (plant, lift)
 
-From the command line::
-
-    python sample_scenes/walk_scene.py KIND OUT.blend    # KIND: one of TERRAIN_KINDS
-
-Conventions (see docs/method.md, "Words used here"):
+Conventions (the README's *Steps* says what each event is):
 
 - The character faces -Y, its left side is +X, the rest pose stands on z = 0 (the toe tips).
 - Sole points: heel = the ankle (foot head) projected onto the rest sole plane z = 0, ball = the
@@ -42,23 +36,23 @@ while the body travels 0.60 m needs that much reach), with a 1.5 cm sway and a 3
 """
 
 import math
-import os
-import sys
-import tempfile
 from dataclasses import dataclass
-
-if __name__ == "__main__":  # before bpy is imported: keep Blender out of ~/.config
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="footfall-"))
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
+from ..addon import compat
+from . import character as character_mesh
+
 __all__ = [
     "TERRAIN_KINDS",
     "WalkScene",
+    "build_armature",
     "build_walk_scene",
+    "evaluation_error",
     "foot_phase",
+    "key_pose",
     "plan_walk",
     "rubble_boxes",
     "stairs_risers",
@@ -161,13 +155,13 @@ def _rest_heads():
     return b
 
 
-_PARENTS = {"hips": None, "spine": "hips"}
+PARENTS = {"hips": None, "spine": "hips"}
 for _s in _SIDES:
-    _PARENTS.update(
+    PARENTS.update(
         {f"thigh.{_s}": "hips", f"shin.{_s}": f"thigh.{_s}", f"foot.{_s}": f"shin.{_s}",
          f"toe.{_s}": f"foot.{_s}"}
     )
-_CONNECTED = {n for n in _PARENTS if n.split(".")[0] in ("spine", "shin", "foot", "toe")}
+CONNECTED = {n for n in PARENTS if n.split(".")[0] in ("spine", "shin", "foot", "toe")}
 BONE_ORDER = ("hips", "spine", "thigh.L", "shin.L", "foot.L", "toe.L",
               "thigh.R", "shin.R", "foot.R", "toe.R")
 
@@ -570,10 +564,9 @@ def _mat4(rot, pos):
 
 
 def _pose_matrices(plan, rest, lengths):
-    """Armature-space pose matrices and matrix_basis per bone per frame.
+    """Armature-space pose matrices per bone, ``{bone: (N, 4, 4)}`` over the plan's N frames.
 
-    ``rest``: bone -> 4x4 matrix_local; ``lengths``: bone -> length. Returns
-    (world[frame][bone] 4x4, basis[frame][bone] 4x4).
+    ``rest``: bone -> 4x4 matrix_local; ``lengths``: bone -> length.
     """
     rest_inv = {k: np.linalg.inv(m) for k, m in rest.items()}
     # rest hinge frames of the legs
@@ -585,22 +578,17 @@ def _pose_matrices(plan, rest, lengths):
         n0 = _unit(np.cross(u0, v0))
         hinge0[side] = (_hinge_frame(u0, n0), _hinge_frame(v0, n0))
 
-    worlds, bases = [], []
+    worlds = []
     for i in range(len(plan["frames"])):
-        world, basis = {}, {}
+        world = {}
 
         def child(name, rot_world):
-            parent = _PARENTS[name]
+            parent = PARENTS[name]
             base = world[parent] @ rest_inv[parent] @ rest[name]
             world[name] = _mat4(rot_world, base[:3, 3])
-            b = np.eye(4)
-            b[:3, :3] = base[:3, :3].T @ rot_world
-            basis[name] = b
-            return base
 
         hips_rest = rest["hips"]
         world["hips"] = _mat4(_rz(plan["hips_yaw"][i]) @ hips_rest[:3, :3], plan["hips_pos"][i])
-        basis["hips"] = rest_inv["hips"] @ world["hips"]
         child("spine", _rz(plan["spine_yaw"][i]) @ rest["spine"][:3, :3])
         for side in _SIDES:
             thigh, shin, foot, toe = (f"{b}.{side}" for b in ("thigh", "shin", "foot", "toe"))
@@ -617,8 +605,7 @@ def _pose_matrices(plan, rest, lengths):
             child(foot, _pitch(b) @ rest[foot][:3, :3])
             child(toe, _pitch(b + plan[side]["toe"][i]) @ rest[toe][:3, :3])
         worlds.append(world)
-        bases.append(basis)
-    return worlds, bases
+    return {name: np.array([world[name] for world in worlds]) for name in BONE_ORDER}
 
 
 # ================================================================================================
@@ -630,86 +617,91 @@ def _np4(m) -> np.ndarray:
     return np.array([list(row) for row in m], dtype=float)
 
 
-def _build_armature(scene) -> bpy.types.Object:
-    arm = bpy.data.armatures.new("Walker")
-    obj = bpy.data.objects.new("Walker", arm)
+def build_armature(rest: dict, name: str = "Walker") -> bpy.types.Object:
+    """An armature with the sample's bones (``BONE_ORDER``, parented as ``PARENTS``), from
+    ``rest`` {bone: (head, tail)} (armature space), selected and active in the scene. Roll 0:
+    every bone lies in a plane x = const, so its local X axis is world +X, about which hips,
+    knees, ankles and toes flex. The development scenes (``sample_scenes/build.py``) build
+    theirs with it too, from other proportions."""
+    scene = bpy.context.scene
+    data = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, data)
     scene.collection.objects.link(obj)
     view_layer = bpy.context.view_layer
-    for o in view_layer.objects:
-        o.select_set(False)
+    for other in view_layer.objects:
+        other.select_set(False)
     view_layer.objects.active = obj
     obj.select_set(True)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
-        ebs = {}
-        for name, (head, tail) in _rest_heads().items():
-            eb = arm.edit_bones.new(name)
-            eb.head, eb.tail = head, tail
-            # roll 0: every bone lies in a plane x = const, so its local X axis is world +X;
-            # hips, knees, ankles and toes flex about local X
-            eb.roll = 0.0
-            ebs[name] = eb
-        for name, parent in _PARENTS.items():
+        edit = {}
+        for bone in BONE_ORDER:
+            head, tail = rest[bone]
+            edit[bone] = data.edit_bones.new(bone)
+            edit[bone].head, edit[bone].tail, edit[bone].roll = tuple(head), tuple(tail), 0.0
+        for bone, parent in PARENTS.items():
             if parent:
-                ebs[name].parent = ebs[parent]
-                ebs[name].use_connect = name in _CONNECTED
+                edit[bone].parent = edit[parent]
+                edit[bone].use_connect = bone in CONNECTED
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
-    for pb in obj.pose.bones:
-        pb.rotation_mode = "QUATERNION"
+    for pose_bone in obj.pose.bones:
+        pose_bone.rotation_mode = "QUATERNION"
     return obj
 
 
-def _action_fcurves(action):
-    """The action's F-curves on every supported Blender (slotted from 4.4, legacy before)."""
-    if hasattr(action, "layers") and action.layers:
-        return [fc for strip in action.layers[0].strips for bag in strip.channelbags for fc in bag.fcurves]
-    return list(action.fcurves)
-
-
-def _key_walk(obj, scene, plan, verify: bool = True) -> float:
-    """Key every frame, then (``verify``) check Blender evaluates the designed poses.
-
-    The first frame is keyed with ``keyframe_insert`` (which creates the F-curves the same way
-    on every Blender version); the rest is filled in bulk with ``foreach_set``. Returns the
-    max error (0 when not verified).
-    """
+def key_pose(obj: bpy.types.Object, frames: np.ndarray, matrices: dict, action_name: str = "Walk",
+             located: frozenset = frozenset()) -> None:
+    """Key every bone's quaternion (and the location of the root bones and of ``located``)
+    on every frame so that Blender evaluates ``matrices`` {bone: (N, 4, 4) armature space;
+    a bone's parent has them too} into the action ``action_name``. The first frame goes in
+    with ``keyframe_insert`` (which makes the F-curves the same way on every Blender), the rest
+    in bulk with ``foreach_set``. The development scenes key their rigs with it too."""
     bones = obj.data.bones
-    rest = {n: _np4(bones[n].matrix_local) for n in BONE_ORDER}
-    lengths = {n: bones[n].length for n in BONE_ORDER}
-    worlds, bases = _pose_matrices(plan, rest, lengths)
-
-    pbs = obj.pose.bones
-    frames = np.asarray(plan["frames"], dtype=float)
     values = {}
-    for name in BONE_ORDER:
-        quats = np.array([Matrix(b[name].tolist()).to_quaternion() for b in bases])
-        flips = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0
+    pose_bones = obj.pose.bones
+    for bone, world in matrices.items():
+        parent = bones[bone].parent
+        rest = _np4(bones[bone].matrix_local)
+        if parent is None:
+            basis = np.linalg.inv(rest) @ world
+        else:
+            relative = np.linalg.inv(_np4(parent.matrix_local)) @ rest
+            basis = np.linalg.inv(relative) @ np.linalg.inv(matrices[parent.name]) @ world
+        quats = np.array([Matrix(b[:3, :3].tolist()).to_quaternion() for b in basis])
+        flips = np.einsum("ij,ij->i", quats[1:], quats[:-1]) < 0  # one hemisphere: no spins
         quats[1:] *= np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)[:, None]
-        values[(f'pose.bones["{name}"].rotation_quaternion', name)] = quats
-        pbs[name].rotation_quaternion = quats[0]
-        pbs[name].keyframe_insert("rotation_quaternion", frame=int(frames[0]), group=name)
-    hips = np.array([b["hips"][:3, 3] for b in bases])
-    values[('pose.bones["hips"].location', "hips")] = hips
-    pbs["hips"].location = hips[0]
-    pbs["hips"].keyframe_insert("location", frame=int(frames[0]), group="hips")
-    obj.animation_data.action.name = "Walk"
-    curves = {(fc.data_path, fc.array_index): fc for fc in _action_fcurves(obj.animation_data.action)}
-    for (path, _), channel in values.items():
+        values[(f'pose.bones["{bone}"].rotation_quaternion', bone)] = quats
+        pose_bones[bone].rotation_quaternion = quats[0]
+        pose_bones[bone].keyframe_insert("rotation_quaternion", frame=int(frames[0]), group=bone)
+        if parent is None or bone in located:
+            values[(f'pose.bones["{bone}"].location', bone)] = basis[:, :3, 3]
+            pose_bones[bone].location = basis[0, :3, 3]
+            pose_bones[bone].keyframe_insert("location", frame=int(frames[0]), group=bone)
+    action = obj.animation_data.action
+    action.name = action_name
+    curves = {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(action, compat.assigned_slot(obj))}
+    frames = np.asarray(frames, dtype=float)
+    for (path, _bone), channel in values.items():
         for index in range(channel.shape[1]):
             points = curves[(path, index)].keyframe_points
             points.add(len(frames) - len(points))
             points.foreach_set("co", np.column_stack([frames, channel[:, index]]).ravel())
             curves[(path, index)].update()
 
-    err = 0.0
-    if verify:
-        for frame, world in zip(plan["frames"], worlds):
-            scene.frame_set(int(frame))
-            for name in BONE_ORDER:
-                err = max(err, float(np.abs(_np4(pbs[name].matrix) - world[name]).max()))
-        scene.frame_set(int(plan["frames"][0]))
-    return err
+
+def evaluation_error(obj: bpy.types.Object, frames, matrices: dict) -> float:
+    """Largest distance (m) between the joints Blender evaluates and ``matrices`` {bone: (N, 4,
+    4) armature space} on ``frames``, with the bones' axes compared as well (a unit vector off
+    by e counts e)."""
+    scene = bpy.context.scene
+    error = 0.0
+    for index, frame in enumerate(frames):
+        scene.frame_set(int(frame))
+        for bone, world in matrices.items():
+            error = max(error, float(np.abs(_np4(obj.pose.bones[bone].matrix) - world[index]).max()))
+    scene.frame_set(int(frames[0]))
+    return error
 
 
 def _material(name, rgba):
@@ -764,6 +756,16 @@ def _quad_strip(profile, x0, x1):
     return verts, faces
 
 
+def _swept_solid(coll, name, profile, half, mat):
+    """A closed solid: the (y, z) polygon ``profile`` swept along X from -half to half, with
+    its side walls."""
+    n = len(profile)
+    verts = [(-half, y, z) for y, z in profile] + [(half, y, z) for y, z in profile]
+    faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+    faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
+    return _mesh_object(coll, name, verts, faces, mat, solid=True)
+
+
 def _clip_extent(plan):
     ys = [plan["hips_pos"][:, 1].min(), plan["L"]["ankle"][:, 1].min(),
           plan["R"]["ankle"][:, 1].min()]
@@ -809,11 +811,7 @@ def _build_terrain(coll, kind, plan, opts):
             nxt = risers[k + 1] if k + 1 < count else y_land_end
             prof += [(nxt, rise * (k + 1))]
         prof += [(y_land_end, 0.0)]
-        n = len(prof)
-        verts = [(-half, y, z) for y, z in prof] + [(half, y, z) for y, z in prof]
-        faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
-        faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
-        _mesh_object(coll, "Stairs", verts, faces, stair_mat, solid=True)
+        _swept_solid(coll, "Stairs", prof, half, stair_mat)
     elif kind == "stairs_updown":
         o = _options(kind, opts)
         opts.clear()
@@ -835,11 +833,7 @@ def _build_terrain(coll, kind, plan, opts):
                 prof.append((y, z))
             prof.append((y, h))
             z = h
-        n = len(prof)
-        verts = [(-half, y, z) for y, z in prof] + [(half, y, z) for y, z in prof]
-        faces = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
-        faces += [tuple(range(n)), tuple(range(2 * n - 1, n - 1, -1))]
-        _mesh_object(coll, "Stairs", verts, faces, stair_mat, solid=True)
+        _swept_solid(coll, "Stairs", prof, half, stair_mat)
     elif kind == "rubble":
         o = _options(kind, opts)
         opts.clear()
@@ -885,10 +879,8 @@ def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
     each; the clip is frames 1 .. 1 + 24 * cycles). ``verify``: check, frame by frame, that
     Blender evaluates the designed walk (skip it for very long benchmark clips).
     ``character``: also add the character mesh "Character" skinned to the walker
-    (``sample_scenes/character.py``: shoes whose bottoms are the sole, 8 cm wide, their heels
-    under the ankles, where this walk's heel strike turns; off by default). It needs this
-    module loaded as part of the ``sample_scenes`` package (``tools/blender_env.py``'s
-    ``load_sample_scenes``). Terrain options:
+    (:mod:`.character`: shoes whose bottoms are the sole, 8 cm wide, their heels under the
+    ankles, where this walk's heel strike turns; off by default). Terrain options:
 
     - stairs: ``rise=0.16``, ``count=8`` (steps; the landing is at ``rise * count``),
       ``flat_steps=4`` (listed plants on the floor before the first riser), ``half_width=1.0``;
@@ -933,41 +925,14 @@ def build_walk_scene(terrain: str = "stairs", *, cycles: int = DEFAULT_CYCLES,
     scene.frame_start = plan["frame_start"]
     scene.frame_end = plan["frame_end"]
 
-    obj = _build_armature(scene)
-    err = _key_walk(obj, scene, plan, verify)
+    obj = build_armature(_rest_heads())
+    bones = obj.data.bones
+    matrices = _pose_matrices(plan, {n: _np4(bones[n].matrix_local) for n in BONE_ORDER},
+                              {n: bones[n].length for n in BONE_ORDER})
+    key_pose(obj, plan["frames"], matrices)
+    err = evaluation_error(obj, plan["frames"], matrices) if verify else 0.0
     if character:
-        if not __package__:
-            raise RuntimeError("character=True needs walk_scene loaded from the sample_scenes package "
-                               "(tools/blender_env.py: load_sample_scenes)")
-        from . import character as character_mesh
-
         character_mesh.add_character(obj, heel_back=0.0, width=0.08)
     if err > 1e-4:
         raise RuntimeError(f"Blender evaluates the walk {err:.2e} m away from the design")
     return WalkScene(armature=obj, terrain=coll, steps=plan["steps"], fps=FPS)
-
-
-def _main(argv) -> int:
-    args = [a for a in argv if not a.startswith("-")]
-    if len(args) != 2 or args[0] not in TERRAIN_KINDS:
-        print(f"usage: walk_scene.py [{'|'.join(TERRAIN_KINDS)}] OUT.blend", file=sys.stderr)
-        return 2
-    kind, out = args
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    ws = build_walk_scene(kind)
-    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out))
-    sc = bpy.context.scene
-    print(f"{kind}: frames {sc.frame_start}-{sc.frame_end} at {ws.fps} fps, saved {out}")
-    for foot, steps in ws.steps.items():
-        print(f"  {foot}: " + ", ".join(f"{p}-{l}" for p, l in steps))
-    if kind == "stairs":
-        print("  risers y: " + ", ".join(f"{y:.3f}" for y in stairs_risers()))
-    elif kind == "stairs_updown":
-        up, down = stairs_updown_risers()
-        print("  risers y: up " + ", ".join(f"{y:.3f}" for y in up)
-              + "; down " + ", ".join(f"{y:.3f}" for y in down))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(_main(sys.argv[1:]))
