@@ -1,10 +1,11 @@
 """The demo: build the stairs sample (as *Add › Footfall Stairs Sample* does), bake it headless
-through Footfall's command line, and picture the feet before and after.
+through Footfall's command line, and picture the character and its feet before and after.
 
     python tools/demo.py --output-dir out        (what `make demo` runs)
 
 Writes OUT/stairs_input.blend (the sample, annotated), OUT/stairs_baked.blend,
-OUT/stairs_report.json and OUT/stairs_feet.png.
+OUT/stairs_report.json, OUT/stairs_render.png (the character, rendered: ``render.py``) and
+OUT/stairs_feet.png (a plot of the soles).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pathlib
 import sys
 
 import blender_env
+import render
 import sample_scene
 
 ROOT = blender_env.ROOT
@@ -128,8 +130,10 @@ def main(argv: list[str]) -> int:
         if code != 0:
             return code
         report = json.loads((out / "stairs_report.json").read_text())
+        render.render(footfall, out / "stairs_baked.blend", out / "stairs_render.png")
         picture(out / "stairs_baked.blend", report, out / "stairs_feet.png")
-        print(f"demo: wrote {source.name}, stairs_baked.blend, stairs_report.json, stairs_feet.png in {out}")
+        print(f"demo: wrote {source.name}, stairs_baked.blend, stairs_report.json, stairs_render.png, "
+              f"stairs_feet.png in {out}")
         return 0
     finally:
         blender_env.disable_footfall()

@@ -1,5 +1,6 @@
 """The sample in the extension (issue 17): *Add › Footfall Stairs Sample* builds the character
-walking over a terrain, ready to bake, as one undo step, and refuses where it cannot."""
+walking over a terrain, ready to bake, as one undo step, and refuses where it cannot; and the
+demo's picture of it, rendered headless, shows the character where the baked feet are."""
 
 from types import SimpleNamespace
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 import panel_layout
-from harness import bpy, file_state
+from harness import bpy, file_state, load_tool
 
 TERRAINS = ("STAIRS", "STAIRS_UPDOWN", "SLOPE", "RUBBLE", "HEIGHTFIELD", "FLAT")
 
@@ -123,3 +124,109 @@ def test_a_build_that_fails_takes_back_everything(empty_file, footfall, monkeypa
         bpy.ops.footfall.add_sample(terrain='STAIRS')
     assert {kind: sorted(i.name for i in getattr(bpy.data, kind)) for kind in kinds} == before
     assert (scene.render.fps, scene.frame_start, scene.frame_end, scene.frame_current) == (30, 10, 90, 42)
+
+
+# --- The demo's picture ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def baked_sample(tmp_path_factory, footfall):
+    """The stairs sample as make demo builds and bakes it, saved."""
+    path = tmp_path_factory.mktemp("sample") / "stairs_baked.blend"
+    load_tool("sample_scene").build("stairs", path)
+    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def _pixels(path):
+    """The PNG's pixels, ``(height, width, 4)`` floats, the top row first."""
+    image = bpy.data.images.load(str(path))
+    try:
+        width, height = image.size
+        pixels = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+    finally:
+        bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)[::-1]
+
+
+def test_the_picture_is_large_and_shows_something(baked_sample, footfall, tmp_path):
+    render = load_tool("render")
+    path = tmp_path / "stairs_render.png"
+    render.render(footfall, baked_sample, path)
+    pixels = _pixels(path)[..., :3]
+    height, width, _ = pixels.shape
+    assert width >= 960 and height >= 540
+    background = pixels[0, -1]  # the top right corner: nothing but the world's colour
+    assert np.allclose(background, 1.0, atol=0.02)
+    drawn = np.abs(pixels - background).max(axis=-1) > 0.1
+    assert 0.15 < drawn.mean() < 0.85  # neither blank nor all terrain
+    assert len(np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 500
+
+
+def _srgb(linear):
+    """Linear colour values as sRGB stores them (the picture's view transform is Standard)."""
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+
+
+def _hue(rgb):
+    """A colour's chromaticity: its share of red, green and blue, whatever its brightness."""
+    return rgb / rgb.sum()
+
+
+def _shoe_middles(obj, frames):
+    """Each baked foot's shoe middle on each frame, world: halfway from the heel to the ball,
+    2.5 cm above the sole (inside the shoe, whose top is 3.6 cm up at the ball), from the
+    armature's evaluated foot bones."""
+    middles = []
+    for frame in frames:
+        bpy.context.scene.frame_set(frame)
+        for side in "LR":
+            bone = obj.data.bones[f"foot.{side}"]
+            rest = (np.array(bone.head_local) + np.array(bone.tail_local)) / 2
+            rest[2] = 0.025
+            local = np.linalg.inv(np.array(bone.matrix_local)) @ np.append(rest, 1.0)
+            world = np.array(obj.matrix_world) @ np.array(obj.pose.bones[bone.name].matrix) @ local
+            middles.append((frame, side, world[:3]))
+    return middles
+
+
+def test_a_small_render_shows_the_baked_character_at_its_feet(baked_sample, footfall, tmp_path):
+    """At the pixels where the baked feet project (``world_to_camera_view``), the picture shows
+    the baked character's shoes: their colour is nearer theirs than the background's, the
+    terrain's, the body's or the FK poses'; with the baked poses hidden, the same pixels show
+    something else."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    render = load_tool("render")
+    path = tmp_path / "small.png"
+    snapshots = render.render(footfall, baked_sample, path, resolution=(480, 270))
+    scene = bpy.context.scene
+    obj = bpy.data.objects["Walker"]
+    assert obj.animation_data.action.name == "Walk.footfall"
+    pixels = _pixels(path)[..., :3]
+    height, width, _ = pixels.shape
+    # What else a pixel could show: the background, the terrain, the baked body, the FK poses.
+    others = [(1.0, 1.0, 1.0), render.BAKED_COLOURS[0], *render.FK_COLOURS]
+    others += [slot.material.diffuse_color for o in obj.footfall.terrain.all_objects for slot in o.material_slots]
+    others = np.array([_hue(_srgb(np.array(c[:3]))) for c in others])
+    shoes = _hue(_srgb(np.array(render.BAKED_COLOURS[1][:3])))
+    spots = []
+    for frame, side, point in _shoe_middles(obj, render.FRAMES):
+        u, v, depth = world_to_camera_view(scene, scene.camera, Vector(point))
+        assert 0 < u < 1 and 0 < v < 1 and depth > 0, (frame, side)
+        spots.append((frame, side, int(v * height), int(u * width)))
+    for frame, side, row, column in spots:
+        colour = pixels[height - 1 - row, column]
+        hue = _hue(colour)
+        assert np.abs(hue - shoes).sum() < np.abs(hue - others).sum(axis=1).min(), (frame, side, colour)
+    for snapshot in snapshots["baked"].values():
+        snapshot.hide_render = True
+    hidden = tmp_path / "hidden.png"
+    scene.render.filepath = str(hidden)
+    bpy.ops.render.render(write_still=True)
+    without = _pixels(hidden)[..., :3]
+    for frame, side, row, column in spots:
+        assert np.abs(without[height - 1 - row, column] - pixels[height - 1 - row, column]).max() > 0.1, (frame, side)
