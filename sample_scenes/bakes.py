@@ -1,14 +1,16 @@
 """A generated scene baked by Footfall and measured (by :mod:`.measurement`, no Footfall code):
-what ``make quality`` runs for each seed and the tests keep a handful of."""
+what ``make quality`` runs for each seed and for each scene of issue 14's table, and the tests
+keep a handful of."""
 
 from __future__ import annotations
 
+import pathlib
 from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
-from . import build, measurement, robot, scenes
+from . import build, measurement, metarig, robot, scenes
 
 
 @dataclass(frozen=True)
@@ -32,10 +34,9 @@ def bake_steps(footfall, obj: bpy.types.Object, steps: dict, terrain: bpy.types.
         raise RuntimeError(f"bake returned {result}")
 
 
-def bake_scene(footfall, seed: int) -> MeasuredBake:
-    """Draw, build, bake and measure the scene of ``seed`` in a new file."""
+def bake_spec(footfall, spec: scenes.SceneSpec) -> MeasuredBake:
+    """Build, bake and measure ``spec`` on the sample rig (skinned or bones only) in a new file."""
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    spec = scenes.draw_scene(seed)
     built = build.build_scene(spec, verify=False)
     legs = measurement.SAMPLE_LEGS
     if built.mesh is not None:
@@ -50,6 +51,11 @@ def bake_scene(footfall, seed: int) -> MeasuredBake:
     return _bake_built(footfall, spec, built, legs, footprint, "hips", built.steps)
 
 
+def bake_scene(footfall, seed: int) -> MeasuredBake:
+    """Draw, build, bake and measure the scene of ``seed`` in a new file."""
+    return bake_spec(footfall, scenes.draw_scene(seed))
+
+
 def bake_robot(footfall, seed: int) -> MeasuredBake:
     """The scene of ``seed`` walked by the IK-target-feet robot (:mod:`.robot`, flat feet to
     the lift), baked and measured, in a new file."""
@@ -60,7 +66,30 @@ def bake_robot(footfall, seed: int) -> MeasuredBake:
     return _bake_built(footfall, spec, built, robot.LEGS, robot.footprint(built.armature), "Body", steps)
 
 
+def bake_metarig(footfall, name: str, rig_file: pathlib.Path) -> MeasuredBake:
+    """The scene of ``scenes.ISSUE_TABLE[name]`` walked by the metarig of ``rig_file``
+    (:func:`metarig.write_rigs`), built, baked and measured in a new file. Its footprint is
+    what its bones give Footfall (heel at ``heel.02``, as wide as it, on the floor z = 0)."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    obj = metarig.append_rig(rig_file)
+    spec = scenes.table_scene(name, metarig.proportions(obj))
+    built = metarig.build_scene(spec, obj, verify=False)
+    p, legs = spec.proportions, measurement.SAMPLE_LEGS
+    footprint = measurement.footprint_from_bones(built.armature, legs, p.heel_back, p.foot_width, floor=0.0)
+    return _bake_built(footfall, spec, built, legs, footprint, metarig.PELVIS, built.steps)
+
+
+def bake_table_row(footfall, name: str, rig_file: pathlib.Path | None = None) -> MeasuredBake:
+    """The scene of ``scenes.ISSUE_TABLE[name]`` built, baked and measured in a new file;
+    ``rig_file`` holds the metarig for its metarig row."""
+    if scenes.ISSUE_TABLE[name].rig == "metarig":
+        return bake_metarig(footfall, name, rig_file)
+    return bake_spec(footfall, scenes.table_scene(name))
+
+
 def _bake_built(footfall, spec, built, legs, footprint, pelvis: str, steps: dict) -> MeasuredBake:
+    """Sample the built scene's FK, bake it with ``steps`` and measure both; ``pelvis``: the
+    bone whose acceleration is measured."""
     frames = np.arange(spec.frame_start, spec.frame_end + 1)
     fk = measurement.sample(built.armature, legs, footprint, frames, pelvis)
     bake_steps(footfall, built.armature, steps, built.terrain, frames)

@@ -47,23 +47,37 @@ def _rotation_x(angles: np.ndarray) -> np.ndarray:
     return out
 
 
+def turned_matrices(obj: bpy.types.Object, heads: dict, turns: dict) -> dict:
+    """Armature-space pose matrices {bone: (N, 4, 4)}: each bone of ``turns`` {bone: (N,)}
+    turned about +X by that (radians) from its rest orientation, its head at ``heads``
+    {bone: (N, 3)}."""
+    out = {}
+    for bone, turn in turns.items():
+        rest = _matrix(obj.data.bones[bone].matrix_local)
+        m = np.tile(np.eye(4), (len(turn), 1, 1))
+        m[:, :3, :3] = _rotation_x(turn) @ rest[:3, :3]
+        m[:, :3, 3] = heads[bone]
+        out[bone] = m
+    return out
+
+
+def designed_heads(design: gait_module.WalkDesign, joints: dict) -> dict:
+    """The leg bones' heads {bone: (N, 3)} on the designed joints (``design.joints``)."""
+    heads = {}
+    for side in gait_module.SIDES:
+        for bone, joint in (("thigh", "hip"), ("shin", "knee"), ("foot", "ankle"), ("toe", "ball")):
+            heads[f"{bone}.{side}"] = joints[side][joint]
+    return heads
+
+
 def designed_matrices(obj: bpy.types.Object, design: gait_module.WalkDesign, frames) -> dict:
     """The designed armature-space pose matrices {bone: (N, 4, 4)} on ``frames``: each bone
     turned about +X from its rest orientation, its head on the designed joint."""
     joints = design.joints(frames)
-    heads = {"hips": joints["hips"]}
-    for side in gait_module.SIDES:
-        for bone, joint in (("thigh", "hip"), ("shin", "knee"), ("foot", "ankle"), ("toe", "ball")):
-            heads[f"{bone}.{side}"] = joints[side][joint]
-    rest = {bone: _matrix(obj.data.bones[bone].matrix_local) for bone in gait_module.BONE_ORDER}
+    heads = {"hips": joints["hips"], **designed_heads(design, joints)}
+    rest = {bone: _matrix(obj.data.bones[bone].matrix_local) for bone in ("hips", "spine")}
     heads["spine"] = heads["hips"] + (rest["spine"][:3, 3] - rest["hips"][:3, 3])
-    out = {}
-    for bone in gait_module.BONE_ORDER:
-        m = np.tile(np.eye(4), (len(frames), 1, 1))
-        m[:, :3, :3] = _rotation_x(joints["turn"][bone]) @ rest[bone][:3, :3]
-        m[:, :3, 3] = heads[bone]
-        out[bone] = m
-    return out
+    return turned_matrices(obj, heads, joints["turn"])
 
 
 def action_fcurves(action):
@@ -91,19 +105,25 @@ def build_terrain(description, name: str = TERRAIN_COLLECTION) -> bpy.types.Coll
     return collection
 
 
+def build_scene_and_terrain(spec) -> tuple[object, bpy.types.Collection, np.ndarray]:
+    """The scene's frame range and fps for ``spec`` (a ``scenes.SceneSpec``), and its terrain:
+    (the terrain's description, its collection, the clip's frames)."""
+    design = spec.design
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = spec.gait.fps, 1.0
+    scene.frame_start, scene.frame_end = design.frame_start, design.frame_end
+    description = spec.terrain()
+    return description, build_terrain(description), np.arange(design.frame_start, design.frame_end + 1)
+
+
 def build_scene(spec, *, verify: bool = True) -> BuiltScene:
     """Build ``spec`` (a ``scenes.SceneSpec``) into the current (empty) file: the scene's
     frame range and fps, the armature "Walker" with its action "Walk", the character mesh
     when ``spec.skinned``, and the terrain. ``verify`` checks, frame by frame, that Blender
     evaluates the designed joints (``BuiltScene.error``)."""
     design = spec.design
-    scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = spec.gait.fps, 1.0
-    scene.frame_start, scene.frame_end = design.frame_start, design.frame_end
-    description = spec.terrain()
-    collection = build_terrain(description)
+    description, collection, frames = build_scene_and_terrain(spec)
     obj = build_armature(spec.proportions.rest())
-    frames = np.arange(design.frame_start, design.frame_end + 1)
     matrices = designed_matrices(obj, design, frames)
     key_pose(obj, frames, matrices)
     mesh = character.add_character(obj, spec.proportions.heel_back, spec.proportions.foot_width) if spec.skinned else None

@@ -31,6 +31,12 @@ import numpy as np
 
 # A knee within this of straight bends neither way: no flip.
 FLIP_NOISE = np.radians(0.5)
+# Issue 14's measures: planted within 5 mm, sliding at most 1 mm/frame, nothing more than 5 mm
+# inside, knee changes per frame at most 2x the clip's own (3x for the level stride over
+# stairs), no flips.
+LIMITS = {"planted_error_m": 0.005, "sliding_m": 0.001, "swing_penetration_m": 0.005,
+          "contact_penetration_m": 0.005, "knee_ratio": 2.0, "flips": 0}
+KNEE_RATIO = {"stairs_stride": 3.0}
 
 
 @dataclass(frozen=True)
@@ -69,11 +75,13 @@ def footprint_from_mesh(mesh: bpy.types.Object, legs) -> Footprint:
     return Footprint(mesh, vertices, {})
 
 
-def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, width: float | None = None) -> Footprint:
-    """Heel, ball and toe tip at both sides, on the rest floor (world-horizontal, through the
-    lowest of ankle, toe joint and toe tail): the heel ``heel_back`` behind the ankle, on the
-    foot; the ball under the toe joint and the tip under the toe's tail, on the toe (which
-    stays still while the foot turns about it). ``width`` defaults to 38% of heel to tip."""
+def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, width: float | None = None,
+                         floor: float | None = None) -> Footprint:
+    """Heel, ball and toe tip at both sides, on the rest floor (world-horizontal at height
+    ``floor``, by default through the lowest of ankle, toe joint and toe tail): the heel
+    ``heel_back`` behind the ankle, on the foot; the ball under the toe joint and the tip under
+    the toe's tail, on the toe (which stays still while the foot turns about it). ``width``
+    defaults to 38% of heel to tip."""
     world = np.array(obj.matrix_world)
     bones = obj.data.bones
     points = {}
@@ -81,14 +89,14 @@ def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, wi
         rest = {b: world @ np.array(bones[b].matrix_local) for b in (leg.foot, leg.toe)}
         ankle, ball = rest[leg.foot][:3, 3], rest[leg.toe][:3, 3]
         tip = (world @ np.append(np.array(bones[leg.toe].tail_local), 1.0))[:3]
-        floor = min(ankle[2], ball[2], tip[2])
+        height = min(ankle[2], ball[2], tip[2]) if floor is None else floor
         forward = tip[:2] - ankle[:2]
         forward /= np.linalg.norm(forward)
         across = np.array([-forward[1], forward[0]])
         heel = ankle[:2] - heel_back * forward
         half = 0.5 * (width if width is not None else 0.38 * (np.dot(tip[:2] - heel, forward)))
         points[leg.foot] = [
-            (bone, np.linalg.inv(rest[bone]) @ np.array([*(at + side * half * across), floor, 1.0]))
+            (bone, np.linalg.inv(rest[bone]) @ np.array([*(at + side * half * across), height, 1.0]))
             for bone, at in ((leg.foot, heel), (leg.toe, ball[:2]), (leg.toe, tip[:2]))
             for side in (-1.0, 1.0)  # -X first, as the design's and the mesh's outlines
         ]
@@ -249,6 +257,24 @@ def _largest(values, frames):
     return float(values[index]), int(frames[index])
 
 
+def frame_measures(fk_leg: dict, leg: dict, terrain) -> dict:
+    """One foot's numbers on every frame, (N,) each, from its FK and baked samples
+    (``Sample.legs[foot]``): ``lowest``, the footprint's lowest clearance (metres; points across
+    its inside too); ``deepest``, how far its deepest point or foot joint (ankle, ball) is
+    inside, 0 where none is; ``bend`` and ``fk_bend``, the knee's signed bend about FK's hinge
+    (radians, fixed in the thigh); ``pitch`` and ``fk_pitch``, the foot's ankle-to-ball line
+    against the horizontal (radians, toe up positive)."""
+    clearance = terrain.clearance(_with_inside(leg["footprint"]))  # (N, P')
+    joints = terrain.clearance(np.stack([leg["ankle"], leg["ball"]], 1))
+    hinge = _fk_hinge(fk_leg)
+    return {
+        "lowest": np.nanmin(clearance, axis=1),
+        "deepest": np.maximum(-np.nanmin(np.concatenate([clearance, joints], 1), axis=1), 0.0),
+        "bend": _hinge_bend(leg, hinge), "fk_bend": _hinge_bend(fk_leg, hinge),
+        "pitch": _pitch(leg), "fk_pitch": _pitch(fk_leg),
+    }
+
+
 def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict:
     """The numbers of a bake (metres, degrees, m/s^2), per foot and over both; each worst case
     with its frame. ``steps``: foot bone -> [{"plant", "lift", "strike"?, "roll"?}]. FK walks
@@ -258,10 +284,8 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
     for foot, leg in baked.legs.items():
         fk_leg = fk.legs[foot]
         masks = _phase_masks(frames, steps.get(foot, []))
-        clearance = terrain.clearance(_with_inside(leg["footprint"]))  # (N, P')
-        joints = terrain.clearance(np.stack([leg["ankle"], leg["ball"]], 1))
-        lowest = np.nanmin(clearance, axis=1)
-        deepest = np.maximum(-np.nanmin(np.concatenate([clearance, joints], 1), axis=1), 0.0)
+        per_frame = frame_measures(fk_leg, leg, terrain)
+        lowest, deepest = per_frame["lowest"], per_frame["deepest"]
         planted, planted_frame = _largest(np.where(masks["flat"], np.abs(lowest), np.nan), frames)
         swing, swing_frame = _largest(np.where(~masks["contact"], deepest, np.nan), frames)
         contact, contact_frame = _largest(np.where(masks["contact"], deepest, np.nan), frames)
@@ -280,8 +304,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
                                            motion[:, ball].max(1), 0))
         sliding, sliding_frame = _largest(slide, frames[:-1])
         pivot, pivot_frame = _largest(_pivot_gap(leg, terrain, frames, steps.get(foot, []), heel, ball), frames)
-        hinge = _fk_hinge(fk_leg)
-        fk_bend, bend = _hinge_bend(fk_leg, hinge), _hinge_bend(leg, hinge)
+        fk_bend, bend = per_frame["fk_bend"], per_frame["bend"]
         change, change_frame = _largest(np.abs(np.diff(bend)), frames[1:])
         fk_change = float(np.abs(np.diff(fk_bend)).max())
         flips = (bend * fk_bend < 0) & (np.abs(bend) > FLIP_NOISE) & (np.abs(fk_bend) > FLIP_NOISE)
@@ -289,7 +312,8 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
         pitch_error = 0.0
         if rolling.any():
             foot_steps = steps.get(foot, [])
-            relative = _roll_pitch(_pitch(leg), frames, foot_steps) - _roll_pitch(_pitch(fk_leg), frames, foot_steps)
+            relative = (_roll_pitch(per_frame["pitch"], frames, foot_steps)
+                        - _roll_pitch(per_frame["fk_pitch"], frames, foot_steps))
             if np.isfinite(relative).any():
                 pitch_error = float(np.degrees(np.nanmax(np.abs(relative))))
         out["feet"][foot] = {
@@ -322,3 +346,14 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
     })
     out["knee_ratio"] = out["knee_change_deg"] / max(out["fk_knee_change_deg"], 1e-9)
     return out
+
+
+def limits(kind: str) -> dict:
+    """The limits a scene of terrain ``kind`` is held to (keys of :func:`measure`'s numbers)."""
+    return {**LIMITS, "knee_ratio": KNEE_RATIO.get(kind, LIMITS["knee_ratio"])}
+
+
+def over_limits(numbers: dict, kind: str) -> list[str]:
+    """The keys of the measures in ``numbers`` (from :func:`measure`) outside their limits for
+    a scene of ``kind``; empty when within all."""
+    return [key for key, limit in limits(kind).items() if numbers[key] > limit]

@@ -2,8 +2,9 @@
 
 ``draw_scene(seed)`` gives a :class:`SceneSpec`, the same for the same seed
 (``numpy.random.default_rng(seed)``); ``spec.design`` is its walk and ``spec.terrain()`` its
-terrain, laid against the walk's own plants. ``sample_scenes/build.py`` builds a spec in
-Blender.
+terrain, laid against the walk's own plants. ``fixed_scene(...)`` gives the spec of a scene
+chosen by hand (kind, rise, run, speed, fps, frames), and ``ISSUE_TABLE`` names the scenes of
+issue 14's table. ``sample_scenes/build.py`` builds a spec in Blender.
 
 Terrain kinds (``KINDS``):
 
@@ -40,6 +41,7 @@ FPS_CHOICES = (24, 30, 60)
 FRAME_START = 1
 APPROACH_STEPS = 3  # steps on flat ground before the terrain starts
 _BEHIND, _AHEAD = 2.0, 2.0  # terrain beyond the walk's ends (metres)
+_TOE_ROOM = 0.005  # a fixed scene's toes at least this short of the next riser (metres)
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,7 @@ class SceneSpec:
     frame_end: int
     skinned: bool
     terrain_options: dict = field(default_factory=dict)
+    name: str = ""  # a fixed scene's name (``seed`` is then its gait's seed)
 
     @property
     def frame_start(self) -> int:
@@ -88,7 +91,7 @@ class SceneSpec:
 
     def label(self) -> str:
         g, p = self.gait, self.proportions
-        return (f"seed {self.seed}: {self.kind}, {g.fps} fps, step {g.step_length:.2f} m at "
+        return (f"{self.name or f'seed {self.seed}'}: {self.kind}, {g.fps} fps, step {g.step_length:.2f} m at "
                 f"{g.speed:.2f} m/s, leg {p.leg:.2f} m, foot {p.foot_length:.2f} m, "
                 f"{'skinned' if self.skinned else 'bones only'}")
 
@@ -107,9 +110,11 @@ def _proportions(rng) -> gait_module.Proportions:
     )
 
 
-def _gait(rng, fps: int, step_length: float, leg: float) -> gait_module.Gait:
-    step_time = rng.uniform(0.5, 0.65)
-    period = 2 * max(4, round(step_time * fps))
+def _gait(rng, fps: int, step_length: float, leg: float, period: int | None = None) -> gait_module.Gait:
+    """A gait drawn from ``rng``; ``period`` (frames, even) fixes its pace instead of a step
+    time of 0.5-0.65 s."""
+    if period is None:
+        period = 2 * max(4, round(rng.uniform(0.5, 0.65) * fps))
     plant = max(1, round(rng.uniform(0.08, 0.12) * period))
     roll = max(plant + 1, round(rng.uniform(0.30, 0.38) * period))
     lift = max(roll + 2, round(rng.uniform(0.58, 0.63) * period))
@@ -179,6 +184,91 @@ def draw_scene(seed: int) -> SceneSpec:
     options["run"] = run
     _draw_terrain_details(kind, rng, options, proportions)
     return SceneSpec(int(seed), kind, proportions, gait, int(frame_end), skinned, options)
+
+
+def fixed_scene(name: str, kind: str, *, speed: float, rise: float | None = None, run: float | None = None,
+                step_length: float | None = None, fps: int = 24, frame_end: int = 240, skinned: bool = True,
+                proportions: gait_module.Proportions = gait_module.Proportions(), offset: float | None = None,
+                count_up: int = 9, landing: int | None = None, count_down: int | None = None,
+                rubble_seed: int = 0, boxes=None, gait_seed: int = 0) -> SceneSpec:
+    """A scene chosen by hand, named ``name``: frames ``FRAME_START .. frame_end`` at ``fps``.
+
+    Stairs (``rise``, ``run``, m) are walked a tread a step (``step_length = run``), or 2.5
+    treads a step for ``stairs_stride``; ``count_up`` risers up and, with ``count_down``, a top
+    ``landing`` treads longer than one and that many down. ``offset`` (of a run) is how far past
+    the first riser the plant after the approach lands; by default the footprint is centred on
+    its tread, or its toes 5 mm short of the next riser where the tread is too short for that
+    (the heel then hangs over the edge). Other kinds take ``step_length``; rubble's boxes are drawn from ``rubble_seed``,
+    or given as ``boxes`` (K, 6) ``x0, x1, y0, y1, 0, height`` (:class:`terrain.Boxes`).
+    The cycle is the even number of frames nearest to ``speed`` (m/s) at that step length;
+    the rest of the gait is drawn from ``default_rng(gait_seed)`` until the generator's rules
+    accept it (:func:`gait.design_problems`), as :func:`draw_scene` does.
+    """
+    options: dict = {}
+    if kind in ("stairs", "stairs_updown", "stairs_stride"):
+        step_length = 2.5 * run if kind == "stairs_stride" else run
+        # The footprint centred on its tread; on a tread too short for that, the toes 5 mm short
+        # of the next riser and the heel over the edge, as people stand on steep stairs.
+        slack = run - proportions.foot_length
+        placed = min(slack / 2, slack - _TOE_ROOM) / run
+        options.update(rise=rise, run=run, offset=placed if offset is None else offset, count_up=count_up)
+        if count_down is not None:
+            options.update(landing=landing, count_down=count_down)
+    elif kind in ("rubble", "rubble_narrow"):
+        options.update({"seed": rubble_seed} if boxes is None else
+                       {"boxes": tuple(tuple(map(float, box)) for box in boxes)})
+    period = 2 * max(2, round(step_length * fps / speed))
+    rng = np.random.default_rng(gait_seed)
+    for _ in range(100):
+        gait = _gait(rng, fps, step_length, proportions.leg, period)
+        try:
+            design = gait_module.design_walk(proportions, gait, FRAME_START, frame_end)
+        except ValueError:
+            continue
+        if not gait_module.design_problems(design):
+            return SceneSpec(int(gait_seed), kind, proportions, gait, int(frame_end), skinned, options, name)
+    raise RuntimeError(f"{name}: no gait of {period} frames a cycle fits after 100 draws")
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """A scene of issue 14's table: ``fixed_scene``'s options, and the rig that walks it:
+    ``character``, the sample rig with its skinned shoes (ankle 8.5 cm and toe joint 2.8 cm
+    above the sole), or ``metarig``, Rigify's human metarig (bones only, its own
+    proportions)."""
+
+    title: str
+    options: dict
+    rig: str = "character"
+
+
+_NINE_STAIRS = dict(kind="stairs", rise=0.17, run=0.27, speed=0.6)
+ISSUE_TABLE = {
+    "stairs": TableRow("9 stairs, rise 0.17 / run 0.27, a tread a step (0.6 m/s)", _NINE_STAIRS),
+    # Up and down rows walk the whole way down: longer than the issue's 240 frames.
+    "stairs_updown": TableRow("the same up and down (276 frames)",
+                              {**_NINE_STAIRS, "kind": "stairs_updown", "landing": 1, "count_down": 9,
+                               "frame_end": 276}),
+    "metarig_stairs": TableRow("Rigify metarig, same stairs", _NINE_STAIRS, rig="metarig"),
+    "steep_stairs": TableRow("stairs rise 0.20 / run 0.25 at 0.5 m/s",
+                             dict(kind="stairs", rise=0.20, run=0.25, speed=0.5)),
+    "shallow_stairs_updown": TableRow("stairs rise 0.15 / run 0.30 up and down at 0.7 m/s (264 frames)",
+                                      dict(kind="stairs_updown", rise=0.15, run=0.30, speed=0.7, landing=1,
+                                           count_down=9, frame_end=264)),
+    "rubble": TableRow("rubble (boxes 5-12 cm high, 0.2-0.45 m wide)",
+                       dict(kind="rubble", step_length=0.65, speed=1.2)),
+    "stairs_stride": TableRow("the level stride over stairs (2.5 treads a step), up and down",
+                              {**_NINE_STAIRS, "kind": "stairs_stride", "speed": 1.25, "landing": 3,
+                               "count_down": 9}),
+}
+
+
+def table_scene(name: str, proportions: gait_module.Proportions | None = None) -> SceneSpec:
+    """The scene of ``ISSUE_TABLE[name]``, walked by a rig of ``proportions`` (by default the
+    sample rig's)."""
+    row = ISSUE_TABLE[name]
+    return fixed_scene(name, **row.options, skinned=row.rig == "character",
+                       **({} if proportions is None else {"proportions": proportions}))
 
 
 def _terrain_steps(kind, rng, run, step_length, options) -> int:
@@ -269,7 +359,8 @@ def _terrain(spec: SceneSpec):
         rise = (s_end - crease) * math.tan(math.radians(o["angle_deg"]))
         return Profile(kind, np.array([(-s_back, 0.0), (-crease, 0.0), (-s_end, rise)]))
     if kind in ("rubble", "rubble_narrow"):
-        return Boxes(kind, _rubble(spec, start - 0.3, s_end - _AHEAD), (-1.0, 1.0, -s_end, -s_back))
+        boxes = o["boxes"] if "boxes" in o else _rubble(spec, start - 0.3, s_end - _AHEAD)
+        return Boxes(kind, np.asarray(boxes, dtype=float).reshape(-1, 6), (-1.0, 1.0, -s_end, -s_back))
     # Grids 3 cm apart over a 1.2 m wide band.
     half, spacing = 0.6, 0.03
     nx, ny = round(2 * half / spacing), math.ceil((s_end - s_back) / spacing)

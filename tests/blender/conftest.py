@@ -23,3 +23,16 @@ def empty_file(footfall):
 @pytest.fixture(scope="session")
 def walk_scene_module():
     return load_walk_scene()
+
+
+@pytest.fixture(scope="session")
+def rigify_file(tmp_path_factory):
+    """A .blend with the Rigify human metarig ("HumanMetarig") and a rig generated from the
+    basic human metarig ("GeneratedRig", the same legs), written by a Blender of its own
+    (``sample_scenes/metarig.py``)."""
+    blender_env.load_sample_scenes()
+    from sample_scenes import metarig
+
+    path = tmp_path_factory.mktemp("rigify") / "rigs.blend"
+    metarig.write_rigs(path)
+    return path

@@ -11,9 +11,6 @@ sole Footfall uses (heel, ball, toe tip: ``rig.rig_rest``) and, for CesiumMan, a
 deformed mesh as well.
 """
 
-import os
-import subprocess
-import sys
 from dataclasses import dataclass
 
 import addon_utils
@@ -21,7 +18,10 @@ import numpy as np
 import pytest
 from mathutils import Matrix, Quaternion
 
-from harness import ROOT, bpy, file_state, ground_height, world_matrices
+from harness import ROOT, blender_env, bpy, file_state, ground_height, world_matrices
+
+blender_env.load_sample_scenes()
+from sample_scenes import metarig  # noqa: E402
 
 DATA = ROOT / "tests" / "data" / "mocap"
 BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
@@ -51,53 +51,10 @@ def importers(footfall):
         addon_utils.disable(name, default_set=True)
 
 
-# Rigify runs in a Blender of its own: once it has been enabled, the 4.2 bpy wheel crashes
-# as the interpreter exits, even with Rigify disabled again. That Blender writes the rigs
-# into a file, and leaves without its exit handlers.
-_RIGIFY_SCRIPT = """
-import os, sys
-import bpy
-import addon_utils
-addon_utils.enable("rigify", default_set=True)
-bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-bpy.ops.object.armature_human_metarig_add()
-bpy.context.active_object.name = "HumanMetarig"
-bpy.ops.object.armature_basic_human_metarig_add()
-bpy.ops.pose.rigify_generate()
-bpy.context.active_object.name = "GeneratedRig"
-for text in list(bpy.data.texts):  # the generated rig's UI script: nothing to run here
-    bpy.data.texts.remove(text)
-bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
-sys.stdout.flush()
-os._exit(0)
-"""
-
-
-@pytest.fixture(scope="module")
-def rigify_file(tmp_path_factory):
-    """A .blend with the Rigify human metarig ("HumanMetarig") and a rig generated from the
-    basic human metarig ("GeneratedRig", the same legs; generated in 0.1 s, not 5 s)."""
-    path = tmp_path_factory.mktemp("rigify") / "rigs.blend"
-    script = path.with_name("make_rigs.py")
-    script.write_text(_RIGIFY_SCRIPT)
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(path.parent / "user"))
-    done = subprocess.run(
-        [sys.executable, str(script), str(path)], env=env, capture_output=True, text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0 and path.exists(), done.stdout + done.stderr
-    return path
-
-
 def _append(path, name):
     """A fresh file holding object ``name`` appended from ``path``; returns the object."""
     _new_file()
-    with bpy.data.libraries.load(str(path), link=False) as (source, target):
-        target.objects = [name]
-    obj = target.objects[0]
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return metarig.append_rig(path, name)
 
 
 def _new_file():

@@ -12,10 +12,7 @@ import json
 import numpy as np
 
 from harness import bpy, ground_height, world_matrices
-from test_real_characters import (
-    HIP_HEIGHT, WALK_STEP, _append, _stairs, key_leg_walk,
-    rigify_file,  # noqa: F401  (rigify_file: the fixture)
-)
+from test_real_characters import HIP_HEIGHT, WALK_STEP, _append, _stairs, key_leg_walk
 
 STEPS = {"ORG-foot.L": [(19, 32), (43, 56)], "ORG-foot.R": [(7, 20), (31, 44), (55, 68)]}
 FRAMES = np.arange(5, 66)
