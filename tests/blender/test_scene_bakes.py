@@ -13,12 +13,7 @@ import pytest
 from harness import blender_env
 
 blender_env.load_sample_scenes()
-from sample_scenes import bakes  # noqa: E402
-
-# The issue's limits: planted within 5 mm, sliding at most 1 mm/frame, nothing more than 5 mm
-# inside, knee changes at most 2x the clip's own (3x for the level stride), no flips.
-PLANTED, SLIDING, INSIDE = 0.005, 0.001, 0.005
-KNEE = {"stairs_stride": 3.0}
+from sample_scenes import bakes, measurement  # noqa: E402
 
 
 def _bake(footfall, seed):
@@ -52,8 +47,11 @@ MECHANISMS = {
 @pytest.mark.parametrize("seed", sorted(MECHANISMS), ids=[MECHANISMS[s] for s in sorted(MECHANISMS)])
 def test_scene_bakes_within_the_limits(footfall, seed):
     spec, _, _, numbers = _bake(footfall, seed)
-    assert numbers["planted_error_m"] <= PLANTED
-    assert numbers["sliding_m"] <= SLIDING
-    assert numbers["swing_penetration_m"] <= INSIDE and numbers["contact_penetration_m"] <= INSIDE
-    assert numbers["knee_ratio"] <= KNEE.get(spec.kind, 2.0), numbers["knee_ratio"]
-    assert numbers["flips"] == 0
+    # Issue 14's limits (measurement.LIMITS), each on its own line.
+    limits = measurement.limits(spec.kind)
+    assert numbers["planted_error_m"] <= limits["planted_error_m"]
+    assert numbers["sliding_m"] <= limits["sliding_m"]
+    assert numbers["swing_penetration_m"] <= limits["swing_penetration_m"]
+    assert numbers["contact_penetration_m"] <= limits["contact_penetration_m"]
+    assert numbers["knee_ratio"] <= limits["knee_ratio"], numbers["knee_ratio"]
+    assert numbers["flips"] == limits["flips"]
