@@ -2,6 +2,7 @@
 ``make bench``, not a test).
 
     python tools/quality.py [--seeds 60] [--first 0] [--no-mocap] [--json out/quality.json]
+    python tools/quality.py --table
 
 Bakes seeded random scenes (``sample_scenes/scenes.py``: rigs, gaits and terrains drawn from
 each seed, skinned or bones only; the stairs a tread a step walked again by a game rig whose
@@ -9,8 +10,9 @@ feet are IK targets, ``sample_scenes/robot.py``) and the motion capture in
 ``tests/data/mocap/`` over stairs
 laid under each clip's path (risers between its own plants), each with
 ``bpy.ops.footfall.bake``, and measures them with ``sample_scenes/measurement.py`` (no
-Footfall code) on what Blender evaluates. Prints a table per terrain kind and the seeds of the
-worst cases.
+Footfall code) on what Blender evaluates. Prints a table per terrain kind, the seeds of the
+worst cases, and the fixed scenes of issue 14's table (``scenes.ISSUE_TABLE``), FK's knee
+change against ours; ``--table`` prints only those.
 """
 
 from __future__ import annotations
@@ -133,6 +135,54 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
     return {**row, "label": label, "numbers": numbers, "running": running}
 
 
+def table_scenes(footfall) -> list[dict]:
+    """The scenes of issue 14's table, baked and measured (the metarig's written by Rigify in a
+    Blender of its own, into this process's temporary folder)."""
+    from sample_scenes import bakes, metarig, scenes
+
+    rig_file = blender_env.private_folder() / "rigs" / "rigs.blend"
+    rig_file.parent.mkdir(exist_ok=True)
+    metarig.write_rigs(rig_file)
+    rows = []
+    for name, row in scenes.ISSUE_TABLE.items():
+        measured = bakes.bake_table_row(footfall, name, rig_file)
+        rows.append({"name": name, "kind": measured.spec.kind, "label": measured.spec.label(), "title": row.title,
+                     "numbers": measured.numbers})
+        _progress(rows[-1])
+    return rows
+
+
+# The issue table's columns, as the issue's: FK's knee change, ours, then the other measures.
+TABLE_COLUMNS = tuple(next(c for c in COLUMNS if c[0] == key) for key in (
+    "fk_knee_change_deg", "knee_change_deg", "knee_ratio", "planted_error_m", "sliding_m",
+    "swing_penetration_m", "contact_penetration_m", "flips"))
+
+
+def _print_markdown(headings, lines) -> None:
+    widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(headings)]
+    print("| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |")
+    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    for line in lines:
+        print("| " + " | ".join(c.ljust(w) for c, w in zip(line, widths)) + " |")
+
+
+def print_issue_table(rows: list[dict]) -> None:
+    """Issue 14's scenes, one row each, with the measures each exceeds (``measurement.LIMITS``)."""
+    from sample_scenes import measurement
+
+    headings = {key: heading for key, heading, _, _ in TABLE_COLUMNS}
+    lines = []
+    for r in rows:
+        over = [headings.get(key, key) for key in measurement.over_limits(r["numbers"], r["kind"])]
+        lines.append([r["title"]] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in TABLE_COLUMNS]
+                     + [("over: " + ", ".join(over)) if over else "within"])
+    _print_markdown(["scene"] + [c[1] for c in TABLE_COLUMNS] + ["limits"], lines)
+    for r in rows:
+        feet = r["numbers"]["feet"].items()
+        print(f"{r['label']}; worst frames (planted, slide, knee): "
+              + ", ".join(f"{foot} {f['planted_frame']}, {f['sliding_frame']}, {f['knee_change_frame']}" for foot, f in feet))
+
+
 def _cell(value, scale, form):
     return form.format(value * scale) if value is not None and math.isfinite(value) else "-"
 
@@ -140,23 +190,25 @@ def _cell(value, scale, form):
 def print_table(rows: list[dict]) -> None:
     measured = [r for r in rows if "numbers" in r]
     kinds = sorted({r["kind"] for r in measured} - {"mocap"})
-    headings = ["kind", "scenes"] + [c[1] for c in COLUMNS]
+    from sample_scenes import measurement
+
+    headings = ["kind", "scenes"] + [c[1] for c in COLUMNS] + ["over limits"]
     lines = []
     for kind in kinds:
-        group = [r["numbers"] for r in measured if r["kind"] == kind]
-        lines.append([kind, str(len(group))] + [_cell(max(g[key] for g in group), scale, form)
-                                                for key, _, scale, form in COLUMNS])
+        group = [r for r in measured if r["kind"] == kind]
+        over = [r["name"] for r in group if measurement.over_limits(r["numbers"], kind)]
+        lines.append([kind, str(len(group))] + [_cell(max(r["numbers"][key] for r in group), scale, form)
+                                                for key, _, scale, form in COLUMNS]
+                     + [", ".join(over) or "none"])
     for r in measured:
         if r["kind"] == "mocap":
             name = r["name"] + (" (run)" if r.get("running") else "")
-            lines.append([name, "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS])
-    widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(headings)]
-    print("| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |")
-    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
-    for line in lines:
-        print("| " + " | ".join(c.ljust(w) for c, w in zip(line, widths)) + " |")
-    print("(worst over the scenes of each kind; mocap clips one row each, after the kinds; "
-          "\"(run)\": faster than Run Speed, blended towards FK by design, not held to the limits)")
+            lines.append([name, "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS]
+                         + ["-"])
+    _print_markdown(headings, lines)
+    print("(worst over the scenes of each kind; \"over limits\": the scenes outside issue 14's measures; "
+          "mocap clips one row each, after the kinds, not held to them here; "
+          "\"(run)\": faster than Run Speed, blended towards FK by design)")
     for r in rows:
         if "skipped" in r:
             print(f"{r['label']}: {r['skipped']}")
@@ -192,6 +244,7 @@ def main(argv=None) -> int:
     parser.add_argument("--first", type=int, default=0, help="the first seed (default 0)")
     parser.add_argument("--no-mocap", action="store_true", help="leave out the motion capture")
     parser.add_argument("--json", type=pathlib.Path, help="also write every scene's numbers here")
+    parser.add_argument("--table", action="store_true", help="only the fixed scenes of issue 14's table")
     args = parser.parse_args(argv)
     bpy = blender_env.import_bpy()
     footfall = blender_env.enable_footfall()
@@ -199,25 +252,32 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     rows = []
     try:
-        for seed in range(args.first, args.first + args.seeds):
-            rows.append(generated_scene(footfall, sample_scenes, seed))
-            _progress(rows[-1])
-            if rows[-1]["kind"] in ROBOT_KINDS:
-                rows.append(robot_scene(footfall, sample_scenes, seed))
+        if not args.table:
+            for seed in range(args.first, args.first + args.seeds):
+                rows.append(generated_scene(footfall, sample_scenes, seed))
                 _progress(rows[-1])
-        if not args.no_mocap:
-            for path in sorted(MOCAP.glob("*.bvh")):
-                rows.append(mocap_clip(footfall, sample_scenes, path))
-                _progress(rows[-1])
+                if rows[-1]["kind"] in ROBOT_KINDS:
+                    rows.append(robot_scene(footfall, sample_scenes, seed))
+                    _progress(rows[-1])
+            if not args.no_mocap:
+                for path in sorted(MOCAP.glob("*.bvh")):
+                    rows.append(mocap_clip(footfall, sample_scenes, path))
+                    _progress(rows[-1])
+        fixed = table_scenes(footfall)
     finally:
         blender_env.disable_footfall()
+    what = "issue 14's table" if args.table else (
+        f"{args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}) and issue 14's table")
     print(f"Footfall quality on bpy {bpy.app.version_string}, Python {platform.python_version()}, "
-          f"{platform.machine()}: {args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}), "
-          f"{time.perf_counter() - started:.0f} s\n")
-    print_table(rows)
+          f"{platform.machine()}: {what}, {time.perf_counter() - started:.0f} s\n")
+    if rows:
+        print_table(rows)
+        print()
+    print("Issue 14's scenes (fixed; 24 fps, the character's skinned shoes unless said):\n")
+    print_issue_table(fixed)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=1))
+        args.json.write_text(json.dumps(rows + fixed, indent=1))
     return 0
 
 
