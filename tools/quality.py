@@ -206,7 +206,7 @@ def print_table(rows: list[dict]) -> None:
             lines.append([name, "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS]
                          + ["-"])
     _print_markdown(headings, lines)
-    print("(worst over the scenes of each kind; \"over limits\": the scenes outside issue 14's measures; "
+    print("(worst over the scenes of each kind; \"over limits\": the scenes outside measurement.LIMITS; "
           "mocap clips one row each, after the kinds, not held to them here; "
           "\"(run)\": faster than Run Speed, blended towards FK by design)")
     for r in rows:
@@ -244,7 +244,7 @@ def main(argv=None) -> int:
     parser.add_argument("--first", type=int, default=0, help="the first seed (default 0)")
     parser.add_argument("--no-mocap", action="store_true", help="leave out the motion capture")
     parser.add_argument("--json", type=pathlib.Path, help="also write every scene's numbers here")
-    parser.add_argument("--table", action="store_true", help="only the fixed scenes of issue 14's table")
+    parser.add_argument("--table", action="store_true", help="only the fixed scenes (scenes.ISSUE_TABLE)")
     args = parser.parse_args(argv)
     bpy = blender_env.import_bpy()
     footfall = blender_env.enable_footfall()
@@ -266,14 +266,14 @@ def main(argv=None) -> int:
         fixed = table_scenes(footfall)
     finally:
         blender_env.disable_footfall()
-    what = "issue 14's table" if args.table else (
-        f"{args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}) and issue 14's table")
+    what = "the fixed scenes" if args.table else (
+        f"{args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}) and the fixed scenes")
     print(f"Footfall quality on bpy {bpy.app.version_string}, Python {platform.python_version()}, "
           f"{platform.machine()}: {what}, {time.perf_counter() - started:.0f} s\n")
     if rows:
         print_table(rows)
         print()
-    print("Issue 14's scenes (fixed; 24 fps, the character's skinned shoes unless said):\n")
+    print("The fixed scenes (scenes.ISSUE_TABLE; 24 fps, the character's skinned shoes unless said):\n")
     print_issue_table(fixed)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
