@@ -189,7 +189,7 @@ def draw_scene(seed: int) -> SceneSpec:
 def fixed_scene(name: str, kind: str, *, speed: float, rise: float | None = None, run: float | None = None,
                 step_length: float | None = None, fps: int = 24, frame_end: int = 240, skinned: bool = True,
                 proportions: gait_module.Proportions = gait_module.Proportions(), offset: float | None = None,
-                count_up: int = 9, landing: int | None = None, count_down: int | None = None,
+                count_up: int = 9, landing: int = 1, count_down: int | None = None,
                 rubble_seed: int = 0, boxes=None, gait_seed: int = 0) -> SceneSpec:
     """A scene chosen by hand, named ``name``: frames ``FRAME_START .. frame_end`` at ``fps``.
 
