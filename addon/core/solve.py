@@ -314,6 +314,12 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     return anchors, unsupported
 
 
+# Rounds of swing timing and pelvis: the second times the swings on the pelvis the first gave.
+# (More rounds do not settle: a pelvis lowered for a slower swing lets the next timing speed it
+# up again.)
+_SWING_TIMING_ROUNDS = 2
+
+
 def solve_clip(
     samples: PoseSamples,
     rig: RigRest,
@@ -379,12 +385,16 @@ def solve_clip(
     # swings' timing are judged with it.
     raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
     pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, fps, knee_rounds=0)
-    ik, plans = {}, {}
-    for leg in rig.legs:
-        ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
-            legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
-        )
-    pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
+    # The swings timed for that pelvis, the pelvis lowered for them; then the swings timed again
+    # for the pelvis they got, which a climb lowers far more than the first guess (the knee is
+    # judged by how bent it really is), and the pelvis once more for those.
+    for _ in range(_SWING_TIMING_ROUNDS):
+        ik, plans = {}, {}
+        for leg in rig.legs:
+            ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
+                legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
+            )
+        pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)

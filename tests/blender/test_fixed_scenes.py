@@ -34,18 +34,7 @@ def _row_summary(measured):
                                   for foot, f in n["feet"].items()) + " (planted/sliding/knee)")
 
 
-# The level stride over the table's stairs climbs 0.34 and 0.51 m a step with a 0.88 m leg: the
-# pelvis comes down 0.39 m, where the legs' reach alone needs at most 0.23 m, for the knees'
-# pace, and the leading leg, folded 143 degrees, cannot reach its landing on the strike frames
-# (36-38 mm short: frames 62-64 and 88-90), so its heel slides 12 mm a frame there (README,
-# Quality). Strict: the bake that fixes it fails this mark, which then goes.
-_KNOWN_OVER = {"stairs_stride": "the heel slides 12 mm/frame on the strike of the level stride's "
-                                "0.51 m climbs (the pelvis too low for the leading leg)"}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=_KNOWN_OVER[name]))
-    if name in _KNOWN_OVER else name for name in scenes.ISSUE_TABLE])
+@pytest.mark.parametrize("name", list(scenes.ISSUE_TABLE))
 def test_issue_table_scene_is_within_the_measures(footfall, request, name):
     row = scenes.ISSUE_TABLE[name]
     rig_file = request.getfixturevalue("rigify_file") if row.rig == "metarig" else None
