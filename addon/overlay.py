@@ -106,7 +106,7 @@ def _landings(context, obj, fk: detection.FootPaths, steps) -> dict | None:
         terrain = tracing.TerrainTracer(collection, obj, context.evaluated_depsgraph_get())
     except FootfallError:
         return None
-    # The bake's own placement (method part 2), so the overlay shows where the bake lands.
+    # The bake's own placement, so the overlay shows where the bake lands.
     anchors, _ = solve.place_all_plants(
         fk.frames, {foot: fk.legs[foot] for foot in steps}, steps, terrain, obj.footfall.bake_settings()
     )

@@ -141,7 +141,7 @@ def unaccepted_steps(action: bpy.types.Action) -> list[StoredStep]:
 
 def require_confirmed(action: bpy.types.Action) -> None:
     """Raise StepsError while ``action`` has suggested steps not yet accepted, or open steps:
-    the bake must never use a suggestion silently (method.md, part 3)."""
+    the bake must never use a suggestion silently."""
     stored = stored_steps(action)  # read once: a long clip has hundreds
     pending = [step for step in stored if step.suggested]
     if pending:

@@ -1,4 +1,4 @@
-"""Tracing the terrain (method part 1): vertical rays through the evaluated depsgraph.
+"""Tracing the terrain: vertical rays through the evaluated depsgraph.
 
 All terrain meshes, with their modifiers applied, go into one acceleration structure in world
 space, built once per bake; only the collection the user chose is traced, never the

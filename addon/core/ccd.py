@@ -1,12 +1,11 @@
-"""Cyclic Coordinate Descent for a hip-knee-ankle leg, with joint limits (method.md part 4).
+"""Cyclic Coordinate Descent for a hip-knee-ankle leg, with joint limits.
 
 Each sweep turns the joints from the one nearest the effector to the root:
 
-1. **Knee.** Plain CCD would turn the knee towards the target, which converges badly (method.md
-   measures 43% of targets within 0.1 mm after 20 sweeps, and straight legs stall at the
-   limit). Instead the knee takes the bend that makes the hip-to-ankle distance equal to the
-   hip-to-target distance (law of cosines), clamped to its limits. The bend is set, not
-   stepped, so a straight leg bends again from its limit.
+1. **Knee.** Plain CCD would turn the knee towards the target, which converges badly (tens of
+   sweeps, and straight legs stall at the limit). Instead the knee takes the bend that makes
+   the hip-to-ankle distance equal to the hip-to-target distance (law of cosines), clamped to
+   its limits. The bend is set, not stepped, so a straight leg bends again from its limit.
 2. **Hip.** The whole leg turns about the hip by the minimal rotation taking the hip-to-ankle
    direction onto the hip-to-target direction, clamped to a cone about the FK thigh.
 

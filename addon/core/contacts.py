@@ -2,7 +2,7 @@
 motion.
 
 The paper's animators annotate plants by hand because automatic annotation was unreliable
-(method.md, part 3), so these are suggestions an animator confirms, never silent truth.
+so these are suggestions an animator confirms, never silent truth.
 Per foot, over the whole clip at once:
 
 1. **Slow, low and flat, with hysteresis.** A foot may plant when every sole point (heel,

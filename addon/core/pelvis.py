@@ -1,5 +1,5 @@
-"""The body over the terrain (method part 0) and the pelvis lowered where a leg cannot reach
-(part 2), over the whole clip at once.
+"""The body over the terrain and the pelvis lowered where a leg cannot reach, over the whole
+clip at once.
 
 An offline bake sees the future: smoothing is symmetric in time, so the body starts to rise
 before a step up and to lower before a step down, where a runtime spring would lag behind.

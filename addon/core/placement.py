@@ -37,7 +37,7 @@ class TraceHits:
 
 
 class Terrain(Protocol):
-    """The level geometry, as method part 1's ``trace(from, to, geometry)``."""
+    """The level geometry, traced as ``trace(from, to, geometry)``: vertically, down onto it."""
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above * UP`` to ``points - below * UP``."""

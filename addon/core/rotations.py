@@ -253,7 +253,7 @@ def quat_make_continuous(q, axis=0):
 
 
 def quat_slerp(q0, q1, weight):
-    """Spherical linear interpolation on the shorter arc (method.md part 5).
+    """Spherical linear interpolation on the shorter arc.
 
     ``slerp(q0, q1, w) = sin((1-w)a)/sin(a) q0 + sin(w a)/sin(a) q1``, with ``a`` the angle
     between the unit quaternions after ``q1`` is negated if that makes the arc shorter.

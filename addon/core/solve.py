@@ -370,7 +370,7 @@ def solve_clip(
     # Part 0: the body follows the ground its feet stand on, smoothed with look-ahead.
     body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), settings.body_smoothing * fps)
 
-    # Part 3: each swing planned whole over what is in its way; part 6: IK weight by speed.
+    # Each swing planned whole over what is in its way; the IK weight by speed.
     pelvis_path = _translation(world[rig.pelvis])
     speed_weight = trajectory.speed_weight(
         pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight

@@ -1,4 +1,4 @@
-"""Swing trajectories (method part 3): each swing planned whole, so the foot clears the
+"""Swing trajectories: each swing planned whole, so the foot clears the
 terrain on its way with no sudden jump.
 
 The foot's path between take-off and landing is the FK path carried from one step's height to
@@ -66,7 +66,7 @@ def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain, 
 def speed_weight(
     pelvis: np.ndarray, fps: float, walk_speed: float, run_speed: float, run_weight: float
 ) -> np.ndarray:
-    """IK weight from the character's speed (method part 6), shape (N,).
+    """IK weight from the character's speed, shape (N,).
 
     1 up to ``walk_speed`` (m/s), easing to ``run_weight`` at ``run_speed`` and above: fast
     legs hide small contact errors, and repeated plan changes look sharper than a hover.

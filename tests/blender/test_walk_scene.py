@@ -2,7 +2,7 @@
 
 Every terrain kind is built in a fresh empty file, then every frame is evaluated with
 ``scene.frame_set`` and the pose bone matrices are read back: sole points (heel, ball, toe tip,
-per the sole convention of docs/method.md), hip, knee and ankle positions.
+per the sole convention of the README's Sole paragraph), hip, knee and ankle positions.
 """
 
 import functools
