@@ -270,7 +270,7 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
         (step.plant, foot, step)
         for foot, foot_steps in steps.items()
         for step in foot_steps
-        if step.lift > first and step.contact <= last
+        if step.in_clip(first, last)
     )
     anchors = {foot: [] for foot in steps}
     unsupported = {foot: [] for foot in steps}
@@ -346,13 +346,13 @@ def solve_clip(
     }
     for leg in rig.legs:
         foot_steps = steps.get(leg.foot, ())
-        if not any(s.lift > frames[0] and s.contact <= frames[-1] for s in foot_steps):
+        if not any(s.in_clip(frames[0], frames[-1]) for s in foot_steps):
             raise StepsError(
                 f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
                 "it plants and lifts"
             )
 
-    # Part 2: one anchor per step on the terrain; targets for every frame of its cycle.
+    # One anchor per step on the terrain; targets for every frame of its cycle.
     anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
     blend_frames = settings.blend_time * fps
     targets = {
@@ -367,7 +367,7 @@ def solve_clip(
         for leg in rig.legs
     }
 
-    # Part 0: the body follows the ground its feet stand on, smoothed with look-ahead.
+    # The body follows the ground its feet stand on, smoothed with look-ahead.
     body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), settings.body_smoothing * fps)
 
     # Each swing planned whole over what is in its way; the IK weight by speed.
@@ -573,7 +573,7 @@ class _CarriedFoot:
 
 
 def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, settings) -> _CarriedFoot:
-    """Part 3: the foot's path carried over the terrain, and how far each swing must rise on
+    """The foot's path carried over the terrain, and how far each swing must rise on
     it."""
     contact = contact_mask(tuple(a.step for a in anchors), frames)
     ankle = fk.ankle + offset[:, None] * UP + target.correction
@@ -603,7 +603,7 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, sett
 
 
 def _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps, knee_rounds=None):
-    """Part 2: the pelvis drop, smooth, and the least drop each frame needs: every leg within
+    """The pelvis drop, smooth, and the least drop each frame needs: every leg within
     its reach, no leg closer than its knee can bend for (as far as both can be had), and no
     knee straightening faster than the clip's own fastest knee allows (``knee_rounds`` rounds
     of lowering for that; each next round catches what the previous one's smoothing moved)."""
@@ -638,7 +638,7 @@ _KNEE_ROOM = np.radians(5.0)
 
 
 def _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings):
-    """Part 2: how far the carried pelvis must come down, each frame, for every leg to reach.
+    """How far the carried pelvis must come down, each frame, for every leg to reach.
 
     The reach is never less than the clip's own longest leg, so a leg the animation
     stretches is not pulled shorter, and never more than ``max_extension`` of the leg
@@ -728,7 +728,7 @@ def _solve_leg(leg, rig, samples, world, to_armature, fk: LegFK, ik: _FootIK, li
             ik_rotation, None if parent_ik is None else parent_ik[rows], rig.rest[name], parent_rest
         )
         fk_quaternion = samples.basis_rotation[name]
-        # Part 5: slerp per joint from FK to IK by the leg's weight.
+        # Slerp per joint from FK to IK by the leg's weight.
         new_rotations[name] = fk_quaternion.copy()
         new_rotations[name][rows] = rotations.quat_slerp(
             fk_quaternion[rows], rotations.quat_from_matrix(ik_local), ik.weight[rows]

@@ -61,6 +61,10 @@ class Step:
         """The first frame after the foot stands flat: ``roll``, or ``lift`` without one."""
         return self.lift if self.roll is None else self.roll
 
+    def in_clip(self, first: int, last: int) -> bool:
+        """Whether the foot is on the ground on some frame of ``first..last`` (inclusive)."""
+        return self.lift > first and self.contact <= last
+
     def _order(self) -> tuple[int, int, int, int]:
         return self.plant, self.lift, self.contact, self.heel_off
 
