@@ -32,7 +32,7 @@ help:
 	@echo "make test   - run the test suite on bpy $(BLENDER_VERSIONS)"
 	@echo "make build  - validate and build dist/footfall-<version>.zip"
 	@echo "make bench  - time Footfall against Blender's constraint bake (ratios of interleaved pairs, memory)"
-	@echo "make quality - bake 60 seeded random scenes, the motion capture and issue 14's fixed scenes, print the measures"
+	@echo "make quality - bake 60 seeded random scenes, the motion capture and the fixed scenes of the README's Quality section, print the measures"
 	@echo "make clean  - remove $(VENV)/, dist/ and $(OUT)/"
 	@echo "Python 3.11 runs Blender $(blender_3.11), Python 3.13 runs $(blender_3.13); both are found on PATH"
 	@echo "or in pyenv's versions, or named: PYTHON311=..., PYTHON313=...; PYTHON=... picks demo, bench, quality and build's"

@@ -11,8 +11,8 @@ feet are IK targets, ``sample_scenes/robot.py``) and the motion capture in
 laid under each clip's path (risers between its own plants), each with
 ``bpy.ops.footfall.bake``, and measures them with ``sample_scenes/measurement.py`` (no
 Footfall code) on what Blender evaluates. Prints a table per terrain kind, the seeds of the
-worst cases, and the fixed scenes of issue 14's table (``scenes.ISSUE_TABLE``), FK's knee
-change against ours; ``--table`` prints only those.
+worst cases, and the fixed scenes of the README's Quality section (``scenes.ISSUE_TABLE``),
+FK's knee change against ours; ``--table`` prints only those.
 """
 
 from __future__ import annotations
@@ -136,8 +136,8 @@ def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
 
 
 def table_scenes(footfall) -> list[dict]:
-    """The scenes of issue 14's table, baked and measured (the metarig's written by Rigify in a
-    Blender of its own, into this process's temporary folder)."""
+    """The fixed scenes of the README's Quality section, baked and measured (the metarig's
+    written by Rigify in a Blender of its own, into this process's temporary folder)."""
     from sample_scenes import bakes, metarig, scenes
 
     rig_file = blender_env.private_folder() / "rigs" / "rigs.blend"
