@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
-from .core import quality, report as report_schema, rotations
+from .core import quality, reduction, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
 from .core.steps import StepsByFoot, validate
@@ -35,6 +35,7 @@ class BakeRequest:
     frame_end: int | None = None
     terrain: str | None = None
     steps: StepsByFoot | None = None
+    key_tolerance: float | None = None  # world units (0: a key on every frame)
 
 
 @dataclass(frozen=True)
@@ -47,10 +48,15 @@ class BakeOutcome:
         first, last = self.report["frames"]
         worst = max((leg["plant_error_mm"]["max"] or 0.0) for leg in legs.values())
         unreachable = sum(leg["unreachable_frames"] for leg in legs.values())
+        keys = self.report["keys"]
+        reduced = (
+            f", keys {keys['before']} -> {keys['after']} (at most {keys['deviation_mm_max']:g} mm off)"
+            if keys["after"] < keys["before"] else ""
+        )
         return (
             f"Baked '{self.action.name}': frames {first}-{last}, {len(legs)} legs, "
             f"planted error max {worst:.1f} mm, {unreachable} unreachable frames, "
-            f"pelvis drop max {self.report['pelvis']['drop_max_m'] * 100:.1f} cm"
+            f"pelvis drop max {self.report['pelvis']['drop_max_m'] * 100:.1f} cm{reduced}"
         )
 
 
@@ -268,6 +274,11 @@ def _check_finite(samples) -> None:
         )
 
 
+def rotation_path(obj, name) -> str:
+    """The rotation channel of bone ``name`` that its rotation mode plays."""
+    return "rotation_quaternion" if obj.pose.bones[name].rotation_mode == 'QUATERNION' else "rotation_euler"
+
+
 def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
     """Key values for a solved rotation, continuous with the animator's channel."""
     quaternion = solution.rotations[name]
@@ -275,14 +286,62 @@ def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, 
     mode = obj.pose.bones[name].rotation_mode
     if mode == 'QUATERNION':
         flip = np.einsum("ij,ij->i", quaternion, reference) < 0
-        return np.where(flip[:, None], -quaternion, quaternion), "rotation_quaternion"
+        return np.where(flip[:, None], -quaternion, quaternion), rotation_path(obj, name)
     euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
-    return rotations.euler_make_compatible(euler, reference, mode), "rotation_euler"
+    return rotations.euler_make_compatible(euler, reference, mode), rotation_path(obj, name)
 
 
-def _write_output(obj, source, slot, solution, channels, rig, new_steps, samples) -> bpy.types.Action:
-    """Copy the source into the output action and key the solved channels into it.
+def _channels_to_key(solution: ClipSolution, channels, obj, rig) -> dict[str, tuple[str, reduction.Channel]]:
+    """``data path -> (group, channel on every frame)`` of what the bake keys: each solved
+    bone's rotation, continuous with the animator's channel, and the pelvis location."""
+    out = {}
+    for name in solution.rotations:
+        values, path = _rotation_values(solution, channels, obj, name)
+        out[f'pose.bones["{name}"].{path}'] = (name, reduction.Channel(values, obj.pose.bones[name].rotation_mode))
+    location = channels.location[rig.pelvis] + solution.pelvis_location_delta
+    out[f'pose.bones["{rig.pelvis}"].location'] = (rig.pelvis, reduction.Channel(location))
+    # Feet that are IK targets, moved to where the solved shins end (keyed on every frame).
+    for name, location in solution.locations.items():
+        out[f'pose.bones["{name}"].location'] = (name, reduction.Channel(location))
+    return out
 
+
+def _reduce(solution, samples, rig, baked, tolerance, terrain, settings) -> reduction.ReducedKeys:
+    rotations_to_key = {group: channel for group, channel in baked.values() if channel.rotation_mode}
+    (location,) = [channel.values for group, channel in baked.values() if group == rig.pelvis]
+    return reduction.reduce_keys(
+        rig, samples, solution, rotations_to_key, location, tolerance, terrain, settings.trace_above
+    )
+
+
+def turned_bones(rig, controlled: bool) -> list[str]:
+    """The bones whose rotations a bake keys: each leg's, the toes too (solved on the
+    ground); not a generated Rigify rig's toes, whose foot controls carry them."""
+    return [name for leg in rig.legs for name in (leg.bones if not controlled else leg.bones[:3])]
+
+
+def _keys_report(tolerance, written, curves, frames, reduced, controlled) -> dict:
+    """The report's ``keys``: how many keys the baked channels (``curves`` F-curves) hold
+    keyed on every frame (``before``) and as written (``after``), and how far the written
+    keys put a leg point from the per-frame bake."""
+    return {
+        "tolerance_mm": round(tolerance * 1000, 4),
+        "before": curves * len(frames),
+        "after": written,
+        "deviation_mm_max": round(reduced.deviation * 1000, 4) if reduced else 0.0,
+        "per_frame_because": (
+            "a generated Rigify rig's legs follow its own IK, which only Blender evaluates: its "
+            "controls are keyed on every frame"
+        ) if controlled and tolerance > 0 else None,
+    }
+
+
+def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, reduced):
+    """Copy the source into the output action and key the solved channels into it; returns
+    the action, the keys written and the F-curves they are in.
+
+    ``baked``: what :func:`_channels_to_key` gives (None for a generated Rigify rig, keyed
+    through its controls); ``reduced``: its reduced keys, or None to key every frame.
     ``new_steps``: steps given for this bake (None: the source's, which the copy carries with
     its step markers)."""
     output = source.copy()
@@ -297,29 +356,31 @@ def _write_output(obj, source, slot, solution, channels, rig, new_steps, samples
             markers.mark_steps(output)
         output_slot = compat.matching_slot(output, slot)
         frames = solution.frames
-        if rigify.is_generated_rigify(obj):  # the controls an animator edits, not the ORG chain
+        written, curves = 0, 0
+        if baked is None:  # a generated Rigify rig: the controls an animator edits, not the ORG chain
             for path, index, group, values in rigify.control_channels(obj, solution, samples, rig):
                 keys.write_channel(output, output_slot, path, index, group, frames, values)
-            return output
-        for name in solution.rotations:
-            values, path = _rotation_values(solution, channels, obj, name)
-            for index in range(values.shape[1]):
-                keys.write_channel(
-                    output, output_slot, f'pose.bones["{name}"].{path}', index, name, frames,
-                    values[:, index],
+                written, curves = written + len(frames), curves + 1
+            return output, written, curves
+        for path, (group, channel) in baked.items():
+            curve = None  # (keyed on every frame)
+            if reduced is not None:
+                curve = reduced.rotations[group] if channel.rotation_mode else (
+                    reduced.pelvis_location if group == rig.pelvis else None
                 )
-        locations = {rig.pelvis: channels.location[rig.pelvis] + solution.pelvis_location_delta,
-                     **solution.locations}
-        for name, location in locations.items():
-            for index in range(3):
-                keys.write_channel(
-                    output, output_slot, f'pose.bones["{name}"].location', index, name,
-                    frames, location[:, index],
-                )
+            for index in range(channel.values.shape[1]):
+                if curve is None:
+                    keys.write_channel(output, output_slot, path, index, group, frames, channel.values[:, index])
+                    written += len(frames)
+                else:
+                    co, left, right = curve.curve(index)
+                    keys.write_channel(output, output_slot, path, index, group, co[:, 0], co[:, 1], (left, right))
+                    written += len(co)
+                curves += 1
     except Exception:
         bpy.data.actions.remove(output)
         raise
-    return output
+    return output, written, curves
 
 
 def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):
@@ -344,8 +405,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     collection = terrain_collection(obj, request)
     steps = _steps(source, request, legs)
     settings = obj.footfall.bake_settings()
-    # The toes too, solved on the ground; not a Rigify rig's, whose foot controls carry them.
-    rotated = [name for leg in rig.legs for name in (leg.bones if not controlled else leg.bones[:3])]
+    tolerance = obj.footfall.key_tolerance if request.key_tolerance is None else request.key_tolerance
+    rotated = turned_bones(rig, controlled)
     _check_rotation_modes(obj, rotated)
     assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
     if compat.SLOTTED_ACTIONS and slot is None:
@@ -379,6 +440,17 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         clock = time.perf_counter()
         solution = solve_clip(samples, rig, steps, terrain, settings)
         fps = samples.fps
+        baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
+        reduced = None
+        if tolerance > 0 and not controlled:
+            yield 0.6, "Reducing the keys"
+            started, traced = time.perf_counter(), terrain.seconds
+            reduced = _reduce(solution, samples, rig, baked, tolerance, terrain, settings)
+            timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)
+            # The report measures the legs as the written keys put them.
+            solution = dataclasses.replace(solution, legs={
+                foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
+            })
         if not controlled:
             # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
             # of megabytes; the FK joint paths the legs' results hold stay) go before the
@@ -386,7 +458,9 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             samples = None
         numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
         timings["trace"] = terrain.seconds
-        timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds
+        timings["solve_blend_measure"] = (
+            time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
+        )
         if not controlled:
             # ... and the legs' measured paths before Blender copies the action.
             solution = dataclasses.replace(solution, legs={})
@@ -394,7 +468,11 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             memory.release_freed_memory()
         yield 0.8, "Writing keys"
         clock = time.perf_counter()
-        output = _write_output(obj, source, source_slot, solution, channels, rig, request.steps, samples)
+        output, written, curves = _write_output(
+            obj, source, source_slot, solution, baked, rig, request.steps, samples, reduced
+        )
+        numbers["keys"] = _keys_report(tolerance, written, curves, frames, reduced, controlled)
+        baked = reduced = None
         timings["write_keys"] = time.perf_counter() - clock
         if long_clip:
             memory.release_freed_memory()

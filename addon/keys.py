@@ -1,5 +1,9 @@
 """Writing baked channels as keyframes, fast (``keyframe_points.add`` + ``foreach_set``).
 
+A channel keyed on every frame gets Blender's own auto-clamped handles; reduced keys
+(:mod:`.core.reduction`) come with their handles, written as aligned handles, which Blender
+keeps as they are.
+
 Buffers use each property's own type (single-precision floats, enum ints), so that
 ``foreach_set`` and ``foreach_get`` copy them in bulk instead of converting key by key.
 """
@@ -34,18 +38,21 @@ def _enum_value(prop: str, item: str) -> int:
     return bpy.types.Keyframe.bl_rna.properties[prop].enum_items[item].value
 
 
-def _new_keys(frames: np.ndarray, values: np.ndarray) -> dict[str, np.ndarray]:
+def _new_keys(frames: np.ndarray, values: np.ndarray, handles=None) -> dict[str, np.ndarray]:
     """Every property of baked keys: Bezier with auto-clamped handles (placed by
-    ``FCurve.update``), as ``keyframe_insert`` makes them."""
+    ``FCurve.update``), as ``keyframe_insert`` makes them; or with ``handles`` (left and
+    right, each (K, 2)), aligned."""
     count = len(frames)
     co = np.column_stack([frames, values]).astype(np.float32)
+    handle_type = "AUTO_CLAMPED" if handles is None else "ALIGNED"
+    left, right = (co, co) if handles is None else handles
     keys = {
         "co": co,
-        "handle_left": co.copy(),
-        "handle_right": co.copy(),
+        "handle_left": np.asarray(left, dtype=np.float32).copy(),
+        "handle_right": np.asarray(right, dtype=np.float32).copy(),
         "interpolation": np.full(count, _enum_value("interpolation", "BEZIER"), np.int32),
-        "handle_left_type": np.full(count, _enum_value("handle_left_type", "AUTO_CLAMPED"), np.int32),
-        "handle_right_type": np.full(count, _enum_value("handle_right_type", "AUTO_CLAMPED"), np.int32),
+        "handle_left_type": np.full(count, _enum_value("handle_left_type", handle_type), np.int32),
+        "handle_right_type": np.full(count, _enum_value("handle_right_type", handle_type), np.int32),
         "easing": np.full(count, _enum_value("easing", "AUTO"), np.int32),
         "type": np.full(count, _enum_value("type", "KEYFRAME"), np.int32),
     }
@@ -61,8 +68,10 @@ def write_channel(
     group: str,
     frames: np.ndarray,
     values: np.ndarray,
+    handles: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> None:
-    """Key ``values`` on ``frames`` for one channel, replacing its keys in that range.
+    """Key ``values`` on ``frames`` for one channel, replacing its keys in that range; with
+    ``handles`` (left and right, each (K, 2): frame, value), with those aligned handles.
 
     Keys outside the frames are kept as they were, so a bake of part of a clip leaves the
     rest alone.
@@ -78,6 +87,11 @@ def write_channel(
         points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
         for name, value in _EASING_DEFAULTS.items():
             points.foreach_set(name, np.full(len(frames), value, np.float32))
+        if handles is not None:
+            aligned = np.full(len(frames), _enum_value("handle_left_type", "ALIGNED"), np.int32)
+            for side, handle in zip(("left", "right"), handles):
+                points.foreach_set(f"handle_{side}", np.asarray(handle, dtype=np.float32).ravel())
+                points.foreach_set(f"handle_{side}_type", aligned)
     else:
         co = np.empty(count * 2, dtype=np.float32)
         points.foreach_get("co", co)
@@ -87,12 +101,12 @@ def write_channel(
             data = np.empty(count * width, dtype=dtype)
             points.foreach_get(name, data)
             existing[name] = data.reshape(count, width) if width > 1 else data
-        new = _new_keys(frames, values)
+        new = _new_keys(frames, values, handles)
         merged = {name: np.concatenate([existing[name][kept], new[name]]) for name in new}
         order = np.argsort(merged["co"][:, 0], kind="stable")
         points.clear()
         points.add(len(order))
         for name, _, _ in _KEY_PROPERTIES:
             points.foreach_set(name, merged[name][order].ravel())
-    # Sorts the keys and places the new keys' auto-clamped handles.
+    # Sorts the keys and places the new keys' auto-clamped handles (aligned ones stay).
     fcurve.update()

@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
+from . import baking, compat, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
 from .core.solve import LegResult, LegRig, hinge_axis_local, sole_points
@@ -83,6 +83,27 @@ def _leg_result(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) -
     )
 
 
+def _keys(obj, action, slot, rig, frames) -> dict:
+    """The report's ``keys`` as the file shows them: the keys the baked channels hold on the
+    frames (``after``), and as many as keyed on every frame (``before``). What the bake was
+    asked for and how far its keys are from keys on every frame only the bake knows; and a
+    generated Rigify rig's keys are on its controls (None: the report says not measured)."""
+    keys = dict.fromkeys(("tolerance_mm", "before", "after", "deviation_mm_max", "per_frame_because"))
+    if rigify.is_generated_rigify(obj):
+        return keys
+    paths = {f'pose.bones["{name}"].{baking.rotation_path(obj, name)}' for name in baking.turned_bones(rig, False)}
+    paths.add(f'pose.bones["{rig.pelvis}"].location')
+    before = after = 0
+    for fcurve in compat.action_fcurves(action, compat.matching_slot(action, slot)):
+        if fcurve.data_path in paths:
+            co = np.empty(2 * len(fcurve.keyframe_points), dtype=np.float32)
+            fcurve.keyframe_points.foreach_get("co", co)
+            before += len(frames)
+            after += int(np.count_nonzero((co[0::2] >= frames[0] - 1e-3) & (co[0::2] <= frames[-1] + 1e-3)))
+    keys.update(before=before, after=after)
+    return keys
+
+
 def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeRequest) -> dict:
     """The quality numbers of the bake ``obj`` plays, over the request's frames (default: those
     a bake covers, :func:`.baking.frame_range`) on the request's terrain (default: the
@@ -121,6 +142,7 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
         frames=[int(frames[0]), int(frames[-1])],
         legs=legs_report,
         pelvis=quality.pelvis_report(baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]),
+        keys=_keys(obj, action, slot, rig, frames),
     )
     return baking.file_report(
         "file", obj, action, collection, terrain, fps, rig, numbers,

@@ -17,6 +17,7 @@ from bpy.props import (
 )
 
 from .core import ccd
+from .core.reduction import PLANTED_TOLERANCE
 from .core.solve import BakeSettings
 
 
@@ -227,6 +228,13 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         name="Iterations",
         description="Most CCD sweeps per frame for targets that are out of reach",
         default=ccd.CCDSettings.max_iterations, min=1, max=100,
+    )
+    key_tolerance: FloatProperty(
+        name="Key Tolerance",
+        description="How far the baked legs (every joint and sole point, in world space) may "
+        "move from a bake keyed on every frame, so that each channel keeps only the keys it "
+        f"needs; planted feet stay within {PLANTED_TOLERANCE * 1000:g} mm. 0 keys every frame",
+        default=0.0, min=0.0, soft_max=0.01, unit='LENGTH', precision=5,
     )
     last_report: StringProperty(
         name="Last Report", description="Summary of the last bake of this armature"

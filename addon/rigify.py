@@ -26,7 +26,7 @@ from mathutils import Matrix
 from . import compat, keys
 from .core import pose as pose_math, rotations
 from .core.errors import RigError
-from .core.solve import UP, evaluate_legs, to_armature_space, world_to_armature
+from .core.solve import evaluate_legs, legs_lift
 
 # The leg chain's roles and the ORG bone names Rigify gives them (4.2 to 5.3 alike).
 _ORG_ROLES = ("thigh", "shin", "foot", "toe")
@@ -151,11 +151,6 @@ def leg_controls(obj: bpy.types.Object, leg) -> LegControls:
 
 # --- Keys --------------------------------------------------------------------------------------
 
-def _armature_lift(solution, samples) -> np.ndarray:
-    lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
-    return to_armature_space(lift, world_to_armature(samples.object_matrix))
-
-
 def _sample(scene, obj, frames, names) -> dict[str, np.ndarray]:
     """Evaluated armature-space pose matrices of ``names`` (and ``<name>/parent`` for their
     parents' poses, ``<name>/location`` their location channels), frame by frame."""
@@ -232,7 +227,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
     legs = [leg for leg in rig.legs if leg.foot in solution.legs]
     controls = [leg_controls(obj, _leg_bones_type()("?", leg.thigh, leg.shin, leg.foot, leg.toe))
                 for leg in legs]
-    lift = _armature_lift(solution, samples)
+    lift = legs_lift(solution, samples.object_matrix)
     to_armature = pose_math.invert(samples.object_matrix)
     solved = {
         name: to_armature @ world

@@ -147,6 +147,9 @@ def _draw_report(box, report) -> None:
         column.label(text=f"Planted sliding: max {leg['slide_mm_per_frame_max']:.2f} mm a frame")
         column.label(text=f"Unreachable frames: {leg['unreachable_frames']} of {leg['planted_frames']} planted")
     box.label(text=f"Pelvis drop: max {report['pelvis']['drop_max_m'] * 100:.1f} cm")
+    keys = report.get("keys")
+    if keys and keys["after"] < keys["before"]:
+        box.label(text=f"Keys: {keys['before']} > {keys['after']}, legs at most {keys['deviation_mm_max']:g} mm off")
     if report.get("rigify_controls_error_mm") is not None:  # null: not a generated Rigify rig
         box.label(text=f"Rigify controls to solved ankles: {report['rigify_controls_error_mm']:.3f} mm")
 
@@ -349,6 +352,7 @@ class _Settings:
             "sole_height", "sole_width", "heel_length", "tilt_limit", "blend_time",
             "body_smoothing", "pelvis_smoothing", "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
             "hip_limit", "knee_limit", "trace_above", "trace_below", "tolerance", "max_iterations",
+            "key_tolerance",
         ):
             layout.prop(settings, name)
 

@@ -9,7 +9,7 @@ import json
 import traceback
 
 import bpy
-from bpy.props import IntProperty, StringProperty
+from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from ..addon import baking
 from ..addon.core.errors import FootfallError
@@ -34,6 +34,11 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
     terrain: StringProperty(
         name="Terrain", description="Collection to trace instead of the armature's Terrain setting"
     )
+    key_tolerance: FloatProperty(
+        name="Key Tolerance",
+        description="Key Tolerance instead of the armature's setting (0: a key on every frame)",
+        min=0.0, soft_max=0.01, unit='LENGTH', precision=5,
+    )
 
     @classmethod
     def poll(cls, context):
@@ -45,6 +50,9 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
             frame_start=self.frame_start if self.properties.is_property_set("frame_start") else None,
             frame_end=self.frame_end if self.properties.is_property_set("frame_end") else None,
             terrain=self.terrain or None,
+            key_tolerance=(
+                self.key_tolerance if self.properties.is_property_set("key_tolerance") else None
+            ),
         )
 
     def _finished(self, context, obj, outcome):

@@ -115,6 +115,8 @@ def _positive_seconds(text: str) -> float:
 # --- Bake settings: one option per setting of the panel ---------------------------------
 
 _UNITS = {"ROTATION": "DEG", "LENGTH": "M", "TIME_ABSOLUTE": "S", "VELOCITY": "M/S"}
+# Settings given in a unit of their own: a key tolerance is a fraction of a millimetre.
+_OWN_UNITS = {"key_tolerance": ("MM", 1e-3)}
 
 
 def _setting_properties():
@@ -128,9 +130,22 @@ def _is_angle(prop) -> bool:
     return prop.type == 'FLOAT' and prop.unit == 'ROTATION'
 
 
+def _stored_per_user_unit(prop) -> float | None:
+    """Angles are given in degrees, as the panel shows them, settings of :data:`_OWN_UNITS`
+    in their unit; everything else as stored (None)."""
+    if prop.identifier in _OWN_UNITS:
+        return _OWN_UNITS[prop.identifier][1]
+    return math.radians(1.0) if _is_angle(prop) else None
+
+
 def _in_user_units(prop, value: float) -> float:
-    """Angles are given in degrees, as the panel shows them; everything else as stored."""
-    return math.degrees(value) if _is_angle(prop) else value
+    scale = _stored_per_user_unit(prop)
+    return value if scale is None else value / scale
+
+
+def _stored(prop, value: float) -> float:
+    scale = _stored_per_user_unit(prop)
+    return value if scale is None else value * scale
 
 
 def _setting_type(prop):
@@ -140,7 +155,7 @@ def _setting_type(prop):
             value = int(text) if prop.type == 'INT' else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-        stored = math.radians(value) if _is_angle(prop) else value
+        stored = _stored(prop, value)
         # The limits are float32: 80 degrees is a little more than the stored maximum.
         low, high = prop.hard_min * (1 - 1e-6), prop.hard_max * (1 + 1e-6)
         if not math.isfinite(stored) or not low <= stored <= high:
@@ -158,7 +173,9 @@ def _add_setting_options(parser) -> None:
     for prop in _setting_properties():
         option = "--" + prop.identifier.replace("_", "-")
         dest = "setting_" + prop.identifier
-        unit = _UNITS.get(prop.unit, "N" if prop.type == 'INT' else "X")
+        unit = _OWN_UNITS[prop.identifier][0] if prop.identifier in _OWN_UNITS else (
+            _UNITS.get(prop.unit, "N" if prop.type == 'INT' else "X")
+        )
         default = _in_user_units(prop, prop.default)
         group.add_argument(
             option, dest=dest, metavar=unit, type=_setting_type(prop), default=None,
@@ -185,7 +202,7 @@ def _apply_settings(obj, settings: dict) -> None:
     props = {p.identifier: p for p in _setting_properties()}
     for name, value in settings.items():
         prop = props[name]
-        setattr(obj.footfall, name, math.radians(value) if _is_angle(prop) else value)
+        setattr(obj.footfall, name, _stored(prop, value))
 
 
 # --- The parser ---------------------------------------------------------------------------

@@ -151,17 +151,26 @@ def local_rotation(
     return orthonormalize(basis)
 
 
+def location_frame(
+    parent_pose_rotation: np.ndarray | None, rest: np.ndarray, parent_rest: np.ndarray | None
+) -> np.ndarray:
+    """The armature-space axes of a bone's location channels, ``(N, 3, 3)`` (``(3, 3)`` for a
+    root bone): a change ``d`` of the channels moves the bone's head by ``frame @ d``.
+
+    Valid for bones with local location (Blender's default), where the location channels are
+    expressed in the bone's rest frame.
+    """
+    relative = rest_relative(rest, parent_rest)[:3, :3]
+    return relative if parent_pose_rotation is None else times_constant(parent_pose_rotation, relative)
+
+
 def local_translation_delta(
     armature_delta: np.ndarray,
     parent_pose_rotation: np.ndarray | None,
     rest: np.ndarray,
     parent_rest: np.ndarray | None,
 ) -> np.ndarray:
-    """Change of a bone's location channels ``(N, 3)`` that moves its head by ``armature_delta``.
-
-    Valid for bones with local location (Blender's default), where the location channels are
-    expressed in the bone's rest frame.
-    """
-    relative = rest_relative(rest, parent_rest)[:3, :3]
-    frame = relative if parent_pose_rotation is None else times_constant(parent_pose_rotation, relative)
+    """Change of a bone's location channels ``(N, 3)`` that moves its head by ``armature_delta``
+    (see :func:`location_frame`)."""
+    frame = location_frame(parent_pose_rotation, rest, parent_rest)
     return (invert(frame) @ armature_delta[..., None])[..., 0]

@@ -28,7 +28,11 @@ SOLVE_ONLY = {
         "drop_max_m", "drop_mean_m", "drop_beyond_needed_max_m", "body_offset_min_m",
         "body_offset_max_m",
     ),
+    # The tolerance the bake was asked for, and how far its keys are from keys on every frame.
+    "keys": ("tolerance_mm", "deviation_mm_max", "per_frame_because"),
 }
+# What a saved file of a generated Rigify rig cannot tell either: its controls' keys.
+RIGIFY_KEYS = ("keys.before", "keys.after")
 RIGIFY_ERROR = "rigify_controls_error_mm"
 
 
@@ -85,6 +89,7 @@ def file_report(numbers: dict, *, measured: str, ik_tolerance: float, rigify: bo
         unknown = {f"{section}.{key}" for section, keys in SOLVE_ONLY.items() for key in keys}
         if rigify:
             unknown.add(RIGIFY_ERROR)
+            unknown.update(RIGIFY_KEYS)
     thresholds = _leg_thresholds(ik_tolerance)
     report = {"format": FORMAT, "version": VERSION, "measured": measured}
     for key, value in numbers.items():
@@ -95,8 +100,8 @@ def file_report(numbers: dict, *, measured: str, ik_tolerance: float, rigify: bo
                 )
                 for foot, leg in value.items()
             }
-        elif key == "pelvis":
-            value = {k: None if f"pelvis.{k}" in unknown else v for k, v in value.items()}
+        elif key in SOLVE_ONLY:  # the pelvis, the keys
+            value = {k: None if f"{key}.{k}" in unknown else v for k, v in value.items()}
         report[key] = value
     report.setdefault(RIGIFY_ERROR, None)
     if RIGIFY_ERROR in unknown:

@@ -784,6 +784,13 @@ def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) 
     return (to_armature @ world_offset[..., None])[..., 0]
 
 
+def legs_lift(solution: ClipSolution, object_matrix: np.ndarray) -> np.ndarray:
+    """The body's carry less the pelvis drop as an armature-space offset, ``(N, 3)``: what
+    :func:`evaluate_legs` takes as ``armature_lift``."""
+    lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
+    return to_armature_space(lift, world_to_armature(object_matrix))
+
+
 def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None, new_locations=None):
     """World matrices of every bone of ``legs`` (by default all the rig's) as Blender will
     evaluate the keys: the same composition, ``parent_pose @ rest_relative @ basis``, with

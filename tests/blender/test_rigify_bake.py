@@ -137,9 +137,9 @@ def test_generated_rigify_rig_bakes_onto_its_controls(footfall, rigify_file):
         assert bool(obj.pose.bones["thigh_parent.L"]["pole_vector"])
 
 
-def test_bake_operator_keys_the_rigify_controls(footfall, rigify_file):
-    """The same through ``bpy.ops.footfall.bake``: the controls are keyed, the rig's own IK
-    reproduces the solved legs (checked by the bake, in the report), the feet meet the stairs."""
+def walking_rig(footfall, rigify_file):
+    """The generated rig walking on its FK controls, annotated, over stairs with a riser
+    between each pair of its footprints, active; with its legs' rest and the terrain."""
     addon = footfall.addon
     obj = _append(rigify_file, "GeneratedRig")
     _key_fk_walk(obj, np.arange(1, 74))
@@ -155,6 +155,13 @@ def test_bake_operator_keys_the_rigify_controls(footfall, rigify_file):
     addon.step_storage.write_steps(obj.animation_data.action, addon.core.steps.from_pairs(STEPS))
     obj.footfall.terrain = terrain
     bpy.context.view_layer.objects.active = obj
+    return obj, rest, terrain
+
+
+def test_bake_operator_keys_the_rigify_controls(footfall, rigify_file):
+    """The same through ``bpy.ops.footfall.bake``: the controls are keyed, the rig's own IK
+    reproduces the solved legs (checked by the bake, in the report), the feet meet the stairs."""
+    obj, rest, terrain = walking_rig(footfall, rigify_file)
     assert bpy.ops.footfall.bake(frame_start=int(FRAMES[0]), frame_end=int(FRAMES[-1])) == {'FINISHED'}
     report = json.loads(obj.footfall.last_report)
     assert report["rigify_controls_error_mm"] < 1.0

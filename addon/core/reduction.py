@@ -1,0 +1,473 @@
+"""Key reduction: a bake's keys an animator can edit.
+
+A bake solves every frame. Keyed on every frame, each of its channels (a bone's rotation, the
+pelvis location) holds dozens of keys per second. Reduced, each channel keeps only the keys it
+needs for the legs to stay within a tolerance of the bake keyed on every frame, measured where
+it matters, in world space:
+
+- every joint (hip, knee, ankle, ball) and sole point of each leg, on every frame, within the
+  tolerance of the per-frame bake;
+- on planted frames the foot (ankle, ball and sole) within :data:`PLANTED_TOLERANCE`, so that
+  what a plant is judged by (its height over the ground, its slide) does not change;
+- a swinging sole no closer to the terrain than the per-frame bake's clearance lets it come:
+  no penetration the per-frame bake did not have.
+
+A channel's components share their keys, so that a key is a pose of the bone. Keys are
+Blender's Bezier keys with aligned handles a third of the way to the neighbouring keys, along
+the slope the baked values run through the key: between two keys each curve is the cubic
+through both with those slopes, a curve that reads as what it is in the Graph Editor.
+
+Keys are added where the legs are off, top down, over all channels and frames at once:
+starting from the first and last frame, every segment between two keys that holds a frame
+out of tolerance is split by new keys, as many as its deviation says it needs (a cubic's error
+falls with the fourth power of its keys' spacing), in the channels that put that frame out.
+A linear model of the deviation (each rotation error turns the points below its joint) finds
+those frames cheaply; the reduced legs are then evaluated exactly, with the bake's own
+composition (:func:`.solve.evaluate_legs`) and the F-curve evaluator
+(:func:`.curves.evaluate`), and any frame still out gets keys in all its leg's channels.
+
+The channels are laid end to end on one timeline (channel ``c``'s frame ``f`` at ``c * N +
+f``), so that each step evaluates, keys and splits every channel in the same few array
+operations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import arrays, curves, pose, rotations
+from .placement import Terrain
+from .quality import sole_clearance
+from .solve import ClipSolution, LegRig, PoseSamples, RigRest, evaluate_legs, legs_lift, sole_points
+from .trajectory import densify_sole
+
+# On planted frames the foot stays this close to the per-frame bake (world units): the
+# planted error then changes by at most this, the slide from one frame to the next by twice.
+PLANTED_TOLERANCE = 5e-5
+# A channel gets keys on a frame out of tolerance where its own share of the leg's deviation
+# is at least this fraction of the largest share: the channels that put the leg out there.
+_SHARE = 0.5
+# Joints of a leg's points, in order: the heads of the thigh, shin and foot (hip, knee, ankle),
+# then the toe's (the ball) where the leg has a toe, then the sole points.
+_FOOT_FROM = 2  # the ankle: the points from here on move with the foot
+
+
+@dataclass(frozen=True)
+class Channel:
+    """What a bake keys of one bone on every frame: ``values``, shape (N, D), a rotation in
+    ``rotation_mode`` ('QUATERNION' or an Euler order such as 'XYZ'), or a location (None)."""
+
+    values: np.ndarray
+    rotation_mode: str | None = None
+
+
+@dataclass(frozen=True)
+class ChannelKeys:
+    """Bezier keys, with aligned handles, of a channel's D curves on shared frames.
+
+    co, handle_left, handle_right : arrays, shape (K, 1 + D): the frame, then the D values;
+        rounded to the single precision Blender keeps keys in, so that what is measured is
+        what is written
+    """
+
+    co: np.ndarray
+    handle_left: np.ndarray
+    handle_right: np.ndarray
+
+    def evaluate(self, frames: np.ndarray) -> np.ndarray:
+        """The curves on ``frames`` (M,), as Blender evaluates them, shape (M, D)."""
+        return curves.evaluate(_bezier_keys(self.co, self.handle_left, self.handle_right), frames)
+
+    def curve(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Component ``index``'s F-curve: its keys, left and right handles, each (K, 2)."""
+        columns = [0, 1 + index]
+        return self.co[:, columns], self.handle_left[:, columns], self.handle_right[:, columns]
+
+    @property
+    def count(self) -> int:
+        """Keys in the action: one per key and curve."""
+        return self.co.shape[0] * (self.co.shape[1] - 1)
+
+
+def _bezier_keys(co, left, right) -> curves.Keys:
+    return curves.Keys(co, lambda: np.full(len(co), curves.BEZIER), lambda: (left, right))
+
+
+def keys_through(frames: np.ndarray, values: np.ndarray, keyed: np.ndarray) -> ChannelKeys:
+    """Keys on the ``keyed`` frames (bool, shape (N,)) of a channel's ``values`` (N, D) on
+    consecutive ``frames`` (N,).
+
+    Each key holds the value of its frame; its handles are aligned along the slope the values
+    run through it (their central difference; at the ends, the second-order one-sided one) and
+    reach a third of the way to the neighbouring keys (at the ends, as far out as in).
+    """
+    timeline = _Timeline(
+        np.asarray(values, dtype=float)[None], np.asarray(keyed, dtype=bool)[None].copy(), frames[0]
+    )
+    return timeline.channel_keys(0)
+
+
+@dataclass(frozen=True)
+class ReducedKeys:
+    """A bake's channels as reduced keys, and where they put the legs.
+
+    rotations : bone name -> the keys of its rotation channel
+    pelvis_location : the keys of the pelvis bone's location
+    keys_per_frame : how many keys the same channels hold keyed on every frame
+    deviation : the largest distance (world units) of any leg point on any frame from the
+        per-frame bake, as the reduced keys evaluate
+    legs : foot -> ``hip``, ``knee``, ``ankle`` (N, 3), ``sole`` (N, P, 3) and ``hinge``
+        (N, 3): the fields of the leg's :class:`.solve.LegResult` as the reduced keys put them
+    """
+
+    rotations: dict[str, ChannelKeys]
+    pelvis_location: ChannelKeys
+    keys_per_frame: int
+    deviation: float
+    legs: dict[str, dict[str, np.ndarray]]
+
+    @property
+    def count(self) -> int:
+        """Keys the reduced channels hold."""
+        return self.pelvis_location.count + sum(keys.count for keys in self.rotations.values())
+
+
+def unit_quaternions(values: np.ndarray, rotation_mode: str) -> np.ndarray:
+    """The rotation Blender gives a bone from its rotation channel's ``values`` (N, 4 or 3):
+    unit quaternions (N, 4); a quaternion channel normalised (all zeros: no turn)."""
+    if rotation_mode != 'QUATERNION':
+        return rotations.quat_from_matrix(rotations.euler_to_matrix(values, rotation_mode))
+    unit = rotations.normalize(values)
+    unit[rotations.length(unit) == 0.0] = (1.0, 0.0, 0.0, 0.0)
+    return unit
+
+
+def _single(array: np.ndarray) -> np.ndarray:
+    """``array`` rounded to single precision, as Blender stores keys."""
+    return array.astype(np.float32).astype(float)
+
+
+class _Timeline:
+    """C channels of N frames laid end to end, channel ``c``'s frame ``f`` at ``c * N + f``,
+    with their keys so far: one curve (of four values, padded) that evaluates, splits and
+    keys them all at once. Every channel is keyed on its first and last frame, so no segment
+    between keys holds frames of two channels.
+
+    values : (C, N, 4), each channel's D values padded with zeros
+    keyed : (C, N) bool
+    first_frame : the frame of index 0
+    """
+
+    def __init__(self, values: np.ndarray, keyed: np.ndarray, first_frame: float):
+        self.widths = values.shape[2]
+        self.count = values.shape[1]
+        self.first_frame = float(first_frame)
+        self.values = values
+        # (Second-order differences at the ends too: exact for a parabola, like the middle.)
+        self.slopes = (
+            np.gradient(values, axis=1, edge_order=2 if self.count > 2 else 1)
+            if self.count > 1 else np.zeros_like(values)
+        )
+        self.keyed = keyed
+        self.keyed[:, [0, -1]] = True
+
+    def keys(self, index: np.ndarray | None = None, on_timeline: bool = True):
+        """``co``, left and right handles, each (K, 1 + 4), of the keys at flat positions
+        ``index`` (default: all keys), as written (the frames the clip's, in single precision
+        like the values), then placed on the timeline (or not)."""
+        if index is None:
+            index = np.flatnonzero(self.keyed)
+        channel, frame = np.divmod(index, self.count)
+        gaps = np.diff(index).astype(float)
+        before = np.concatenate([[1.0], gaps])
+        after = np.concatenate([gaps, [1.0]])
+        # A channel's first key reaches out as far as in, and so does its last.
+        first, last = frame == 0, frame == self.count - 1
+        before[first] = after[first] if self.count > 1 else 1.0
+        after[last] = before[last] if self.count > 1 else 1.0
+        values = self.values.reshape(-1, self.widths)[index]
+        slopes = self.slopes.reshape(-1, self.widths)[index]
+        co = np.column_stack([self.first_frame + frame, values])
+        reach_before = np.column_stack([before, slopes * before[:, None]]) / 3.0
+        reach_after = np.column_stack([after, slopes * after[:, None]]) / 3.0
+        written = [_single(co), _single(co - reach_before), _single(co + reach_after)]
+        if on_timeline:
+            for part in written:  # (exact: whole numbers added to single-precision frames)
+                part[:, 0] += channel * self.count - self.first_frame
+        return written
+
+    def evaluate(self, index: np.ndarray) -> np.ndarray:
+        """The curves at flat positions ``index`` (M,), as Blender evaluates them, (M, 4)."""
+        return curves.evaluate(_bezier_keys(*self.keys()), index.astype(float))
+
+    def channel_keys(self, channel: int, width: int | None = None) -> ChannelKeys:
+        """Channel ``channel``'s keys as written, its first ``width`` values (default all)."""
+        index = channel * self.count + np.flatnonzero(self.keyed[channel])
+        columns = slice(0, 1 + (width or self.widths))
+        co, left, right = self.keys(index, on_timeline=False)
+        return ChannelKeys(co[:, columns], left[:, columns], right[:, columns])
+
+    def add(self, new: np.ndarray) -> np.ndarray:
+        """Key the flat positions ``new`` as well; returns the flat positions (bool (C N,))
+        whose curve values that changes: those inside the segments the new keys split."""
+        keyed = self.keyed.reshape(-1)
+        new = np.unique(new[~keyed[new]])
+        changed = np.zeros(keyed.shape, dtype=bool)
+        if not new.size:
+            return changed
+        index = np.flatnonzero(keyed)
+        segment = np.unique(np.searchsorted(index, new, side="right") - 1)
+        start, end = index[segment], index[segment + 1]
+        changed[arrays.concatenated_ranges(start + 1, end - start - 1)[1]] = True
+        keyed[new] = True
+        return changed
+
+    def split(self, need: np.ndarray, share: np.ndarray) -> np.ndarray:
+        """New keys in each segment between keys that holds a position with ``need`` (C N,)
+        > 0, the deviation there over tolerance: as many as that says the segment needs (an
+        error falling with the fourth power of the spacing), evenly spaced; one alone where
+        the channel's own ``share`` (C N,) of the deviation is largest. Returns the positions
+        whose values change (see :meth:`add`)."""
+        keyed = self.keyed.reshape(-1)
+        index = np.flatnonzero(keyed)
+        segment_of = np.minimum(np.searchsorted(index, np.arange(len(keyed)), side="right") - 1, len(index) - 2)
+        worst = np.zeros(len(index) - 1)
+        flagged = need > 0
+        np.maximum.at(worst, segment_of[flagged], need[flagged])
+        split = np.flatnonzero(worst > 0)
+        start, width = index[split], index[split + 1] - index[split]
+        pieces = np.minimum(np.maximum(np.ceil(worst[split] ** 0.25), 2), width).astype(int)
+        many = pieces > 2
+        owner, step = arrays.concatenated_ranges(np.ones(many.sum(), dtype=int), pieces[many] - 1)
+        evenly = start[many][owner] + np.round(step * width[many][owner] / pieces[many][owner]).astype(int)
+        wanted = np.zeros(len(index) - 1, dtype=bool)
+        wanted[split[pieces == 2]] = True
+        available = np.where(keyed, -np.inf, share)
+        largest = np.maximum.reduceat(available, index[:-1])
+        candidate = np.flatnonzero(wanted[segment_of] & (available == largest[segment_of]) & ~keyed)
+        _, first = np.unique(segment_of[candidate], return_index=True)
+        return self.add(np.concatenate([evenly, candidate[first]]))
+
+
+@dataclass
+class _Leg:
+    """One leg in the reduction: its points in the per-frame bake, their tolerances, and how
+    far the reduced keys put them out, as the linear model of the channels' misses says."""
+
+    rig: LegRig
+    channels: tuple[int, int, int, int]  # the thigh's, shin's and foot's rotation, the pelvis
+    points: np.ndarray  # (N, P, 3) hip, knee, ankle, [ball], sole
+    tolerance: np.ndarray  # (N, P)
+    out: np.ndarray  # (N,) the largest deviation over tolerance of any point
+    shares: np.ndarray  # (4, N) each channel's own part of that, over tolerance
+
+    def update(self, miss: np.ndarray, where: np.ndarray) -> None:
+        """Measure the frames ``where`` (bool (N,)) again from the channels' ``miss`` (C, N, 3):
+        a rotation's world turn, the pelvis location's world shift."""
+        rows = np.flatnonzero(where)
+        if not rows.size:
+            return
+        points, tolerance = self.points[rows], self.tolerance[rows]
+        shift = miss[self.channels[3], rows]
+        deviation = np.broadcast_to(shift[:, None], points.shape).copy()
+        self.shares[3, rows] = rotations.length(shift) / arrays.reduce_last_axis(np.minimum, tolerance)
+        for joint, channel in enumerate(self.channels[:3]):
+            # A turn w at a joint moves each point below it by w x (point - joint).
+            moved = rotations.cross(miss[channel, rows][:, None], points[:, joint + 1:] - points[:, joint:joint + 1])
+            deviation[:, joint + 1:] += moved
+            self.shares[joint, rows] = arrays.reduce_last_axis(
+                np.maximum, rotations.length(moved) / tolerance[:, joint + 1:]
+            )
+        self.out[rows] = arrays.reduce_last_axis(np.maximum, rotations.length(deviation) / tolerance)
+
+
+def _leg_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
+    """Hip, knee, ankle, the ball (a toe's head) and the sole points, world, (N, P, 3)."""
+    joints = [world[name][:, :3, 3] for name in leg.bones]
+    return np.concatenate([np.stack(joints, axis=1), sole_points(world, leg)], axis=1)
+
+
+def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -> np.ndarray:
+    """Each point's tolerance on each frame (N, P): the tolerance; on planted frames the
+    foot's :data:`PLANTED_TOLERANCE`; on swinging frames the sole's clearance over the
+    terrain, where that is less (so no swing goes into the ground the per-frame bake kept it
+    out of)."""
+    exact = min(tolerance, PLANTED_TOLERANCE)
+    out = np.full(points.shape[:2], tolerance)
+    out[planted, _FOOT_FROM:] = exact
+    swinging = ~planted
+    sole = slice(points.shape[1] - len(leg.sole), None)
+    if swinging.any():
+        clearance = sole_clearance(densify_sole(points[swinging, sole]), terrain, trace_above, tolerance)
+        near = np.clip(np.nan_to_num(clearance, nan=tolerance), exact, tolerance)
+        out[swinging, sole] = np.minimum(out[swinging, sole], near[:, None])
+    return out
+
+
+_LOCATION = "LOCATION"  # the rotation mode of a location channel, among the channels' modes
+
+
+class _Misses:
+    """How the channels' curves miss the per-frame bake, in world space: on each channel's
+    frame, a rotation's turn (axis times angle) or the location's shift, ``miss`` (C, N, 3).
+
+    modes : (C,) each channel's rotation mode, or :data:`_LOCATION`
+    to_world : (C, N, 3, 3) a rotation's world axes (its bone's, in the per-frame bake), the
+        location's world frame
+    references : (C, N, 4) a rotation's per-frame unit quaternions
+    """
+
+    def __init__(self, timeline: _Timeline, modes: np.ndarray, to_world: np.ndarray, references: np.ndarray):
+        self.timeline, self.modes, self.to_world, self.references = timeline, modes, to_world, references
+        self.miss = np.zeros(to_world.shape[:3])
+
+    def update(self, changed: np.ndarray) -> None:
+        """Evaluate the curves again where they ``changed`` (bool (C, N))."""
+        flat = np.flatnonzero(changed)
+        if not flat.size:
+            return
+        curve = self.timeline.evaluate(flat)
+        channel, frame = np.divmod(flat, self.timeline.count)
+        local = np.empty((len(flat), 3))
+        modes = self.modes[channel]
+        for mode in np.unique(modes):  # a location, quaternions, an Euler order or two
+            rows = np.flatnonzero(modes == mode)
+            at = channel[rows], frame[rows]
+            if mode == _LOCATION:
+                local[rows] = curve[rows, :3] - self.timeline.values[at][:, :3]
+                continue
+            turned = unit_quaternions(curve[rows, :4 if mode == 'QUATERNION' else 3], mode)
+            # The turn from the per-frame rotation to the curve's, in the bone's frame: twice
+            # the vector part of their quotient (exact to second order).
+            quotient = rotations.quat_multiply(rotations.quat_conjugate(self.references[at]), turned)
+            local[rows] = 2.0 * quotient[:, 1:] * np.where(quotient[:, :1] < 0.0, -1.0, 1.0)
+        self.miss[channel, frame] = np.einsum("nij,nj->ni", self.to_world[channel, frame], local)
+
+
+def _settle(timeline: _Timeline, misses: _Misses, legs: list[_Leg], changed: np.ndarray) -> None:
+    """Add keys until the linear model finds no leg point out of tolerance; ``changed`` (C, N)
+    are where the curves changed since the model last looked."""
+    while True:
+        misses.update(changed)
+        need = np.zeros(changed.shape)
+        shares = np.zeros(changed.shape)
+        for leg in legs:
+            leg.update(misses.miss, changed[list(leg.channels)].any(axis=0))
+            out = leg.out > 1.0
+            if not out.any():
+                continue
+            largest = np.maximum.reduce(leg.shares)
+            for share, channel in zip(leg.shares, leg.channels):
+                mine = out & (share >= _SHARE * largest)
+                need[channel] = np.maximum(need[channel], np.where(mine, leg.out, 0.0))
+                shares[channel] = np.maximum(shares[channel], share)
+        if not need.any():
+            return
+        changed = timeline.split(need.reshape(-1), shares.reshape(-1)).reshape(changed.shape)
+
+
+def reduce_keys(
+    rig: RigRest,
+    samples: PoseSamples,
+    solution: ClipSolution,
+    bone_rotations: dict[str, Channel],
+    pelvis_location: np.ndarray,
+    tolerance: float,
+    terrain: Terrain,
+    trace_above: float,
+) -> ReducedKeys:
+    """Reduce the keys of a solved clip (see the module's description).
+
+    Parameters
+    ----------
+    rig, samples, solution : the bake's rig, FK samples and solution
+    bone_rotations : bone name -> its rotation channel as the bake keys it on every frame
+        (the solution's rotations, in the bone's rotation mode), for the thigh, shin and foot
+        of every leg
+    pelvis_location : (N, 3) the pelvis bone's location channel as the bake keys it
+    tolerance : how far (world units) a leg point may move from the per-frame bake
+    terrain, trace_above : the terrain, and how far above a sole it is looked for
+    """
+    frames = samples.frames
+    count = len(frames)
+    lift = legs_lift(solution, samples.object_matrix)
+    names = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
+    pelvis = len(names)
+    # The channels as the per-frame bake writes them, in single precision: at a key the
+    # reduced curve is exactly the per-frame one.
+    values = np.zeros((pelvis + 1, count, 4))
+    widths = [bone_rotations[name].values.shape[1] for name in names] + [3]
+    for channel, name in enumerate(names):
+        values[channel, :, :widths[channel]] = _single(bone_rotations[name].values)
+    values[pelvis, :, :3] = _single(pelvis_location)
+    modes = np.array([bone_rotations[name].rotation_mode for name in names] + [_LOCATION])
+    references = np.zeros((pelvis + 1, count, 4))
+    for channel, name in enumerate(names):
+        references[channel] = unit_quaternions(values[channel, :, :widths[channel]], modes[channel])
+    rotations_per_frame = {name: references[channel] for channel, name in enumerate(names)}
+
+    parent = rig.parent[rig.pelvis]
+    # A change d of the pelvis location moves the legs by location_frame @ d (armature space).
+    location_frame = np.broadcast_to(pose.location_frame(
+        samples.pose[parent][:, :3, :3] if parent else None,
+        rig.rest[rig.pelvis],
+        rig.rest[parent] if parent else None,
+    ), (count, 3, 3))
+    to_world = np.empty((pelvis + 1, count, 3, 3))
+    to_world[pelvis] = samples.object_matrix[:, :3, :3] @ location_frame
+    legs, hinges = [], {}
+    for number, leg in enumerate(rig.legs):
+        world = evaluate_legs(rig, samples, rotations_per_frame, lift, legs=(leg,))
+        points = _leg_points(world, leg)
+        result = solution.legs[leg.foot]
+        thigh = 3 * number
+        for channel in range(thigh, thigh + 3):
+            to_world[channel] = pose.orthonormalize(world[names[channel]][:, :3, :3])
+        # The knee's hinge, fixed in the thigh (as the solve fixes it).
+        hinges[leg.foot] = to_world[thigh, 0].T @ result.hinge[0]
+        legs.append(_Leg(
+            leg, (thigh, thigh + 1, thigh + 2, pelvis), points,
+            _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
+            np.zeros(count), np.zeros((4, count)),
+        ))
+        del world
+
+    timeline = _Timeline(values, np.zeros((pelvis + 1, count), dtype=bool), frames[0])
+    misses = _Misses(timeline, modes, to_world, references)
+    changed = np.ones((pelvis + 1, count), dtype=bool)
+    while True:
+        _settle(timeline, misses, legs, changed)
+        # The exact measure: the curves as written, the legs as the solve composes them.
+        curve = timeline.evaluate(np.arange((pelvis + 1) * count)).reshape(pelvis + 1, count, 4)
+        rotations_now = {
+            name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
+            for channel, name in enumerate(names)
+        }
+        lift_now = lift + np.einsum("nij,nj->ni", location_frame, curve[pelvis, :, :3] - values[pelvis, :, :3])
+        changed = np.zeros((pelvis + 1, count), dtype=bool)
+        paths, deviation = {}, 0.0
+        for leg in legs:
+            world = evaluate_legs(rig, samples, rotations_now, lift_now, legs=(leg.rig,))
+            points = _leg_points(world, leg.rig)
+            off = rotations.length(points - leg.points)
+            deviation = max(deviation, float(off.max()))
+            missed = np.flatnonzero((off > leg.tolerance).any(axis=1))
+            for channel in leg.channels:
+                changed |= timeline.add(channel * count + missed).reshape(changed.shape)
+            paths[leg.rig.foot] = {
+                "hip": points[:, 0], "knee": points[:, 1], "ankle": points[:, 2],
+                "sole": points[:, -len(leg.rig.sole):],
+                "hinge": pose.times_constant(pose.orthonormalize(world[leg.rig.thigh][:, :3, :3]), hinges[leg.rig.foot]),
+            }
+            del world
+        if not changed.any():
+            break
+    return ReducedKeys(
+        rotations={name: timeline.channel_keys(channel, widths[channel]) for channel, name in enumerate(names)},
+        pelvis_location=timeline.channel_keys(pelvis, 3),
+        keys_per_frame=count * sum(widths),
+        deviation=deviation,
+        legs=paths,
+    )
