@@ -4,11 +4,14 @@ The constraint workflow is what an animator does without Footfall: an empty per 
 the FK foot and is shrink-wrapped down onto the terrain, an IK constraint (chain 2) on each
 shin reaches for it, and Bake Action (visual keying) keys every bone on every frame.
 
-    python tools/bench.py [--repeat 3] [--quick]
+    python tools/bench.py [--repeat 3] [--quick] [--key-tolerance MM]
 
 Prints per-frame times (medians of the repetitions), the ratio (the median of the repetitions'
 pairs, with the lowest and highest), Footfall's phases and peak memory, with the bpy version,
-the machine and how loaded it was. For the 2400-frame clips it also measures both results with
+the machine and how loaded it was. Each repetition also bakes the scene with its keys reduced
+(a Key Tolerance of 0.5 mm by default), between Footfall keyed on every frame and the
+constraint bake, and prints that bake's ratio, the reduction's time and the keys it kept; at
+the memory clip's length too. For the 2400-frame clips it also measures both results with
 Footfall's own yardstick (``footfall report``: planted error, sliding, swing penetration, knee
 bend) as Blender plays them. The constraint workflow keeps the animated body height, as it is
 described, so on the stairs its legs cannot reach the upper treads.
@@ -157,12 +160,12 @@ def _metarig_walk(footfall, frames: int):
     return metarig, terrain
 
 
-def _footfall_bake(obj):
+def _footfall_bake(obj, key_tolerance=0.0):
     bpy = blender_env.import_bpy()
     bpy.context.view_layer.objects.active = obj
     bpy.context.view_layer.update()  # the scene just built is evaluated before the clock starts
     start = time.perf_counter()
-    assert bpy.ops.footfall.bake() == {'FINISHED'}
+    assert bpy.ops.footfall.bake(key_tolerance=key_tolerance) == {'FINISHED'}
     elapsed = time.perf_counter() - start
     return elapsed, json.loads(obj.footfall.last_report)
 
@@ -246,10 +249,20 @@ def _quality(obj, action, source) -> dict:
     }
 
 
-def _run(case: str, frames: int, repeat: int, measure_quality: bool = False) -> dict:
-    """Medians of ``repeat`` Footfall and constraint bakes of one scene, rebuilt each time."""
+def _pair_ratios(theirs, ours) -> dict:
+    """The median of the repetitions' ratios, and the lowest and highest. Each repetition bakes
+    the same scene both ways, one after the other: the ratio of a pair is free of the load the
+    machine had then, which drifts between repetitions."""
+    pairs = sorted(constraint / footfall for constraint, footfall in zip(theirs, ours))
+    return {"ratio": statistics.median(pairs), "ratio_spread": [pairs[0], pairs[-1]]}
+
+
+def _run(case: str, frames: int, repeat: int, key_tolerance: float, measure_quality: bool = False) -> dict:
+    """Medians of ``repeat`` Footfall and constraint bakes of one scene, rebuilt each time:
+    Footfall keyed on every frame, Footfall with its keys reduced to ``key_tolerance``
+    (metres), then the constraint bake."""
     footfall = footfall_module()
-    ours, theirs, reports, quality = [], [], [], {}
+    ours, reduced, theirs, reports, reduced_reports, quality = [], [], [], [], [], {}
     for attempt in range(repeat):
         obj, terrain = (_metarig_walk if case.startswith("metarig") else _annotated_walk)(footfall, frames)
         triangles = None
@@ -261,12 +274,14 @@ def _run(case: str, frames: int, repeat: int, measure_quality: bool = False) -> 
         reports.append(report)
         if case.endswith("1M"):
             continue
-        footfall_baked = obj.animation_data.action
+        if attempt == repeat - 1 and measure_quality:  # (before the reduced bake replaces it)
+            quality["footfall"] = _quality(obj, obj.animation_data.action, source)
+        elapsed, report = _footfall_bake(obj, key_tolerance)
+        reduced.append(elapsed)
+        reduced_reports.append(report)
         theirs.append(_constraint_bake(obj, terrain, source))
         if attempt == repeat - 1 and measure_quality:
-            constraint_baked = obj.animation_data.action
-            quality = {"footfall": _quality(obj, footfall_baked, source),
-                       "constraint": _quality(obj, constraint_baked, source)}
+            quality["constraint"] = _quality(obj, obj.animation_data.action, source)
     report = reports[len(reports) // 2]
     baked = report["frames"][1] - report["frames"][0] + 1
     result = {
@@ -282,11 +297,15 @@ def _run(case: str, frames: int, repeat: int, measure_quality: bool = False) -> 
     }
     if theirs:
         result["constraint_ms_per_frame"] = statistics.median(theirs) / baked * 1000
-        # Each repetition bakes the same scene both ways, one after the other: the ratio of a
-        # pair is free of the load the machine had then, which drifts between repetitions.
-        pairs = sorted(constraint / footfall for constraint, footfall in zip(theirs, ours))
-        result["ratio"] = statistics.median(pairs)
-        result["ratio_spread"] = [pairs[0], pairs[-1]]
+        result.update(_pair_ratios(theirs, ours))
+        result["reduced"] = {
+            "footfall_ms_per_frame": statistics.median(reduced) / baked * 1000,
+            **_pair_ratios(theirs, reduced),
+            "reduce_keys_ms": statistics.median(
+                r["timings_s"].get("reduce_keys", 0.0) * 1000 for r in reduced_reports
+            ),
+            "keys": reduced_reports[len(reduced_reports) // 2]["keys"],
+        }
     if quality:
         result["quality"] = quality
     return result
@@ -306,7 +325,7 @@ def peak_resident_mb() -> int:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 
 
-def _peak_memory(frames: int) -> dict:
+def _peak_memory(frames: int, key_tolerance_mm: float) -> dict:
     """Peak resident memory of a ``frames``-long bake as a pipeline runs it.
 
     One process saves the annotated clip (building it is a bench artefact, not counted); a
@@ -335,17 +354,18 @@ def _peak_memory(frames: int) -> dict:
     # runs it; then, in another process, tracemalloc sees the bake's own arrays (numpy reports
     # to it; its own records cost memory too, so it stays out of the first run). (Not
     # ru_maxrss: on Linux a child started from this big process inherits this process's peak.)
-    def bake(traced):
+    def bake(traced, tolerance_mm=0.0):
         return (
             prologue + "footfall = bench.blender_env.enable_footfall();"
             + ("tracemalloc.start();" if traced else "") + "start = time.perf_counter();"
             f"code = footfall.operators.cli.execute(['bake', {str(clip)!r}, '--output', {str(baked)!r}, "
-            f"'--report', {str(report_path)!r}]);"
+            f"'--report', {str(report_path)!r}, '--key-tolerance', {str(tolerance_mm)!r}]);"
             "seconds = time.perf_counter() - start; arrays = tracemalloc.get_traced_memory()[1];"
             "assert code == 0, code;"
             f"report = json.load(open({str(report_path)!r}));"
             "print('RESULT', json.dumps({'exit': code, 'seconds': round(seconds, 2), 'peak_mb': bench.peak_resident_mb(),"
-            " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s')}));"
+            " 'bake_arrays_peak_mb': round(arrays / 2**20), 'phases_s': report.get('timings_s'),"
+            " 'keys': report.get('keys')}));"
             "bench.blender_env.disable_footfall()"
         )
     # Fresh preferences too: not the add-ons (Rigify) this process has enabled.
@@ -365,6 +385,9 @@ def _peak_memory(frames: int) -> dict:
         result["bake_arrays_peak_mb"] = run(bake(traced=True))["bake_arrays_peak_mb"]
         result["peak_with_file_open_mb"] = opened["peak_mb"]
         result["blender_alone_mb"] = opened["before_open_mb"]
+        reduced = run(bake(traced=False, tolerance_mm=key_tolerance_mm))
+        result["reduced"] = {key: reduced[key] for key in ("seconds", "peak_mb", "keys")}
+        result["reduced"]["reduce_keys_s"] = reduced["phases_s"].get("reduce_keys", 0.0)
         return result
     except RuntimeError as error:
         return {"error": error.args[0]}
@@ -412,7 +435,10 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="240 and 2400 frames only, 1 repeat")
     parser.add_argument("--memory-frames", type=int, default=100_000)
+    parser.add_argument("--key-tolerance", type=float, default=0.5, metavar="MM",
+                        help="the Key Tolerance of the reduced bakes, in millimetres (default 0.5)")
     args = parser.parse_args(argv)
+    tolerance = args.key_tolerance / 1000
     bpy = blender_env.import_bpy()
     blender_env.enable_footfall()
     repeat = 1 if args.quick else args.repeat
@@ -425,7 +451,7 @@ def main(argv: list[str]) -> int:
     try:
         cases = [("stairs", 240), ("stairs", 2400), ("stairs-1M", 2400), ("metarig", 240), ("metarig", 2400)]
         for case, frames in cases:
-            result = _run(case, frames, repeat, measure_quality=frames >= 2400)
+            result = _run(case, frames, repeat, tolerance, measure_quality=frames >= 2400)
             result["requested"] = frames
             results.append(result)
             constraint = f"{result['constraint_ms_per_frame']:.3f}" if "ratio" in result else "-"
@@ -434,6 +460,14 @@ def main(argv: list[str]) -> int:
             print(f"{case:<16}{result['frames']:>7}{result['bones']:>7}{result['triangles']:>9}"
                   f"{result['footfall_ms_per_frame']:>15.3f}{constraint:>17}{ratio:>22}  "
                   f"{result['phases_ms']} / {result['fk_sampling']}", flush=True)
+            if "reduced" in result:
+                reduced, keys = result["reduced"], result["reduced"]["keys"]
+                low, high = reduced["ratio_spread"]
+                print(f"  keys reduced at {args.key_tolerance:g} mm: {reduced['footfall_ms_per_frame']:.3f} ms/f, "
+                      f"ratio {reduced['ratio']:.1f}x ({low:.1f}-{high:.1f}), reduction "
+                      f"{reduced['reduce_keys_ms']:.0f} ms, keys {keys['before']} -> {keys['after']} "
+                      f"({keys['before'] / keys['after']:.2f}x fewer), at most {keys['deviation_mm_max']} mm off",
+                      flush=True)
             for workflow, numbers in result.get("quality", {}).items():
                 print(f"  quality, {workflow + ' bake:':<18} planted error {numbers['planted_error_mm']:.1f} mm, "
                       f"slide {numbers['slide_mm_per_frame']:.1f} mm/frame, swing penetration "
@@ -451,8 +485,14 @@ def main(argv: list[str]) -> int:
         print(f"batch: {json.dumps(batch)}", flush=True)
     finally:
         blender_env.disable_footfall()
-    memory = _peak_memory(args.memory_frames)
+    memory = _peak_memory(args.memory_frames, args.key_tolerance)
     print(f"memory: {args.memory_frames} frames: {json.dumps(memory)}")
+    if "reduced" in memory:
+        reduced = memory["reduced"]
+        print(f"keys: {args.memory_frames} frames at {args.key_tolerance:g} mm: the reduction took "
+              f"{reduced['reduce_keys_s']:.2f} s of a {reduced['seconds']:.2f} s command-line bake "
+              f"(keyed every frame: {memory['seconds']:.2f} s), keys {reduced['keys']['before']} -> "
+              f"{reduced['keys']['after']}, process peak {reduced['peak_mb']} MB")
     if "peak_mb" in memory:
         opened, alone = memory["peak_with_file_open_mb"], memory["blender_alone_mb"]
         print(f"memory: Blender alone takes {alone} MB; opening the clip takes the process to {opened} MB "
@@ -461,11 +501,17 @@ def main(argv: list[str]) -> int:
               f"output action (one more copy of its keys) and the bake's own arrays, which peaked at "
               f"{memory['bake_arrays_peak_mb']} MB")
     # The issue's targets, from this run's numbers.
+    stairs, metarig = by_case[("stairs", 2400)], by_case[("metarig", 2400)]
+    reduced_at = f" with keys reduced at {args.key_tolerance:g} mm"
     checks = [  # (what, this run's value, met)
         ("10-bone rig, 2400 frames: at least 12x faster than the constraint bake",
-         by_case[("stairs", 2400)]["ratio"], by_case[("stairs", 2400)]["ratio"] >= 12.0),
+         stairs["ratio"], stairs["ratio"] >= 12.0),
         ("Rigify metarig, 2400 frames: at least 100x faster than the constraint bake",
-         by_case[("metarig", 2400)]["ratio"], by_case[("metarig", 2400)]["ratio"] >= 100.0),
+         metarig["ratio"], metarig["ratio"] >= 100.0),
+        ("10-bone rig, 2400 frames" + reduced_at + ": at least 12x faster than the constraint bake",
+         stairs["reduced"]["ratio"], stairs["reduced"]["ratio"] >= 12.0),
+        ("Rigify metarig, 2400 frames" + reduced_at + ": at least 100x faster than the constraint bake",
+         metarig["reduced"]["ratio"], metarig["reduced"]["ratio"] >= 100.0),
         # Fixed costs make short clips dearer per frame; what must not happen is the reverse.
         ("2400 frames cost at most 1.5x per frame what 240 do", linear, linear <= 1.5),
         ("1M triangles cost under 2x per frame what the stairs do", dense_ratio, dense_ratio < 2.0),

@@ -91,19 +91,24 @@ def _evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
         return co[0, 1:] + (frames - co[0, 0])[:, None] * slope
     segment = np.clip(np.searchsorted(co[:, 0], frames, side="right") - 1, 0, len(co) - 2)
     start, end = co[segment], co[segment + 1]
-    width = end[:, 0] - start[:, 0]
-    t_linear = np.clip((frames - start[:, 0]) / np.where(width > 0, width, 1.0), 0.0, 1.0)
-    value = start[:, 1:] + t_linear[:, None] * (end[:, 1:] - start[:, 1:])
     kind = keys.interpolation()[segment]
     between = (frames > start[:, 0]) & (frames < end[:, 0])
-    if np.any(between & (kind != CONSTANT) & (kind != LINEAR) & (kind != BEZIER)):
+    # On a key, its own value (Blender does not evaluate the segment there); in a constant
+    # segment, its first key's.
+    value = start[:, 1:].copy()
+    linear = between & (kind == LINEAR)
+    bezier = between & (kind == BEZIER)
+    if np.any(between & ~linear & ~bezier & (kind != CONSTANT)):
         raise UnsupportedInterpolation("easing interpolation")
-    value = np.where((kind == CONSTANT)[:, None], start[:, 1:], value)
-    bezier = (kind == BEZIER) & between
+    if linear.any() or bezier.any():
+        width = end[:, 0] - start[:, 0]
+        t_linear = (frames - start[:, 0]) / np.where(width > 0, width, 1.0)
+    if linear.any():
+        value[linear] += t_linear[linear, None] * (end[linear, 1:] - start[linear, 1:])
     if bezier.any():
         left, right = keys.handles()
         s = segment[bezier]
-        p0, p3 = co[s], co[s + 1]
+        p0, p3 = start[bezier], end[bezier]
         h1 = right[s] - p0
         h2 = left[s + 1] - p3
         # A handle reaching (in time) past the other key is shortened to it, as Blender does.
@@ -112,17 +117,17 @@ def _evaluate(keys: Keys, frames: np.ndarray) -> np.ndarray:
         p2 = p3 + h2 * np.minimum(1.0, span / np.maximum(np.abs(h2[:, :1]), 1e-12))
         t = _solve_t(p0[:, 0], p1[:, 0], p2[:, 0], p3[:, 0], frames[bezier], t_linear[bezier])
         value[bezier] = _bezier(p0[:, 1:], p1[:, 1:], p2[:, 1:], p3[:, 1:], t[:, None])
-    # On a key, its own value (Blender does not evaluate the segment there).
-    value = np.where((frames == start[:, 0])[:, None], start[:, 1:], value)
-    value = np.where((frames == end[:, 0])[:, None], end[:, 1:], value)
+    on_end = frames == end[:, 0]
+    if on_end.any():
+        value[on_end] = end[on_end, 1:]
     # Outside the keys: held, or continued along the end keys' slope.
-    before, after = (frames < co[0, 0])[:, None], (frames > co[-1, 0])[:, None]
-    value = np.where(before, co[0, 1:], value)
-    value = np.where(after, co[-1, 1:], value)
-    if keys.extrapolate_linear and before.any():
-        value = np.where(before, co[0, 1:] + (frames - co[0, 0])[:, None] * _end_slope(keys, first=True), value)
-    if keys.extrapolate_linear and after.any():
-        value = np.where(after, co[-1, 1:] + (frames - co[-1, 0])[:, None] * _end_slope(keys, first=False), value)
+    before, after = frames < co[0, 0], frames > co[-1, 0]
+    if before.any():
+        slope = _end_slope(keys, first=True) if keys.extrapolate_linear else 0.0
+        value[before] = co[0, 1:] + (frames[before] - co[0, 0])[:, None] * slope
+    if after.any():
+        slope = _end_slope(keys, first=False) if keys.extrapolate_linear else 0.0
+        value[after] = co[-1, 1:] + (frames[after] - co[-1, 0])[:, None] * slope
     return value
 
 

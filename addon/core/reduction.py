@@ -18,17 +18,17 @@ the slope the baked values run through the key: between two keys each curve is t
 through both with those slopes, a curve that reads as what it is in the Graph Editor.
 
 Keys are added where the legs are off, top down, over all channels and frames at once:
-starting from the first and last frame, every segment between two keys that holds a frame
-out of tolerance is split by new keys, as many as its deviation says it needs (a cubic's error
-falls with the fourth power of its keys' spacing), in the channels that put that frame out.
+starting from a key every half second (a gait cycle, about a second, needs more than two keys
+per channel anyway), every segment between two keys that holds a frame out of tolerance is
+split by new keys, as many as its deviation says it needs (a cubic's error falls with the
+fourth power of its keys' spacing), in the channels that put that frame out.
 A linear model of the deviation (each rotation error turns the points below its joint) finds
 those frames cheaply; the reduced legs are then evaluated exactly, with the bake's own
 composition (:func:`.solve.evaluate_legs`) and the F-curve evaluator
 (:func:`.curves.evaluate`), and any frame still out gets keys in all its leg's channels.
 
-The channels are laid end to end on one timeline (channel ``c``'s frame ``f`` at ``c * N +
-f``), so that each step evaluates, keys and splits every channel in the same few array
-operations.
+The channels are laid end to end on one timeline (channel ``c``'s frame ``f`` at ``c * N + f``),
+so that each step evaluates, keys and splits every channel in the same few array operations.
 """
 
 from __future__ import annotations
@@ -49,6 +49,8 @@ PLANTED_TOLERANCE = 5e-5
 # A channel gets keys on a frame out of tolerance where its own share of the leg's deviation
 # is at least this fraction of the largest share: the channels that put the leg out there.
 _SHARE = 0.5
+# Positions evaluated at once (see _Timeline.evaluate).
+_CHUNK = 1 << 16
 # Joints of a leg's points, in order: the heads of the thigh, shin and foot (hip, knee, ankle),
 # then the toe's (the ball) where the leg has a toe, then the sole points.
 _FOOT_FROM = 2  # the ankle: the points from here on move with the foot
@@ -160,47 +162,66 @@ class _Timeline:
     first_frame : the frame of index 0
     """
 
-    def __init__(self, values: np.ndarray, keyed: np.ndarray, first_frame: float):
-        self.widths = values.shape[2]
-        self.count = values.shape[1]
+    def __init__(self, values: np.ndarray, keyed: np.ndarray, first_frame: float, spacing: int = 0):
+        channels, self.count, self.widths = values.shape
         self.first_frame = float(first_frame)
         self.values = values
-        # (Second-order differences at the ends too: exact for a parabola, like the middle.)
-        self.slopes = (
+        # Every position as a key would be written: its frame and values; and the slope of
+        # its values. (Second-order differences at the ends too: exact for a parabola, like
+        # the middle.)
+        self._co = np.empty((channels * self.count, 1 + self.widths))
+        self._co[:, 0] = self.first_frame + np.tile(np.arange(self.count), channels)
+        self._co[:, 1:] = values.reshape(-1, self.widths)
+        self._slopes = (
             np.gradient(values, axis=1, edge_order=2 if self.count > 2 else 1)
             if self.count > 1 else np.zeros_like(values)
-        )
+        ).reshape(-1, self.widths)
         self.keyed = keyed
         self.keyed[:, [0, -1]] = True
+        if spacing:
+            self.keyed[:, ::spacing] = True
 
-    def keys(self, index: np.ndarray | None = None, on_timeline: bool = True):
+    def keys(self, index: np.ndarray | None = None, on_timeline: bool = True, written: bool = True):
         """``co``, left and right handles, each (K, 1 + 4), of the keys at flat positions
         ``index`` (default: all keys), as written (the frames the clip's, in single precision
-        like the values), then placed on the timeline (or not)."""
+        like the values; or as computed, for the linear model), then placed on the timeline
+        (or not)."""
         if index is None:
             index = np.flatnonzero(self.keyed)
-        channel, frame = np.divmod(index, self.count)
-        gaps = np.diff(index).astype(float)
-        before = np.concatenate([[1.0], gaps])
-        after = np.concatenate([gaps, [1.0]])
-        # A channel's first key reaches out as far as in, and so does its last.
+        frame = index % self.count
+        reach = np.empty((len(index), 1 + self.widths))
+        # A third of the way to the neighbouring key: before it, then after it. A channel's
+        # first key reaches out as far as in, and so does its last.
+        gaps = np.diff(index).astype(float) / 3.0
+        before, after = np.empty(len(index)), np.empty(len(index))
+        before[1:], after[:-1] = gaps, gaps
         first, last = frame == 0, frame == self.count - 1
-        before[first] = after[first] if self.count > 1 else 1.0
-        after[last] = before[last] if self.count > 1 else 1.0
-        values = self.values.reshape(-1, self.widths)[index]
-        slopes = self.slopes.reshape(-1, self.widths)[index]
-        co = np.column_stack([self.first_frame + frame, values])
-        reach_before = np.column_stack([before, slopes * before[:, None]]) / 3.0
-        reach_after = np.column_stack([after, slopes * after[:, None]]) / 3.0
-        written = [_single(co), _single(co - reach_before), _single(co + reach_after)]
+        before[first] = after[first] if self.count > 1 else 1.0 / 3.0
+        after[last] = before[last] if self.count > 1 else 1.0 / 3.0
+        co = self._co[index]
+        slope = self._slopes[index]
+        reach[:, 0], reach[:, 1:] = before, slope * before[:, None]
+        left = co - reach
+        reach[:, 0], reach[:, 1:] = after, slope * after[:, None]
+        parts = [co, left, co + reach]
+        if written:
+            parts = [_single(part) for part in parts]
         if on_timeline:
-            for part in written:  # (exact: whole numbers added to single-precision frames)
-                part[:, 0] += channel * self.count - self.first_frame
-        return written
+            shift = (index - frame) - self.first_frame  # (exact: whole numbers)
+            for part in parts:
+                part[:, 0] += shift
+        return parts
 
-    def evaluate(self, index: np.ndarray) -> np.ndarray:
-        """The curves at flat positions ``index`` (M,), as Blender evaluates them, (M, 4)."""
-        return curves.evaluate(_bezier_keys(*self.keys()), index.astype(float))
+    def evaluate(self, index: np.ndarray, written: bool = True) -> np.ndarray:
+        """The curves at flat positions ``index`` (M,), as Blender evaluates them (or as
+        computed, ``written`` False), (M, 4)."""
+        keys = _bezier_keys(*self.keys(written=written))
+        out = np.empty((len(index), self.widths))
+        # A chunk at a time: the evaluation's own arrays are a dozen times the positions'.
+        for start in range(0, len(index), _CHUNK):
+            chunk = slice(start, start + _CHUNK)
+            out[chunk] = curves.evaluate(keys, index[chunk].astype(float))
+        return out
 
     def channel_keys(self, channel: int, width: int | None = None) -> ChannelKeys:
         """Channel ``channel``'s keys as written, its first ``width`` values (default all)."""
@@ -263,19 +284,23 @@ class _Leg:
     out: np.ndarray  # (N,) the largest deviation over tolerance of any point
     shares: np.ndarray  # (4, N) each channel's own part of that, over tolerance
 
+    def __post_init__(self):
+        self.tightest = arrays.reduce_last_axis(np.minimum, self.tolerance)  # (N,)
+        # From each joint to the points below it: a turn w there moves them by w x arm.
+        self.arms = [self.points[:, joint + 1:] - self.points[:, joint:joint + 1] for joint in range(3)]
+
     def update(self, miss: np.ndarray, where: np.ndarray) -> None:
         """Measure the frames ``where`` (bool (N,)) again from the channels' ``miss`` (C, N, 3):
         a rotation's world turn, the pelvis location's world shift."""
         rows = np.flatnonzero(where)
         if not rows.size:
             return
-        points, tolerance = self.points[rows], self.tolerance[rows]
+        tolerance = self.tolerance[rows]
         shift = miss[self.channels[3], rows]
-        deviation = np.broadcast_to(shift[:, None], points.shape).copy()
-        self.shares[3, rows] = rotations.length(shift) / arrays.reduce_last_axis(np.minimum, tolerance)
+        deviation = np.broadcast_to(shift[:, None], tolerance.shape + (3,)).copy()
+        self.shares[3, rows] = rotations.length(shift) / self.tightest[rows]
         for joint, channel in enumerate(self.channels[:3]):
-            # A turn w at a joint moves each point below it by w x (point - joint).
-            moved = rotations.cross(miss[channel, rows][:, None], points[:, joint + 1:] - points[:, joint:joint + 1])
+            moved = rotations.cross(miss[channel, rows][:, None], self.arms[joint][rows])
             deviation[:, joint + 1:] += moved
             self.shares[joint, rows] = arrays.reduce_last_axis(
                 np.maximum, rotations.length(moved) / tolerance[:, joint + 1:]
@@ -319,21 +344,27 @@ class _Misses:
     references : (C, N, 4) a rotation's per-frame unit quaternions
     """
 
-    def __init__(self, timeline: _Timeline, modes: np.ndarray, to_world: np.ndarray, references: np.ndarray):
-        self.timeline, self.modes, self.to_world, self.references = timeline, modes, to_world, references
+    def __init__(self, timeline: _Timeline, modes: list[str], to_world: np.ndarray, references: np.ndarray):
+        self.timeline, self.to_world, self.references = timeline, to_world, references
+        self.modes = sorted(set(modes))  # a location, quaternions, an Euler order or two
+        self.mode_of = np.array([self.modes.index(mode) for mode in modes])
         self.miss = np.zeros(to_world.shape[:3])
 
     def update(self, changed: np.ndarray) -> None:
-        """Evaluate the curves again where they ``changed`` (bool (C, N))."""
-        flat = np.flatnonzero(changed)
+        """Evaluate the curves again where they ``changed`` (bool (C, N)). (On a key a curve
+        holds the per-frame value: it misses by nothing.)"""
+        self.miss[changed & self.timeline.keyed] = 0.0
+        flat = np.flatnonzero(changed & ~self.timeline.keyed)
         if not flat.size:
             return
-        curve = self.timeline.evaluate(flat)
+        curve = self.timeline.evaluate(flat, written=False)
         channel, frame = np.divmod(flat, self.timeline.count)
         local = np.empty((len(flat), 3))
-        modes = self.modes[channel]
-        for mode in np.unique(modes):  # a location, quaternions, an Euler order or two
-            rows = np.flatnonzero(modes == mode)
+        mode_of = self.mode_of[channel]
+        for number, mode in enumerate(self.modes):
+            rows = np.flatnonzero(mode_of == number)
+            if not rows.size:
+                continue
             at = channel[rows], frame[rows]
             if mode == _LOCATION:
                 local[rows] = curve[rows, :3] - self.timeline.values[at][:, :3]
@@ -354,14 +385,19 @@ def _settle(timeline: _Timeline, misses: _Misses, legs: list[_Leg], changed: np.
         need = np.zeros(changed.shape)
         shares = np.zeros(changed.shape)
         for leg in legs:
-            leg.update(misses.miss, changed[list(leg.channels)].any(axis=0))
+            channels = list(leg.channels)
+            # (Where all its channels are keyed, a leg is where the per-frame bake has it.)
+            keyed = timeline.keyed[channels].all(axis=0)
+            leg.out[keyed] = 0.0
+            leg.shares[:, keyed] = 0.0
+            leg.update(misses.miss, changed[channels].any(axis=0) & ~keyed)
             out = leg.out > 1.0
             if not out.any():
                 continue
             largest = np.maximum.reduce(leg.shares)
             for share, channel in zip(leg.shares, leg.channels):
-                mine = out & (share >= _SHARE * largest)
-                need[channel] = np.maximum(need[channel], np.where(mine, leg.out, 0.0))
+                at_fault = out & (share >= _SHARE * largest)
+                need[channel] = np.maximum(need[channel], np.where(at_fault, leg.out, 0.0))
                 shares[channel] = np.maximum(shares[channel], share)
         if not need.any():
             return
@@ -390,11 +426,9 @@ def reduce_keys(
     tolerance : how far (world units) a leg point may move from the per-frame bake
     terrain, trace_above : the terrain, and how far above a sole it is looked for
     """
-    frames = samples.frames
-    count = len(frames)
-    lift = legs_lift(solution, samples.object_matrix)
+    count = len(samples.frames)
     names = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
-    pelvis = len(names)
+    pelvis = len(names)  # the last channel
     # The channels as the per-frame bake writes them, in single precision: at a key the
     # reduced curve is exactly the per-frame one.
     values = np.zeros((pelvis + 1, count, 4))
@@ -402,72 +436,101 @@ def reduce_keys(
     for channel, name in enumerate(names):
         values[channel, :, :widths[channel]] = _single(bone_rotations[name].values)
     values[pelvis, :, :3] = _single(pelvis_location)
-    modes = np.array([bone_rotations[name].rotation_mode for name in names] + [_LOCATION])
+    modes = [bone_rotations[name].rotation_mode for name in names] + [_LOCATION]
     references = np.zeros((pelvis + 1, count, 4))
     for channel, name in enumerate(names):
         references[channel] = unit_quaternions(values[channel, :, :widths[channel]], modes[channel])
-    rotations_per_frame = {name: references[channel] for channel, name in enumerate(names)}
+    clip = _Clip(rig, samples, solution, names)
+    legs, to_world = clip.legs(references, tolerance, terrain, trace_above)
 
-    parent = rig.parent[rig.pelvis]
-    # A change d of the pelvis location moves the legs by location_frame @ d (armature space).
-    location_frame = np.broadcast_to(pose.location_frame(
-        samples.pose[parent][:, :3, :3] if parent else None,
-        rig.rest[rig.pelvis],
-        rig.rest[parent] if parent else None,
-    ), (count, 3, 3))
-    to_world = np.empty((pelvis + 1, count, 3, 3))
-    to_world[pelvis] = samples.object_matrix[:, :3, :3] @ location_frame
-    legs, hinges = [], {}
-    for number, leg in enumerate(rig.legs):
-        world = evaluate_legs(rig, samples, rotations_per_frame, lift, legs=(leg,))
-        points = _leg_points(world, leg)
-        result = solution.legs[leg.foot]
-        thigh = 3 * number
-        for channel in range(thigh, thigh + 3):
-            to_world[channel] = pose.orthonormalize(world[names[channel]][:, :3, :3])
-        # The knee's hinge, fixed in the thigh (as the solve fixes it).
-        hinges[leg.foot] = to_world[thigh, 0].T @ result.hinge[0]
-        legs.append(_Leg(
-            leg, (thigh, thigh + 1, thigh + 2, pelvis), points,
-            _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
-            np.zeros(count), np.zeros((4, count)),
-        ))
-        del world
-
-    timeline = _Timeline(values, np.zeros((pelvis + 1, count), dtype=bool), frames[0])
+    timeline = _Timeline(
+        values, np.zeros((pelvis + 1, count), dtype=bool), samples.frames[0],
+        spacing=max(2, round(samples.fps / 2)),
+    )
     misses = _Misses(timeline, modes, to_world, references)
     changed = np.ones((pelvis + 1, count), dtype=bool)
     while True:
         _settle(timeline, misses, legs, changed)
         # The exact measure: the curves as written, the legs as the solve composes them.
-        curve = timeline.evaluate(np.arange((pelvis + 1) * count)).reshape(pelvis + 1, count, 4)
+        curve = timeline.values.copy()  # on a key, its value
+        between = np.flatnonzero(~timeline.keyed)
+        curve.reshape(-1, 4)[between] = timeline.evaluate(between)
         rotations_now = {
             name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
             for channel, name in enumerate(names)
         }
-        lift_now = lift + np.einsum("nij,nj->ni", location_frame, curve[pelvis, :, :3] - values[pelvis, :, :3])
+        paths, off = clip.measure(legs, rotations_now, curve[pelvis, :, :3] - values[pelvis, :, :3])
         changed = np.zeros((pelvis + 1, count), dtype=bool)
-        paths, deviation = {}, 0.0
-        for leg in legs:
-            world = evaluate_legs(rig, samples, rotations_now, lift_now, legs=(leg.rig,))
-            points = _leg_points(world, leg.rig)
-            off = rotations.length(points - leg.points)
-            deviation = max(deviation, float(off.max()))
-            missed = np.flatnonzero((off > leg.tolerance).any(axis=1))
+        for leg, leg_off in zip(legs, off):
+            missed = np.flatnonzero((leg_off > leg.tolerance).any(axis=1))
             for channel in leg.channels:
                 changed |= timeline.add(channel * count + missed).reshape(changed.shape)
-            paths[leg.rig.foot] = {
-                "hip": points[:, 0], "knee": points[:, 1], "ankle": points[:, 2],
-                "sole": points[:, -len(leg.rig.sole):],
-                "hinge": pose.times_constant(pose.orthonormalize(world[leg.rig.thigh][:, :3, :3]), hinges[leg.rig.foot]),
-            }
-            del world
         if not changed.any():
             break
     return ReducedKeys(
         rotations={name: timeline.channel_keys(channel, widths[channel]) for channel, name in enumerate(names)},
         pelvis_location=timeline.channel_keys(pelvis, 3),
         keys_per_frame=count * sum(widths),
-        deviation=deviation,
+        deviation=max(float(leg_off.max()) for leg_off in off),
         legs=paths,
     )
+
+
+class _Clip:
+    """The legs of a solved clip, composed as the solve composes them (:func:`.solve.evaluate_legs`):
+    the channels' world frames and each leg's points for the linear model, and the exact
+    measure of reduced channels."""
+
+    def __init__(self, rig: RigRest, samples: PoseSamples, solution: ClipSolution, names: list[str]):
+        self.rig, self.samples, self.solution, self.names = rig, samples, solution, names
+        self.lift = legs_lift(solution, samples.object_matrix)
+        parent = rig.parent[rig.pelvis]
+        # A change d of the pelvis location moves the legs by location_frame @ d (armature).
+        self.location_frame = np.broadcast_to(pose.location_frame(
+            samples.pose[parent][:, :3, :3] if parent else None,
+            rig.rest[rig.pelvis],
+            rig.rest[parent] if parent else None,
+        ), (len(samples.frames), 3, 3))
+        self.hinges = {}
+
+    def legs(self, references, tolerance, terrain, trace_above) -> tuple[list[_Leg], np.ndarray]:
+        """The legs of the per-frame bake, for the linear model, and each channel's world
+        frame (C, N, 3, 3): a bone's world axes, the pelvis location's world frame."""
+        count, pelvis = len(self.samples.frames), len(self.names)
+        per_frame = {name: references[channel] for channel, name in enumerate(self.names)}
+        to_world = np.empty((pelvis + 1, count, 3, 3))
+        to_world[pelvis] = self.samples.object_matrix[:, :3, :3] @ self.location_frame
+        legs = []
+        for number, leg in enumerate(self.rig.legs):
+            world = evaluate_legs(self.rig, self.samples, per_frame, self.lift, legs=(leg,))
+            points = _leg_points(world, leg)
+            thigh = 3 * number
+            for channel in range(thigh, thigh + 3):
+                to_world[channel] = pose.orthonormalize(world[self.names[channel]][:, :3, :3])
+            result = self.solution.legs[leg.foot]
+            # The knee's hinge, fixed in the thigh (as the solve fixes it).
+            self.hinges[leg.foot] = to_world[thigh, 0].T @ result.hinge[0]
+            legs.append(_Leg(
+                leg, (thigh, thigh + 1, thigh + 2, pelvis), points,
+                _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
+                np.zeros(count), np.zeros((4, count)),
+            ))
+        return legs, to_world
+
+    def measure(self, legs: list[_Leg], rotations_now: dict[str, np.ndarray], moved: np.ndarray):
+        """The legs with bone rotations ``rotations_now`` (unit quaternions (N, 4)) and the
+        pelvis location ``moved`` (N, 3) from the per-frame bake's: each leg's fields of its
+        :class:`.solve.LegResult`, and how far (N, P) each point is from the per-frame bake."""
+        lift = self.lift + np.einsum("nij,nj->ni", self.location_frame, moved)
+        paths, off = {}, []
+        for leg in legs:
+            world = evaluate_legs(self.rig, self.samples, rotations_now, lift, legs=(leg.rig,))
+            points = _leg_points(world, leg.rig)
+            off.append(rotations.length(points - leg.points))
+            thigh = pose.orthonormalize(world[leg.rig.thigh][:, :3, :3])
+            paths[leg.rig.foot] = {
+                "hip": points[:, 0], "knee": points[:, 1], "ankle": points[:, 2],
+                "sole": points[:, -len(leg.rig.sole):],
+                "hinge": pose.times_constant(thigh, self.hinges[leg.rig.foot]),
+            }
+        return paths, off
