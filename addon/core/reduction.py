@@ -37,11 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import arrays, curves, pose, rotations
+from . import arrays, curves, footprint, pose, quality, rotations
 from .placement import Terrain
-from .quality import sole_clearance
 from .solve import ClipSolution, LegRig, PoseSamples, RigRest, evaluate_legs, legs_lift, sole_points
-from .trajectory import densify_sole
 
 # On planted frames the foot stays this close to the per-frame bake (world units): the
 # planted error then changes by at most this, the slide from one frame to the next by twice.
@@ -51,8 +49,8 @@ PLANTED_TOLERANCE = 5e-5
 _SHARE = 0.5
 # Positions evaluated at once (see _Timeline.evaluate).
 _CHUNK = 1 << 16
-# Joints of a leg's points, in order: the heads of the thigh, shin and foot (hip, knee, ankle),
-# then the toe's (the ball) where the leg has a toe, then the sole points.
+# A leg's points, in order: the heads of its bones (hip, knee, ankle, and the ball where the
+# leg has a toe), then its footprint.
 _FOOT_FROM = 2  # the ankle: the points from here on move with the foot
 
 
@@ -278,16 +276,23 @@ class _Leg:
     far the reduced keys put them out, as the linear model of the channels' misses says."""
 
     rig: LegRig
-    channels: tuple[int, int, int, int]  # the thigh's, shin's and foot's rotation, the pelvis
-    points: np.ndarray  # (N, P, 3) hip, knee, ankle, [ball], sole
+    channels: tuple[int, ...]  # its turned bones' rotations, down the chain, then the pelvis
+    points: np.ndarray  # (N, P) hip, knee, ankle, [ball], footprint
     tolerance: np.ndarray  # (N, P)
     out: np.ndarray  # (N,) the largest deviation over tolerance of any point
-    shares: np.ndarray  # (4, N) each channel's own part of that, over tolerance
+    shares: np.ndarray  # (channels, N) each channel's own part of that, over tolerance
 
     def __post_init__(self):
         self.tightest = arrays.reduce_last_axis(np.minimum, self.tolerance)  # (N,)
-        # From each joint to the points below it: a turn w there moves them by w x arm.
-        self.arms = [self.points[:, joint + 1:] - self.points[:, joint:joint + 1] for joint in range(3)]
+        # Which points each turned bone moves: those below its head (joint ``k``, the head of
+        # the chain's bone ``k``) on its bone or the bones under it. The sole points on the
+        # foot are not below the toe.
+        depth = [0, 1, 2, 3][: len(self.rig.bones)] + [
+            len(self.channels) - 1 if point.bone == self.rig.toe else 3 for point in self.rig.sole
+        ]
+        self.below = [np.flatnonzero(np.array(depth) > joint) for joint in range(len(self.channels) - 1)]
+        # From each joint to the points it moves: a turn w there moves them by w x arm.
+        self.arms = [self.points[:, below] - self.points[:, joint:joint + 1] for joint, below in enumerate(self.below)]
 
     def update(self, miss: np.ndarray, where: np.ndarray) -> None:
         """Measure the frames ``where`` (bool (N,)) again from the channels' ``miss`` (C, N, 3):
@@ -296,14 +301,14 @@ class _Leg:
         if not rows.size:
             return
         tolerance = self.tolerance[rows]
-        shift = miss[self.channels[3], rows]
+        shift = miss[self.channels[-1], rows]
         deviation = np.broadcast_to(shift[:, None], tolerance.shape + (3,)).copy()
-        self.shares[3, rows] = rotations.length(shift) / self.tightest[rows]
-        for joint, channel in enumerate(self.channels[:3]):
+        self.shares[-1, rows] = rotations.length(shift) / self.tightest[rows]
+        for joint, (channel, below) in enumerate(zip(self.channels, self.below)):
             moved = rotations.cross(miss[channel, rows][:, None], self.arms[joint][rows])
-            deviation[:, joint + 1:] += moved
+            deviation[:, below] += moved
             self.shares[joint, rows] = arrays.reduce_last_axis(
-                np.maximum, rotations.length(moved) / tolerance[:, joint + 1:]
+                np.maximum, rotations.length(moved) / tolerance[:, below]
             )
         self.out[rows] = arrays.reduce_last_axis(np.maximum, rotations.length(deviation) / tolerance)
 
@@ -316,18 +321,23 @@ def _leg_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
 
 def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -> np.ndarray:
     """Each point's tolerance on each frame (N, P): the tolerance; on planted frames the
-    foot's :data:`PLANTED_TOLERANCE`; on swinging frames the sole's clearance over the
-    terrain, where that is less (so no swing goes into the ground the per-frame bake kept it
-    out of)."""
+    foot's :data:`PLANTED_TOLERANCE`; on swinging frames the footprint's and the ankle's
+    clearance over the terrain, where that is less (so no swing goes into the ground the
+    per-frame bake kept it out of)."""
     exact = min(tolerance, PLANTED_TOLERANCE)
     out = np.full(points.shape[:2], tolerance)
     out[planted, _FOOT_FROM:] = exact
-    swinging = ~planted
-    sole = slice(points.shape[1] - len(leg.sole), None)
-    if swinging.any():
-        clearance = sole_clearance(densify_sole(points[swinging, sole]), terrain, trace_above, tolerance)
-        near = np.clip(np.nan_to_num(clearance, nan=tolerance), exact, tolerance)
-        out[swinging, sole] = np.minimum(out[swinging, sole], near[:, None])
+    swinging = np.flatnonzero(~planted)
+    sole = np.arange(points.shape[1] - len(leg.sole), points.shape[1])
+    if swinging.size:
+        # What the report measures a swing's penetration on: the footprint, with the points
+        # between its rows, and the ankle.
+        near = np.concatenate([footprint.densify(points[swinging][:, sole]), points[swinging, 2:3]], axis=1)
+        clearance = quality.clearance(near, terrain, trace_above, tolerance)
+        lowest = np.fmin.reduce(np.where(np.isnan(clearance), np.inf, clearance), axis=1)
+        limit = np.clip(lowest, exact, tolerance)[:, None]
+        moved = np.concatenate([[_FOOT_FROM], sole])
+        out[np.ix_(swinging, moved)] = np.minimum(out[np.ix_(swinging, moved)], limit)
     return out
 
 
@@ -420,14 +430,14 @@ def reduce_keys(
     ----------
     rig, samples, solution : the bake's rig, FK samples and solution
     bone_rotations : bone name -> its rotation channel as the bake keys it on every frame
-        (the solution's rotations, in the bone's rotation mode), for the thigh, shin and foot
-        of every leg
+        (the solution's rotations, in the bone's rotation mode), for the bones of every leg the
+        bake turns: thigh, shin, foot, and the toe where it turns it
     pelvis_location : (N, 3) the pelvis bone's location channel as the bake keys it
     tolerance : how far (world units) a leg point may move from the per-frame bake
     terrain, trace_above : the terrain, and how far above a sole it is looked for
     """
     count = len(samples.frames)
-    names = [name for leg in rig.legs for name in (leg.thigh, leg.shin, leg.foot)]
+    names = [name for leg in rig.legs for name in leg.bones if name in bone_rotations]
     pelvis = len(names)  # the last channel
     # The channels as the per-frame bake writes them, in single precision: at a key the
     # reduced curve is exactly the per-frame one.
@@ -501,19 +511,19 @@ class _Clip:
         to_world = np.empty((pelvis + 1, count, 3, 3))
         to_world[pelvis] = self.samples.object_matrix[:, :3, :3] @ self.location_frame
         legs = []
-        for number, leg in enumerate(self.rig.legs):
+        for leg in self.rig.legs:
             world = evaluate_legs(self.rig, self.samples, per_frame, self.lift, legs=(leg,))
             points = _leg_points(world, leg)
-            thigh = 3 * number
-            for channel in range(thigh, thigh + 3):
+            turned = [self.names.index(name) for name in leg.bones if name in self.names]
+            for channel in turned:
                 to_world[channel] = pose.orthonormalize(world[self.names[channel]][:, :3, :3])
             result = self.solution.legs[leg.foot]
             # The knee's hinge, fixed in the thigh (as the solve fixes it).
-            self.hinges[leg.foot] = to_world[thigh, 0].T @ result.hinge[0]
+            self.hinges[leg.foot] = to_world[turned[0], 0].T @ result.hinge[0]
             legs.append(_Leg(
-                leg, (thigh, thigh + 1, thigh + 2, pelvis), points,
+                leg, (*turned, pelvis), points,
                 _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
-                np.zeros(count), np.zeros((4, count)),
+                np.zeros(count), np.zeros((len(turned) + 1, count)),
             ))
         return legs, to_world
 

@@ -27,16 +27,16 @@ REPORT_AGREEMENT_MM = 0.1
 
 def _leg_points(footfall, obj, frames):
     """Per foot, world (N, P, 3): the heads of the leg's bones (hip, knee, ankle, ball), then
-    the sole points and the midpoints between them, as Blender evaluates the assigned action."""
-    rig = footfall.addon.rig
-    rest = rig.rig_rest(obj, rig.find_legs(obj.data, obj), obj.footfall.sole_height)
+    its footprint (the sole points Footfall stands it on), as Blender evaluates the assigned
+    action."""
+    rest = footfall.addon.baking.describe_rig(obj)
     bones = sorted({name for leg in rest.legs for name in leg.bones})
     matrices = world_matrices(obj, bones, frames)
     out = {}
     for leg in rest.legs:
         joints = np.stack([matrices[name][:, :3, 3] for name in leg.bones], axis=1)
         sole = np.stack([(matrices[p.bone] @ p.local)[:, :3] for p in leg.sole], axis=1)
-        out[leg.foot] = np.concatenate([joints, sole, 0.5 * (sole[:, 1:] + sole[:, :-1])], axis=1)
+        out[leg.foot] = np.concatenate([joints, sole], axis=1)
     return out, {leg.foot: len(leg.bones) for leg in rest.legs}
 
 
@@ -57,11 +57,13 @@ def _planted(steps, foot, frames):
 
 
 def _baked_fcurves(footfall, obj):
-    """The F-curves a bake keys: the rotations of each leg's thigh, shin and foot, and the
-    pelvis location."""
+    """The F-curves a bake keys: the rotations of each leg's thigh, shin, foot and toe, and
+    the pelvis location."""
     rig = footfall.addon.rig
     legs = rig.find_legs(obj.data, obj)
-    turned = {f'pose.bones["{name}"]' for leg in legs for name in (leg.thigh, leg.shin, leg.foot)}
+    turned = {
+        f'pose.bones["{name}"]' for leg in legs for name in (leg.thigh, leg.shin, leg.foot, leg.toe) if name
+    }
     moved = f'pose.bones["{rig.pelvis_of(obj.data, legs)}"].location'
     compat = footfall.addon.compat
     return [

@@ -49,9 +49,11 @@ def _rig():
         heads = [(x, 0, 0.95), (x, 0, 0.5), (x, 0, 0.08), (x, -0.12, 0.08)]
         for name, head, turn, up in zip(names, heads, (DOWN, DOWN, AHEAD, AHEAD), ["hips", *names]):
             rest[name], parent[name] = _rest(head, turn), up
+        # The footprint: heel, ball and toe tip rows, three points across each (footprint.py).
         sole = tuple(
-            solve.SolePoint(bone, np.linalg.inv(rest[bone]) @ np.array([x, y, 0.0, 1.0]))
+            solve.SolePoint(bone, np.linalg.inv(rest[bone]) @ np.array([x + across, y, 0.0, 1.0]))
             for bone, y in ((names[2], 0.03), (names[2], -0.12), (names[3], -0.2))
+            for across in (-0.04, 0.0, 0.04)
         )
         legs.append(solve.LegRig(*names, sole))
     return solve.RigRest("hips", tuple(legs), rest, parent)
@@ -62,8 +64,9 @@ def _turn_about_x(angle):
     return np.column_stack([np.cos(angle / 2), np.sin(angle / 2), np.zeros((len(angle), 2))])
 
 
-def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None):
-    """The per-frame walk: samples, the rotation channels, the hips location, planted masks."""
+def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None, toes=False):
+    """The per-frame walk: samples, the rotation channels, the hips location, planted masks;
+    with ``toes``, the toes turned by the bake too (flexing through each step)."""
     frames = np.arange(1, count + 1)
     t = 2 * np.pi * np.arange(count) / CYCLE
     location = np.column_stack([np.zeros(count), -0.02 * np.arange(count), 0.02 * np.sin(2 * t)])
@@ -73,6 +76,8 @@ def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None):
     for side, phase in PHASE.items():
         swing = np.sin(t + phase)
         angles = {"thigh": 0.4 * swing, "shin": -0.3 * (1 + np.cos(t + phase)), "foot": 0.2 * swing}
+        if toes:
+            angles["toe"] = 0.3 * np.clip(np.sin(2 * (t + phase)), 0.0, None) ** 2
         if pop_at is not None:
             angles["shin"][pop_at:] += 0.05  # a knee that pops 3 degrees in one frame
         for part, angle in angles.items():
@@ -81,7 +86,7 @@ def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None):
     unit = np.tile(np.eye(4), (count, 1, 1))
     samples = solve.PoseSamples(
         frames, FPS, np.tile(np.eye(4), (count, 1, 1)) if object_matrix is None else object_matrix,
-        {"hips": hips}, {"toe.L": unit, "toe.R": unit},
+        {"hips": hips}, {} if toes else {"toe.L": unit, "toe.R": unit},
         quaternions, {name: np.zeros((count, 3)) for name in quaternions},
         {name: np.ones((count, 1, 3)) for name in quaternions},
     )
@@ -112,7 +117,7 @@ class _Sky:
 
 
 def _world_points(rig, samples, rotations_of, location):
-    """Each leg's hip, knee, ankle, ball and sole points (N, 7, 3), frame by frame: the
+    """Each leg's hip, knee, ankle, ball and footprint (N, 13, 3), frame by frame: the
     bones composed as Blender composes them, ``parent @ parent_rest^-1 @ rest @ basis``."""
     out = {}
     for leg in rig.legs:
@@ -205,12 +210,23 @@ def test_a_smooth_walk_keeps_every_leg_point_within_the_tolerance_with_few_keys(
         assert deviation[planted[foot], 2:].max() <= reduction.PLANTED_TOLERANCE, foot
         # The legs as the reduction says the keys put them (to the single precision of the
         # hips' location, metres from the origin here).
-        for field, columns in (("hip", 0), ("knee", 1), ("ankle", 2), ("sole", slice(4, 7))):
+        for field, columns in (("hip", 0), ("knee", 1), ("ankle", 2), ("sole", slice(4, 13))):
             np.testing.assert_allclose(reduced.legs[foot][field], after[foot][:, columns], atol=1e-6)
     assert reduced.deviation == pytest.approx(max(d.max() for d in deviations.values()), abs=1e-6)
     assert reduced.keys_per_frame == len(samples.frames) * (6 * (4 if mode == 'QUATERNION' else 3) + 3)
     # A smooth walk needs few keys.
     assert reduced.count * 4 <= reduced.keys_per_frame, (reduced.count, reduced.keys_per_frame)
+
+
+def test_turned_toes_are_channels_of_their_own_and_move_only_the_toes():
+    samples, quaternions, location, planted = _walk(toes=True)
+    rig, reduced, curves, reduced_location = _reduce(samples, quaternions, location, planted)
+    assert {"toe.L", "toe.R"} <= set(reduced.rotations)
+    deviations, _ = _deviations(samples, quaternions, location, rig, curves, reduced_location)
+    for foot, deviation in deviations.items():
+        assert deviation.max() <= TOLERANCE, foot
+        assert deviation[planted[foot], 2:].max() <= reduction.PLANTED_TOLERANCE, foot
+    assert reduced.keys_per_frame == len(samples.frames) * (8 * 4 + 3)
 
 
 def test_a_larger_tolerance_keeps_fewer_keys_and_still_holds():
