@@ -5,14 +5,16 @@ pelvis location) holds dozens of keys per second. Reduced, each channel keeps on
 needs for the legs to stay within a tolerance of the bake keyed on every frame, measured where
 it matters, in world space:
 
-- every joint (hip, knee, ankle, ball) and sole point of each leg, on every frame, within the
-  tolerance of the per-frame bake;
-- on planted frames the foot (ankle, ball and sole) within :data:`PLANTED_TOLERANCE`, so that
-  what a plant is judged by (its height over the ground, its slide) does not change;
-- a swinging sole no closer to the terrain than the per-frame bake's clearance lets it come:
+- every joint (hip, knee, ankle, ball) and footprint point of each leg, on every frame, within
+  the tolerance of the per-frame bake;
+- on frames the foot is on the ground, the foot (ankle, ball and footprint) within
+  :data:`PLANTED_TOLERANCE`, so that what a contact is judged by (its height over the ground,
+  its slide) does not change;
+- a swinging foot no closer to the terrain than the per-frame bake's clearance lets it come:
   no penetration the per-frame bake did not have.
 
-A channel's components share their keys, so that a key is a pose of the bone. Keys are
+A channel's components share their keys, so that a key is a pose of the bone; a turned toe is
+a channel of its own, which moves only the footprint points on the toe. Keys are
 Blender's Bezier keys with aligned handles a third of the way to the neighbouring keys, along
 the slope the baked values run through the key: between two keys each curve is the cubic
 through both with those slopes, a curve that reads as what it is in the Graph Editor.
@@ -21,11 +23,11 @@ Keys are added where the legs are off, top down, over all channels and frames at
 starting from a key every half second (a gait cycle, about a second, needs more than two keys
 per channel anyway), every segment between two keys that holds a frame out of tolerance is
 split by new keys, as many as its deviation says it needs (a cubic's error falls with the
-fourth power of its keys' spacing), in the channels that put that frame out.
-A linear model of the deviation (each rotation error turns the points below its joint) finds
-those frames cheaply; the reduced legs are then evaluated exactly, with the bake's own
-composition (:func:`.solve.evaluate_legs`) and the F-curve evaluator
-(:func:`.curves.evaluate`), and any frame still out gets keys in all its leg's channels.
+fourth power of its keys' spacing), in the channels that put that frame out. A linear model
+of the deviation (each rotation error turns the points below its joint) finds those frames
+cheaply; the reduced legs are then evaluated exactly, with the bake's own composition
+(:func:`.solve.evaluate_legs`) and the F-curve evaluator (:func:`.curves.evaluate`), and any
+frame still out gets keys in all its leg's channels.
 
 The channels are laid end to end on one timeline (channel ``c``'s frame ``f`` at ``c * N + f``),
 so that each step evaluates, keys and splits every channel in the same few array operations.
@@ -277,7 +279,7 @@ class _Leg:
 
     rig: LegRig
     channels: tuple[int, ...]  # its turned bones' rotations, down the chain, then the pelvis
-    points: np.ndarray  # (N, P) hip, knee, ankle, [ball], footprint
+    points: np.ndarray  # (N, P, 3) hip, knee, ankle, [ball], footprint
     tolerance: np.ndarray  # (N, P)
     out: np.ndarray  # (N,) the largest deviation over tolerance of any point
     shares: np.ndarray  # (channels, N) each channel's own part of that, over tolerance
