@@ -292,7 +292,7 @@ class _Leg:
         depth = [0, 1, 2, 3][: len(self.rig.bones)] + [
             len(self.channels) - 1 if point.bone == self.rig.toe else 3 for point in self.rig.sole
         ]
-        self.below = [np.flatnonzero(np.array(depth) > joint) for joint in range(len(self.channels) - 1)]
+        self.below = [_as_slice(np.flatnonzero(np.array(depth) > joint)) for joint in range(len(self.channels) - 1)]
         # From each joint to the points it moves: a turn w there moves them by w x arm.
         self.arms = [self.points[:, below] - self.points[:, joint:joint + 1] for joint, below in enumerate(self.below)]
 
@@ -313,6 +313,14 @@ class _Leg:
                 np.maximum, rotations.length(moved) / tolerance[:, below]
             )
         self.out[rows] = arrays.reduce_last_axis(np.maximum, rotations.length(deviation) / tolerance)
+
+
+def _as_slice(index: np.ndarray):
+    """``index`` as a slice where it is a run of consecutive indices (a view, not a copy, of
+    the arrays it picks from), else as it is."""
+    if index.size and index[-1] - index[0] + 1 == index.size:
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
 
 def _leg_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
