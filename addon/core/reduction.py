@@ -522,7 +522,9 @@ class _Clip:
         to_world[pelvis] = self.samples.object_matrix[:, :3, :3] @ self.location_frame
         legs = []
         for leg in self.rig.legs:
-            world = evaluate_legs(self.rig, self.samples, per_frame, self.lift, legs=(leg,))
+            world = evaluate_legs(
+                self.rig, self.samples, per_frame, self.lift, legs=(leg,), new_locations=self.solution.locations
+            )
             points = _leg_points(world, leg)
             turned = [self.names.index(name) for name in leg.bones if name in self.names]
             for channel in turned:
@@ -544,7 +546,9 @@ class _Clip:
         lift = self.lift + np.einsum("nij,nj->ni", self.location_frame, moved)
         paths, off = {}, []
         for leg in legs:
-            world = evaluate_legs(self.rig, self.samples, rotations_now, lift, legs=(leg.rig,))
+            world = evaluate_legs(
+                self.rig, self.samples, rotations_now, lift, legs=(leg.rig,), new_locations=self.solution.locations
+            )
             points = _leg_points(world, leg.rig)
             off.append(rotations.length(points - leg.points))
             thigh = pose.orthonormalize(world[leg.rig.thigh][:, :3, :3])
