@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from harness import action_digest, bpy, world_matrices
-from test_real_characters import (  # noqa: F401  (importers, rigify_file: fixtures)
-    BVH_CLIPS, _import_bvh, _stairs, importers, rigify_file,
+from test_real_characters import (  # noqa: F401  (importers: the fixture)
+    BVH_CLIPS, _import_bvh, _stairs, importers,
 )
 from test_rigify_bake import FRAMES as RIGIFY_FRAMES, walking_rig
 
