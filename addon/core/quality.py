@@ -27,7 +27,8 @@ _DIRECTIONS = np.array([[np.cos(a), np.sin(a), 0.0] for a in np.arange(8) * np.p
 
 
 def clearance(
-    points: np.ndarray, terrain: Terrain, above: float, below: float, trace_from: np.ndarray | None = None
+    points: np.ndarray, terrain: Terrain, above: float, below: float, trace_from: np.ndarray | None = None,
+    side_probes: bool = True,
 ) -> np.ndarray:
     """Height of each point above the terrain under it, shape ``points.shape[:-1]``.
 
@@ -35,7 +36,7 @@ def clearance(
     the distance to the side surface it went in through (probed horizontally, to 128 mm).
     NaN where nothing is under the point. ``trace_from`` (same shape as ``points``) sets where
     the traces start (``above`` over it), when the points may be far from the ground (an FK
-    foot on stairs).
+    foot on stairs). Without ``side_probes``, inside is minus the vertical depth alone.
     """
     flat = points.reshape(-1, 3)
     origin = flat if trace_from is None else trace_from.reshape(-1, 3)
@@ -43,7 +44,7 @@ def clearance(
     query = flat + lifted[:, None] * UP
     height = flat[:, 2] - terrain.heights(query, above, below + lifted.max(initial=0.0))
     inside = np.flatnonzero(height < -PENETRATION_NOISE)
-    if inside.size:
+    if inside.size and side_probes:
         height[inside] = -_depth(flat[inside], -height[inside], terrain)
     height = np.where(np.isfinite(height), height, np.nan)
     return height.reshape(points.shape[:-1])
@@ -56,20 +57,22 @@ def _depth(points: np.ndarray, vertical: np.ndarray, terrain: Terrain) -> np.nda
     for distance in _SIDE_PROBES:
         probes = (points[:, None] + distance * _DIRECTIONS[None]).reshape(-1, 3)
         # Terrain over the point's height there (from just above it, so that the floor the
-        # point stands on does not count): none, and the point is out of the terrain there.
+        # point stands on does not count): none in some direction, and the point is that far
+        # from the air.
         ground = terrain.heights(probes + PENETRATION_NOISE * UP, _ABOVE_ALL, 0.0)
-        outside = ~np.isfinite(ground).reshape(len(points), -1).any(axis=1)
+        outside = (~np.isfinite(ground)).reshape(len(points), -1).any(axis=1)
         depth = np.where(outside, np.minimum(depth, distance), depth)
     return depth
 
 
 def lowest_clearance(sole: np.ndarray, terrain: Terrain, above: float, below: float,
-                     trace_from: np.ndarray | None = None) -> np.ndarray:
+                     trace_from: np.ndarray | None = None, side_probes: bool = True) -> np.ndarray:
     """The lowest point of each footprint relative to the terrain, shape (N,): how far the
-    foot hovers (positive) or is sunk in (negative). NaN where nothing is under it."""
+    foot hovers (positive) or is sunk in (negative; see :func:`clearance`). NaN where nothing
+    is under it."""
     dense = footprint.densify(sole)
     origin = None if trace_from is None else footprint.densify(trace_from)
-    values = clearance(dense, terrain, above, below, origin)
+    values = clearance(dense, terrain, above, below, origin, side_probes)
     return np.where(np.isnan(values).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(values), np.inf, values), axis=1))
 
 
@@ -102,7 +105,11 @@ def _mm(metres: float, digits: int = 3) -> float:
 
 def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
     planted = leg.planted
-    fk_clearance = lowest_clearance(leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted])
+    # FK's feet stand whole treads deep in stairs: how far under the surface they are, not
+    # how near a side, is what they are off by (and probing every side of every point deep in
+    # the stairs would cost most of the bake).
+    fk_clearance = lowest_clearance(leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted],
+                                    side_probes=False)
     planted_clearance = lowest_clearance(leg.sole[planted], terrain, above, below)
     bend = signed_bend(leg.knee - leg.hip, leg.ankle - leg.knee, leg.hinge)
     fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)

@@ -4,6 +4,7 @@ beside their counts, JSON-ready numbers."""
 import json
 import math
 
+import numpy as np
 import pytest
 
 from footfall.addon.core import quality, report
@@ -82,3 +83,15 @@ def test_no_negative_zero_and_no_nan():
 def test_measured_must_say_what_was_measured():
     with pytest.raises(ValueError, match="measured"):
         report.file_report(_numbers(), measured="guess", ik_tolerance=1e-4, rigify=False)
+
+
+def test_depth_inside_is_to_the_nearest_air_with_side_probes_and_under_the_surface_without():
+    from terrains import stairs
+
+    terrain = stairs(rise=0.16, run=0.30, start=-0.5)
+    # 4 mm behind the first riser (y = -0.5), 0.1 m under the first tread's top.
+    point = np.array([[[0.0, -0.504, 0.06]]])
+    near_side = quality.clearance(point, terrain, 1.0, 1.0)
+    under_top = quality.clearance(point, terrain, 1.0, 1.0, side_probes=False)
+    assert -0.008 <= near_side[0, 0] <= -0.004  # the probe that finds air: 4 to 8 mm away
+    assert under_top[0, 0] == pytest.approx(-0.10)
