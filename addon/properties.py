@@ -206,7 +206,7 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
     run_ik_weight: FloatProperty(
         name="Run IK Weight",
         description="IK weight at Run Speed: fast legs hide small contact errors, FK keeps "
-        "their snap",
+        "their snap. Where the terrain is farther than 5 mm from FK's foot, the leg takes more IK",
         default=BakeSettings.run_ik_weight, min=0.0, max=1.0, subtype='FACTOR',
     )
     hip_limit: FloatProperty(

@@ -1,9 +1,10 @@
 """A generated scene baked by Footfall and measured (by :mod:`.measurement`, no Footfall code):
-what ``make quality`` runs for each seed and for each scene of issue 14's table, and the tests
-keep a handful of."""
+what ``make quality`` runs for each seed, each fixed scene and each motion capture clip, and
+the tests keep a handful of."""
 
 from __future__ import annotations
 
+import json
 import pathlib
 from dataclasses import dataclass
 
@@ -95,3 +96,65 @@ def _bake_built(footfall, spec, built, legs, footprint, pelvis: str, steps: dict
     bake_steps(footfall, built.armature, steps, built.terrain, frames)
     baked = measurement.sample(built.armature, legs, footprint, frames, pelvis)
     return MeasuredBake(spec, fk, baked, measurement.measure(fk, baked, built.description, steps, spec.gait.fps))
+
+
+# Motion capture: CMU BVH clips (tests/data/mocap), their steps read by hand in steps/.
+BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
+CMU_LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
+            ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
+MOCAP_RISE = 0.15
+
+
+def _clip_steps(path: pathlib.Path):
+    """The clip's steps: {foot: [{"plant", "lift", "strike"?, "roll"?}]}, from its steps JSON
+    (checked by hand: tests/blender/test_detection.py), or None."""
+    annotated = path.parent / "steps" / f"{path.stem}.json"
+    if annotated.exists():
+        document = json.loads(annotated.read_text())
+        return {foot: [dict(step) for step in steps] for foot, steps in document["feet"].items()}
+    return None
+
+
+def bake_capture(footfall, path: pathlib.Path) -> dict | None:
+    """A BVH clip baked over stairs laid under its path: a riser midway between each plant's
+    toe tip and the next plant's heel (walking towards -Y), 0.15 m each. Returns {"label",
+    "numbers" (:func:`measurement.measure`), "running" (faster than Run Speed)}; None for a
+    clip without steps."""
+    import addon_utils
+
+    steps = _clip_steps(path)
+    if steps is None:
+        return None
+    if not addon_utils.check("io_anim_bvh")[1]:
+        addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=BVH_SCALE, update_scene_fps=True)
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    legs = tuple(measurement.Leg(*names) for names in CMU_LEGS)
+    footprint = measurement.footprint_from_bones(obj, legs)
+    first = min(s.get("strike", s["plant"]) for foot in steps.values() for s in foot)
+    last = max(s["lift"] for foot in steps.values() for s in foot)
+    action_first, action_last = (int(round(f)) for f in obj.animation_data.action.frame_range)
+    frames = np.arange(max(action_first + 1, first - 20), min(action_last, last + 20) + 1)
+    fk = measurement.sample(obj, legs, footprint, frames, "Hips")
+    plants = []  # (s of heel, s of toe tip) per plant, FK, at its plant frame
+    for foot, foot_steps in steps.items():
+        for step in foot_steps:
+            index = int(np.clip(step["plant"] - frames[0], 0, len(frames) - 1))
+            along = -fk.legs[foot]["footprint"][index, :, 1]
+            plants.append((along.min(), along.max()))
+    plants.sort()
+    edges = [(0.5 * (a[1] + b[0]), MOCAP_RISE * (k + 1)) for k, (a, b) in enumerate(zip(plants, plants[1:]))]
+    x = float(np.mean([leg["ankle"][:, 0].mean() for leg in fk.legs.values()]))
+    description = scenes.stairs_profile(edges, plants[0][0] - 2.0, plants[-1][1] + 2.0, "mocap", 0.7, x)
+    terrain = build.build_terrain(description)
+    bake_steps(footfall, obj, steps, terrain, frames)
+    baked = measurement.sample(obj, legs, footprint, frames, "Hips")
+    fps = scene.render.fps / scene.render.fps_base
+    numbers = measurement.measure(fk, baked, description, steps, fps)
+    speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
+    # The bake blends clips faster than Run Speed towards FK by design (measurement.limits).
+    running = bool(speed > obj.footfall.run_speed)
+    label = f"{path.name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
+    return {"label": label, "numbers": numbers, "running": running}

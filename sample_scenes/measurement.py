@@ -37,6 +37,15 @@ FLIP_NOISE = np.radians(0.5)
 LIMITS = {"planted_error_m": 0.005, "sliding_m": 0.001, "swing_penetration_m": 0.005,
           "contact_penetration_m": 0.005, "knee_ratio": 2.0, "flips": 0}
 KNEE_RATIO = {"stairs_stride": 3.0}
+# Motion capture ("mocap" scenes): a capture skeleton's sole is known to about a centimetre.
+# The ball within 15 mm through the roll (the pivot) and the foot's pitch within 10 degrees
+# of FK's. A clip faster than Run Speed is blended towards FK by design: held to the swing,
+# knee and flip limits alone.
+CAPTURE_LIMITS = {"planted_error_m": 0.015, "pivot_error_m": 0.015, "sliding_m": 0.002,
+                  "swing_penetration_m": 0.010, "contact_penetration_m": 0.010,
+                  "roll_pitch_error_deg": 10.0, "knee_ratio": 2.0, "flips": 0}
+PLANTED_MEASURES = ("planted_error_m", "pivot_error_m", "sliding_m", "contact_penetration_m",
+                    "roll_pitch_error_deg")
 
 
 @dataclass(frozen=True)
@@ -348,12 +357,16 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
     return out
 
 
-def limits(kind: str) -> dict:
-    """The limits a scene of terrain ``kind`` is held to (keys of :func:`measure`'s numbers)."""
+def limits(kind: str, running: bool = False) -> dict:
+    """The limits a scene of terrain ``kind`` ("mocap": a capture clip; ``running``: faster
+    than Run Speed) is held to (keys of :func:`measure`'s numbers)."""
+    if kind == "mocap":
+        return {key: limit for key, limit in CAPTURE_LIMITS.items()
+                if not (running and key in PLANTED_MEASURES)}
     return {**LIMITS, "knee_ratio": KNEE_RATIO.get(kind, LIMITS["knee_ratio"])}
 
 
-def over_limits(numbers: dict, kind: str) -> list[str]:
+def over_limits(numbers: dict, kind: str, running: bool = False) -> list[str]:
     """The keys of the measures in ``numbers`` (from :func:`measure`) outside their limits for
-    a scene of ``kind``; empty when within all."""
-    return [key for key, limit in limits(kind).items() if numbers[key] > limit]
+    a scene of ``kind`` (see :func:`limits`); empty when within all."""
+    return [key for key, limit in limits(kind, running).items() if numbers[key] > limit]

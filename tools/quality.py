@@ -29,11 +29,6 @@ import blender_env
 
 ROOT = blender_env.ROOT
 MOCAP = ROOT / "tests" / "data" / "mocap"
-STEPS = MOCAP / "steps"
-BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
-CMU_LEGS = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"),
-            ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
-MOCAP_RISE = 0.15
 FRAME_KEYS = {"planted_error_m": "planted_frame", "pivot_error_m": "pivot_frame",
               "swing_penetration_m": "swing_frame",
               "contact_penetration_m": "contact_frame", "sliding_m": "sliding_frame",
@@ -77,62 +72,15 @@ def robot_scene(footfall, sample_scenes, seed: int) -> dict:
             "label": measured.spec.label(), "numbers": measured.numbers}
 
 
-def _clip_steps(stem: str):
-    """The clip's steps: {foot: [{"plant", "lift", "strike"?, "roll"?}]}, from its steps JSON
-    (checked by hand: tests/blender/test_detection.py), or None."""
-    path = STEPS / f"{stem}.json"
-    if path.exists():
-        document = json.loads(path.read_text())
-        return {foot: [dict(step) for step in steps] for foot, steps in document["feet"].items()}
-    return None
-
-
 def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
-    """A BVH clip baked over stairs laid under its path: a riser midway between each plant's
-    toe tip and the next plant's heel (walking towards -Y), 0.15 m each."""
-    import addon_utils
-    import numpy as np
+    """A BVH clip baked over stairs laid under its path (``bakes.bake_capture``)."""
+    from sample_scenes import bakes
 
-    bpy = blender_env.import_bpy()
-    from sample_scenes import bakes, build, measurement, scenes
-
-    steps = _clip_steps(path.stem)
     row = {"name": path.stem, "kind": "mocap", "label": path.name}
-    if steps is None:
+    measured = bakes.bake_capture(footfall, path)
+    if measured is None:
         return {**row, "skipped": "no annotations yet"}
-    if not addon_utils.check("io_anim_bvh")[1]:
-        addon_utils.enable("io_anim_bvh", default_set=True)
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=BVH_SCALE, update_scene_fps=True)
-    obj = bpy.context.active_object
-    scene = bpy.context.scene
-    legs = tuple(measurement.Leg(*names) for names in CMU_LEGS)
-    footprint = measurement.footprint_from_bones(obj, legs)
-    first = min(s.get("strike", s["plant"]) for foot in steps.values() for s in foot)
-    last = max(s["lift"] for foot in steps.values() for s in foot)
-    action_first, action_last = (int(round(f)) for f in obj.animation_data.action.frame_range)
-    frames = np.arange(max(action_first + 1, first - 20), min(action_last, last + 20) + 1)
-    fk = measurement.sample(obj, legs, footprint, frames, "Hips")
-    plants = []  # (s of heel, s of toe tip) per plant, FK, at its plant frame
-    for foot, foot_steps in steps.items():
-        for step in foot_steps:
-            index = int(np.clip(step["plant"] - frames[0], 0, len(frames) - 1))
-            along = -fk.legs[foot]["footprint"][index, :, 1]
-            plants.append((along.min(), along.max()))
-    plants.sort()
-    edges = [(0.5 * (a[1] + b[0]), MOCAP_RISE * (k + 1)) for k, (a, b) in enumerate(zip(plants, plants[1:]))]
-    x = float(np.mean([leg["ankle"][:, 0].mean() for leg in fk.legs.values()]))
-    description = scenes.stairs_profile(edges, plants[0][0] - 2.0, plants[-1][1] + 2.0, "mocap", 0.7, x)
-    terrain = build.build_terrain(description)
-    bakes.bake_steps(footfall, obj, steps, terrain, frames)
-    baked = measurement.sample(obj, legs, footprint, frames, "Hips")
-    fps = scene.render.fps / scene.render.fps_base
-    numbers = measurement.measure(fk, baked, description, steps, fps)
-    speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
-    # The bake blends clips faster than Run Speed towards FK by design: listed, not held.
-    running = bool(speed > obj.footfall.run_speed)
-    label = f"{path.name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
-    return {**row, "label": label, "numbers": numbers, "running": running}
+    return {**row, **measured}
 
 
 def table_scenes(footfall) -> list[dict]:
@@ -200,15 +148,18 @@ def print_table(rows: list[dict]) -> None:
         lines.append([kind, str(len(group))] + [_cell(max(r["numbers"][key] for r in group), scale, form)
                                                 for key, _, scale, form in COLUMNS]
                      + [", ".join(over) or "none"])
+    names = {key: heading for key, heading, _, _ in COLUMNS}
     for r in measured:
         if r["kind"] == "mocap":
             name = r["name"] + (" (run)" if r.get("running") else "")
+            over = [names.get(key, key) for key in measurement.over_limits(r["numbers"], "mocap", r.get("running"))]
             lines.append([name, "1"] + [_cell(r["numbers"][key], scale, form) for key, _, scale, form in COLUMNS]
-                         + ["-"])
+                         + [", ".join(over) or "none"])
     _print_markdown(headings, lines)
     print("(worst over the scenes of each kind; \"over limits\": the scenes outside measurement.LIMITS; "
-          "mocap clips one row each, after the kinds, not held to them here; "
-          "\"(run)\": faster than Run Speed, blended towards FK by design)")
+          "mocap clips one row each, after the kinds, held to measurement.CAPTURE_LIMITS; "
+          "\"(run)\": faster than Run Speed, blended towards FK by design, held to the swing, knee "
+          "and flip limits alone)")
     for r in rows:
         if "skipped" in r:
             print(f"{r['label']}: {r['skipped']}")
@@ -270,11 +221,11 @@ def main(argv=None) -> int:
         f"{args.seeds} scenes (seeds {args.first}-{args.first + args.seeds - 1}) and the fixed scenes")
     print(f"Footfall quality on bpy {bpy.app.version_string}, Python {platform.python_version()}, "
           f"{platform.machine()}: {what}, {time.perf_counter() - started:.0f} s\n")
-    if rows:
-        print_table(rows)
-        print()
     print("The fixed scenes (scenes.ISSUE_TABLE; 24 fps, the character's skinned shoes unless said):\n")
     print_issue_table(fixed)
+    if rows:  # last, so that the run ends with its worst cases
+        print()
+        print_table(rows)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows + fixed, indent=1))

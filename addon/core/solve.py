@@ -396,10 +396,14 @@ def solve_clip(
             )
         pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
     lift = (body_offset - pelvis_drop)[:, None] * UP
+    for leg in rig.legs:
+        ik[leg.foot] = _blend_within_hidden_error(
+            ik[leg.foot], legs_fk[leg.foot].ankle + lift, targets[leg.foot].weight, speed_weight, fps
+        )
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)
 
-    # Parts 4 and 5: CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    # CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
@@ -515,6 +519,25 @@ def _traced_lift(fk: LegFK, sole: np.ndarray, nearest, terrain, settings) -> flo
     floor = fk.sole[nearest.reference, :, 2].min()
     ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], settings.trace_above, settings.trace_below)
     return float(np.max(ground[np.isfinite(ground)]) - floor) if np.isfinite(ground).any() else None
+
+
+# How far from its target a fast leg's blend towards FK may leave the ankle (metres): a contact
+# error its speed hides, not a foot standing in a tread. (The blend is in the joints' rotations,
+# so the foot ends a little farther off: the CMU run over 0.15 m stairs, 7 mm.)
+_HIDDEN_CONTACT_ERROR = 0.005
+
+
+def _blend_within_hidden_error(ik: "_FootIK", fk_ankle, support, speed_weight, fps) -> "_FootIK":
+    """``ik`` weighted ``support * speed_weight`` (all ``(N,)``), but on no frame lower than
+    keeps the blended ankle within ``_HIDDEN_CONTACT_ERROR`` of its target: blended by ``w``, an
+    FK ankle ``fk_ankle`` ``(N, 3)`` off by ``d`` is about ``(1 - w) d`` off, so ``w`` is at least
+    ``1 - e / d``, through a smooth envelope a quarter of a second wide. On the ground the clip
+    was animated on, FK's feet are where IK's are and a run keeps its blend."""
+    off = rotations.length(ik.ankle - fk_ankle)
+    needed = np.clip(1.0 - _HIDDEN_CONTACT_ERROR / np.maximum(off, _HIDDEN_CONTACT_ERROR), 0.0, 1.0)
+    # (The pelvis's envelope: never below what each frame needs, smooth, starting early.)
+    floor = np.minimum(pelvis.drop_envelope(needed, 0.25 * fps), 1.0)
+    return dataclasses.replace(ik, weight=support * np.maximum(speed_weight, floor))
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from footfall.addon.core import footprint, placement, rotations
+from footfall.addon.core import footprint, placement, rotations, solve
 from footfall.addon.core.solve import BakeSettings
 from footfall.addon.core.steps import Step
 from terrains import HeightField
@@ -225,3 +225,19 @@ def test_batched_plants_climb_like_plant_by_plant_tracing():
     assert not unsupported["foot.L"]
     expected = [rise * (k + 1) for k in range(len(plants))]
     assert np.allclose([a.lift for a in anchors["foot.L"]], expected)
+
+
+def test_a_fast_leg_keeps_fk_only_where_that_leaves_the_ankle_within_the_hidden_error():
+    frames = 96
+    target = np.zeros((frames, 3))
+    fk_ankle = np.zeros((frames, 3))
+    fk_ankle[40:50, 2] = -0.15  # FK's foot a tread deep for ten frames, on the animated floor elsewhere
+    ik = solve._FootIK(target, np.broadcast_to(np.eye(3), (frames, 3, 3)), None, np.full(frames, 0.5))
+    support, speed = np.ones(frames), np.full(frames, 0.5)
+    blended = solve._blend_within_hidden_error(ik, fk_ankle, support, speed, fps=24).weight
+    off_by = (1.0 - blended) * np.abs(fk_ankle[:, 2])
+    assert off_by.max() <= solve._HIDDEN_CONTACT_ERROR + 1e-12
+    assert np.all(blended[:30] == 0.5) and np.all(blended[60:] == 0.5)  # the run's own blend
+    assert np.abs(np.diff(blended)).max() < 0.25  # eased in and out, not switched
+    no_terrain = solve._blend_within_hidden_error(ik, fk_ankle, np.zeros(frames), speed, fps=24).weight
+    assert np.all(no_terrain == 0.0)
