@@ -44,6 +44,11 @@ import bpy
 
 SLOTTED_ACTIONS = bpy.app.version >= (4, 4, 0)
 
+# The editors' marker menus: the Timeline had its own up to 4.5 (5.0 made it a Dope Sheet mode).
+MARKER_MENUS = ("DOPESHEET_MT_marker", "GRAPH_MT_marker") + (
+    ("TIME_MT_marker",) if bpy.app.version < (5, 0, 0) else ()
+)
+
 
 def assigned_slot(obj: bpy.types.Object):
     """The action slot ``obj`` animates through, or None (4.2 has no slots)."""

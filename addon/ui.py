@@ -14,7 +14,7 @@ import json
 
 import bpy
 
-from . import baking, markers, overlay, rigify, step_storage
+from . import baking, compat, markers, overlay, rigify, step_storage
 from .core.errors import FootfallError
 
 
@@ -443,8 +443,8 @@ def add_sample_entry(self, context):
                          icon='OUTLINER_OB_ARMATURE').terrain = 'STAIRS'
 
 
-# Menus of the editors the animator marks steps in (TIME_MT_marker exists up to 4.5).
-MENUS = ("DOPESHEET_MT_marker", "TIME_MT_marker", "GRAPH_MT_marker", "VIEW3D_MT_pose")
+# Menus of the editors the animator marks steps in.
+MENUS = compat.MARKER_MENUS + ("VIEW3D_MT_pose",)
 
 classes = (
     FOOTFALL_UL_steps,
@@ -468,9 +468,7 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 def register():
     _register_classes()
     for name in MENUS:
-        menu = getattr(bpy.types, name, None)
-        if menu is not None:
-            menu.append(_menu_entry)
+        getattr(bpy.types, name).append(_menu_entry)
     bpy.types.VIEW3D_MT_add.append(add_sample_entry)
     markers.register()
     overlay.register()
@@ -481,7 +479,5 @@ def unregister():
     markers.unregister()
     bpy.types.VIEW3D_MT_add.remove(add_sample_entry)
     for name in MENUS:
-        menu = getattr(bpy.types, name, None)
-        if menu is not None:
-            menu.remove(_menu_entry)
+        getattr(bpy.types, name).remove(_menu_entry)
     _unregister_classes()

@@ -216,8 +216,7 @@ def _add_scene_options(parser, terrain=True) -> None:
                             "setting)")
     parser.add_argument("--frames", metavar="START:END", type=_frame_range,
                         help="frame range, e.g. 1:120 or -10:50 (default: those the file's Frames "
-                        "setting chooses, the action's own unless set otherwise; detect-steps: "
-                        "the whole animation)")
+                        "setting chooses, the action's own unless set otherwise)")
     _add_verbose_option(parser)
 
 
@@ -635,7 +634,7 @@ def _batch(args, console) -> int:
         folders.add(args.report.parent)
     _remove_abandoned([*sorted(folders), _system_temp()], console)
     where = "in place" if args.in_place else f"into {args.output_dir}"
-    console.say(f"footfall: batch: {len(jobs)} files, {args.jobs} at a time, {where}")
+    console.say(f"footfall: batch: {len(jobs)} file{'s' if len(jobs) != 1 else ''}, {args.jobs} at a time, {where}")
     outcome = batch.run(jobs, command, args.jobs, args.timeout, _child_env, log=console.say,
                         verbose=args.verbose)
     results = outcome.results + empty
@@ -717,7 +716,7 @@ def _detect_steps(args, console) -> int:
     _open(args.input, console)
     obj = _find_armature(args.armature)
     scene = bpy.context.scene
-    # Default: the detector's own, every keyed frame of the animation.
+    # Default: the detector's own, the frames a bake would cover.
     frames = None
     if args.frames is not None:
         frames = baking.frame_range(scene, baking.source_action(obj), _request(args))
