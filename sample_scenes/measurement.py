@@ -115,7 +115,8 @@ def footprint_from_bones(obj: bpy.types.Object, legs, heel_back: float = 0.0, wi
 @dataclass
 class Sample:
     """What Blender evaluates on ``frames``, world space: per foot bone ``footprint`` (N, P, 3),
-    ``ankle``, ``ball``, ``hip``, ``knee`` (N, 3) and ``thigh`` (N, 4, 4); ``pelvis`` (N, 3)."""
+    ``ankle``, ``ball``, ``hip``, ``knee`` (N, 3), ``thigh`` and ``foot`` (N, 4, 4); ``pelvis``
+    (N, 3)."""
 
     frames: np.ndarray
     legs: dict
@@ -131,6 +132,7 @@ def sample(obj: bpy.types.Object, legs, footprint: Footprint, frames, pelvis: st
         count = len(footprint.vertices.get(leg.foot, ())) or len(footprint.points.get(leg.foot, ()))
         out[leg.foot]["footprint"] = np.empty((n, count, 3))
         out[leg.foot]["thigh"] = np.empty((n, 4, 4))
+        out[leg.foot]["foot"] = np.empty((n, 4, 4))
     pelvis_at = np.empty((n, 3))
     pose = obj.pose.bones
     for i, frame in enumerate(frames):
@@ -150,7 +152,7 @@ def sample(obj: bpy.types.Object, legs, footprint: Footprint, frames, pelvis: st
             now["ankle"][i] = matrices[leg.foot][:3, 3]
             # (A foot without a toe bone: its own tail is the toe joint.)
             now["ball"][i] = matrices[leg.toe][:3, 3] if leg.toe else (world @ np.append(pose[leg.foot].tail, 1.0))[:3]
-            now["thigh"][i] = matrices[leg.thigh]
+            now["thigh"][i], now["foot"][i] = matrices[leg.thigh], matrices[leg.foot]
             if footprint.mesh is not None:
                 now["footprint"][i] = co[footprint.vertices[leg.foot]]
             else:
@@ -222,24 +224,63 @@ def _with_inside(footprint: np.ndarray) -> np.ndarray:
     return np.concatenate([footprint, between.reshape(len(footprint), -1, 3)], axis=1)
 
 
-def _pivot_gap(leg_sample, terrain, frames, steps, heel, ball) -> np.ndarray:
-    """Per frame, how far what the foot turns about is from the ground, NaN off the strike and
-    roll: the heel's points in the strike, the ball's in the roll (or the toe tip's, where the
-    toes stand on the ground on the last flat frame: they hold the roll). Steps whose flat
-    frames lie before the clip are left out: no ground is known for them to turn on."""
+# Points along the footprint's centre line from heel to ball that :func:`_pinned_contact`
+# looks for the ground at, how near it a point stands on it, and how far above it a heel or
+# ball overhangs an edge (metres).
+_LINE_POINTS = 33
+_STANDING, _OVERHANG = 0.002, 0.02
+
+
+def _on_foot(leg_sample, line, frame: int, index: int) -> np.ndarray:
+    """The point ``index`` of ``line`` on ``frame``, fixed on the foot over all frames
+    ``(N, 1, 3)`` (the line's ball end rides on the toe)."""
+    local = np.linalg.solve(leg_sample["foot"][frame], np.append(line[frame, index], 1.0))
+    return (leg_sample["foot"] @ local)[:, None, :3]
+
+
+def _pinned_contact(leg_sample, terrain, frames, step, heel, ball, pinned: str):
+    """What the ground holds on to in ``step``'s strike (``pinned`` "heel") or roll ("ball"):
+    the heel's (ball's) footprint points; where they overhang an edge on the first flat (last
+    flat) frame (a ball over the nosing, down stairs), the point of the centre line from heel
+    to ball on the edge (for the strike, from heel to toe tip: the toes may stand alone on
+    the next tread), until the heel (ball) reaches the ground beyond it; toes standing on the
+    ground hold the roll. Returns the pinned points' horizontal motion to the next frame
+    ``(N-1,)`` and their distance from the ground ``(N,)``; None where the step has no flat
+    frame in the clip (no ground known to turn on)."""
     footprint = leg_sample["footprint"]
+    own = footprint[:, heel if pinned == "heel" else ball]
+    flat = step["plant"] if pinned == "heel" else step.get("roll", step["lift"]) - 1
+    at = np.flatnonzero(frames == flat)
+    if not at.size:
+        return None
+    choices = [own]
     tip = footprint[:, 2 * footprint.shape[1] // 3:] if footprint.shape[1] == 6 else None
-    gap = np.full(len(frames), np.nan)
-    for step in steps:
-        masks = _phase_masks(frames, [step])
-        if not masks["flat"].any():
-            continue
-        last_flat = np.flatnonzero(masks["flat"])[-1]
-        toes_down = tip is not None and np.nanmin(np.abs(terrain.clearance(tip[last_flat]))) <= 0.002
-        for phase, points in (("strike", footprint[:, heel]), ("roll", tip if toes_down else footprint[:, ball])):
-            if masks[phase].any():
-                gap[masks[phase]] = np.nanmin(np.abs(terrain.clearance(points[masks[phase]])), axis=1)
-    return gap
+    # The centre line from heel to ball, and on to the toe tip where the outline has one.
+    corners = [footprint[:, heel].mean(axis=1), footprint[:, ball].mean(axis=1)]
+    if tip is not None:
+        corners.append(tip.mean(axis=1))
+    along = np.linspace(0.0, 1.0, _LINE_POINTS)[None, :, None]
+    line = np.concatenate([a[:, None] + along * (b - a)[:, None] for a, b in zip(corners, corners[1:])], axis=1)
+    ball_end = _LINE_POINTS - 1
+    clearance = np.nan_to_num(terrain.clearance(line[at]), nan=np.inf)[0]
+    standing = clearance <= _STANDING
+    toes_down = tip is not None and np.nanmin(np.abs(terrain.clearance(tip[at]))) <= _STANDING
+    if pinned == "ball" and toes_down:
+        choices = [tip]  # toes on the ground hold the roll
+    elif pinned == "heel" and clearance[0] > _OVERHANG and standing.any():
+        choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing)[0]), own]
+    elif pinned == "ball" and clearance[ball_end] > _OVERHANG and standing[:ball_end + 1].any():
+        choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing[:ball_end + 1])[-1]), own]
+    gaps = [np.nanmin(np.abs(terrain.clearance(points)), axis=1) for points in choices]
+    motions = [np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1) for points in choices]
+    if len(choices) == 1:
+        return motions[0], gaps[0]
+    # The sole on the edge: a point of the line touches it (its point on the edge, a hair past
+    # the nosing, would measure the lower ground's height).
+    gaps[0] = np.nanmin(np.abs(terrain.clearance(line)), axis=1)
+    # On the edge while the heel (ball) is off the ground, on the heel (ball) once it is on it.
+    grounded = gaps[1] <= _STANDING
+    return np.where(grounded[:-1], motions[1], motions[0]), np.where(grounded, gaps[1], gaps[0])
 
 
 def _roll_pitch(pitch, frames, steps):
@@ -307,12 +348,20 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
             heel, ball = order[-max(1, count // 3):], order[count // 3: 2 * count // 3]
         slide = np.zeros(len(frames) - 1)
         slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "roll"), motion.max(1), 0))
-        slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "strike", "roll"),
-                                           motion[:, heel].max(1), 0))
-        slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "lift"),
-                                           motion[:, ball].max(1), 0))
+        pivot_gap = np.full(len(frames), np.nan)
+        for step in steps.get(foot, []):
+            masks = _phase_masks(frames, [step])
+            for pinned, first, last, turning in (("heel", "strike", "roll", "strike"), ("ball", "plant", "lift", "roll")):
+                pinned_contact = _pinned_contact(leg, terrain, frames, step, heel, ball, pinned)
+                if pinned_contact is None:
+                    points = leg["footprint"][:, heel if pinned == "heel" else ball]
+                    path = np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1)
+                else:
+                    path, gap = pinned_contact
+                    pivot_gap[masks[turning]] = gap[masks[turning]]
+                slide = np.maximum(slide, np.where(_pinned(frames, [step], first, last), path, 0))
         sliding, sliding_frame = _largest(slide, frames[:-1])
-        pivot, pivot_frame = _largest(_pivot_gap(leg, terrain, frames, steps.get(foot, []), heel, ball), frames)
+        pivot, pivot_frame = _largest(pivot_gap, frames)
         fk_bend, bend = per_frame["fk_bend"], per_frame["bend"]
         change, change_frame = _largest(np.abs(np.diff(bend)), frames[1:])
         fk_change = float(np.abs(np.diff(fk_bend)).max())

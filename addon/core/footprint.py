@@ -38,6 +38,9 @@ _FRACTIONS = np.concatenate([
     1.0 + np.arange(_BETWEEN[1] + 2) / (_BETWEEN[1] + 1),
 ])  # along the rows: 0 (heel) .. 1 (ball) .. 2 (toe tip)
 DENSE_POINTS = len(_FRACTIONS) * COLUMNS
+# Where each point of a dense footprint lies along the foot: 0 at the heel, 1 at the ball, 2 at
+# the toe tip, shape (DENSE_POINTS,).
+DENSE_ALONG = np.repeat(_FRACTIONS, COLUMNS)
 
 
 def densify(sole: np.ndarray) -> np.ndarray:

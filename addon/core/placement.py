@@ -47,6 +47,28 @@ class Terrain(Protocol):
 
 
 @dataclass(frozen=True)
+class EdgePivot:
+    """A heel (ball) that overhangs an edge: the foot turns about the point of its sole on the
+    edge until the heel (ball) reaches the ground beyond it, then about the heel (ball) there;
+    or, where another part of the foot would reach the ground first, no further than that.
+
+    edge, contact : (3,) the sole's point on the edge and the heel's (ball's), from the
+        anchor's ankle, world
+    turn : the turn (radians, > 0) at which the heel (ball), or that other part, reaches the
+        ground; pi / 2 where nothing can reach it
+    onwards : whether the turn goes on past ``turn``, about the heel (ball) on the ground
+    on_toes : a strike about the toe tip (only the toes stand on the ground): the toes turn
+        with the foot, so that their tip stays put
+    """
+
+    edge: np.ndarray
+    contact: np.ndarray
+    turn: float
+    onwards: bool
+    on_toes: bool = False
+
+
+@dataclass(frozen=True)
 class Anchor:
     """A plant placed on the terrain.
 
@@ -60,6 +82,10 @@ class Anchor:
     ankle: np.ndarray  # (3,)
     rotation: np.ndarray  # (3, 3)
     lift: float
+    # Where the heel (the ball) overhangs an edge, how the strike (the roll) turns over it;
+    # None where the heel (ball) stands on the ground itself (:func:`edge_pivots`).
+    strike_edge: EdgePivot | None = None
+    roll_edge: EdgePivot | None = None
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
@@ -113,6 +139,82 @@ def place_plants(
     rise = ground.reshape(count, points) - tilted[..., 2]
     placed = centre.hit & hit.any(axis=1)
     return placed, np.where(placed, rise.max(axis=1), 0.0), tilts
+
+
+# Points along the sole's centre line from heel to ball that :func:`edge_pivots` traces; how
+# near the ground a point of a placed foot counts as standing on it, and how far above it the
+# heel or ball must hang to overhang an edge rather than a dip of uneven ground (metres).
+_EDGE_SAMPLES = 32
+_TOUCHING = 0.002
+_OVERHANG = 0.02
+
+
+def edge_pivots(
+    ankles: np.ndarray, soles: np.ndarray, terrain: Terrain, origin_lifts: np.ndarray,
+    lifts: np.ndarray, tilts: np.ndarray, settings,
+) -> tuple[list, list]:
+    """How each placed plant's heel strike and roll turn where its heel or ball overhangs an
+    edge (down stairs the ball hangs over the tread's nosing, up them the heel; off a box):
+    about the rearmost (frontmost) point of the sole's centre line from heel to toe tip (heel
+    to ball) that stands on the ground, until the heel (ball) reaches what lies beyond
+    (:class:`EdgePivot`).
+    A foot turning about its heel or ball in the air would lift off the edge.
+
+    ``ankles``, ``origin_lifts``, ``lifts`` and ``tilts`` as for and from :func:`place_plants`;
+    ``soles`` the nine-point footprints ``(K, 9, 3)``. Returns, per plant, the strike's and the
+    roll's :class:`EdgePivot`, or None where the heel (the ball, or the toes) stands on the
+    ground itself, hangs less than ``_OVERHANG`` above it, or nothing between stands.
+    """
+    # The centre line from heel (0) to ball (1) to toe tip (2), finely.
+    along = np.concatenate([np.linspace(0.0, 1.0, _EDGE_SAMPLES + 1),
+                            1.0 + np.linspace(0.0, 1.0, _EDGE_SAMPLES // 2 + 1)[1:]])
+    heel, ball, tip = (soles[:, None, point] for point in (footprint.HEEL, footprint.BALL, footprint.TIP))
+    at = along[None, :, None]
+    line = np.where(at <= 1.0, heel + at * (ball - heel), ball + (at - 1.0) * (tip - ball))
+    dense = footprint.densify(soles)  # (K, D, 3): what may reach the ground as the foot turns
+    traced = np.concatenate([line, dense], axis=1)
+    placed = ankles[:, None] + rotations.rotate_points(tilts, traced - ankles[:, None])
+    shift = (origin_lifts[:, None] * UP)[:, None]
+    ground = terrain.heights((placed + shift).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    gap = placed[..., 2] + lifts[:, None] - ground.reshape(placed.shape[:2])  # inf: no ground
+    lines = len(along)
+    offsets, dense_offsets = placed[:, :lines] - ankles[:, None], placed[:, lines:] - ankles[:, None]
+    gap, dense_gap = gap[:, :lines], gap[:, lines:]
+    standing = gap <= _TOUCHING
+    ball_at = _EDGE_SAMPLES
+    on_foot = standing[:, :ball_at + 1]  # heel to ball
+    rearmost = np.argmax(standing, axis=1)  # heel to toe tip: the toes may stand alone
+    frontmost = ball_at - np.argmax(on_foot[:, ::-1], axis=1)
+    toes_down = (dense_gap[:, footprint.DENSE_ALONG == 2.0] <= _TOUCHING).any(axis=1)
+    forward = rotations.normalize(offsets[:, ball_at] - offsets[:, 0])
+
+    def pivot(k, edge, side):
+        """About the line's point ``edge``; ``side`` +1: the roll, over the points ahead of
+        it; -1: the strike, behind it."""
+        # The toes lie flat in the roll: they come down as far as the toe joint does.
+        along_foot = np.minimum(footprint.DENSE_ALONG, 1.0) if side > 0 else footprint.DENSE_ALONG
+        reference = np.where(
+            along_foot[:, None] <= 1.0,
+            offsets[k, 0] + along_foot[:, None] * (offsets[k, ball_at] - offsets[k, 0]),
+            offsets[k, ball_at] + (along_foot[:, None] - 1.0) * (offsets[k, -1] - offsets[k, ball_at]),
+        )
+        lever = side * (reference - offsets[k, edge]) @ forward[k]
+        turning = lever > 1e-6
+        reach = np.full(len(lever), np.inf)
+        reach[turning] = np.arcsin(np.clip(dense_gap[k, turning] / lever[turning], 0.0, 1.0))
+        contact_row = footprint.DENSE_ALONG == (1.0 if side > 0 else 0.0)
+        turn = float(min(reach.min(), np.pi / 2))
+        onwards = bool(reach[contact_row].min() <= reach[~contact_row].min())
+        contact = offsets[k, ball_at if side > 0 else 0]
+        # Struck about a point on the toes (only they stand), the toes turn with the foot.
+        return EdgePivot(offsets[k, edge], contact, turn, onwards, on_toes=bool(edge > ball_at))
+
+    strikes, rolls = [], []
+    for k in range(len(ankles)):
+        strikes.append(pivot(k, rearmost[k], -1) if standing[k].any() and gap[k, 0] > _OVERHANG else None)
+        rolls.append(pivot(k, frontmost[k], 1)
+                     if on_foot[k].any() and gap[k, ball_at] > _OVERHANG and not toes_down[k] else None)
+    return strikes, rolls
 
 
 @dataclass(frozen=True)
@@ -263,6 +365,19 @@ def foot_targets(
     return FootTargets(correction, rotations.matrix_from_quat(quaternion), toe, weight)
 
 
+def _over_edges(anchors: list[Anchor], name: str, held_ankle: np.ndarray, pivot: np.ndarray):
+    """Per anchor, its ``name`` edge (:class:`EdgePivot`) as arrays: the edge point ``(K, 3)``
+    (``pivot`` where it has none), the heel's or ball's point there ``(K, 3)``, the turn at
+    which the foot reaches the ground ``(K,)`` (infinite where there is no edge), and whether
+    it turns on past it ``(K,)``."""
+    edges = [getattr(a, name) for a in anchors]
+    point = np.array([pivot[k] if e is None else held_ankle[k] + e.edge for k, e in enumerate(edges)])
+    contact = np.array([pivot[k] if e is None else held_ankle[k] + e.contact for k, e in enumerate(edges)])
+    turn = np.array([np.inf if e is None else e.turn for e in edges])
+    onwards = np.array([True if e is None else e.onwards for e in edges])
+    return point, contact, turn, onwards
+
+
 @dataclass(frozen=True)
 class _Stance:
     """The foot on every contact frame of its anchors, one row per (anchor, frame).
@@ -319,13 +434,27 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     across = rotations.normalize(rotations.cross(tilt @ UP, held_forward))[owner]
     forward = geometry.toe_joint(fk.ankle, fk.foot) - fk.ankle
     elevation = np.arctan2(forward[:, 2], rotations.length(forward[:, :2]))
-    # (A turn about the ground's up x forward, right-handed, tips the toe down.)
-    turn = rotations.axis_angle_matrix(across, elevation[since] - elevation[at])
-    pivot = np.where(
-        (phase == STRIKE)[:, None], held_sole[owner, footprint.HEEL],
-        np.where((phase == ROLL)[:, None], geometry.toe_joint(held_ankle, held_foot)[owner], held_ankle[owner]),
-    )
-    ankle = pivot + np.einsum("mij,mj->mi", turn, held_ankle[owner] - pivot)
+    strike_edge, strike_heel, strike_reach, strike_onwards = _over_edges(
+        anchors, "strike_edge", held_ankle, held_sole[:, footprint.HEEL])
+    roll_edge, roll_ball, roll_reach, roll_onwards = _over_edges(
+        anchors, "roll_edge", held_ankle, geometry.toe_joint(held_ankle, held_foot))
+    rolling = phase == ROLL
+    edge = np.where(rolling[:, None], roll_edge[owner], strike_edge[owner])
+    grounded = np.where(rolling[:, None], roll_ball[owner], strike_heel[owner])
+    reach = np.where(rolling, roll_reach[owner], strike_reach[owner])
+    onwards = np.where(rolling, roll_onwards[owner], strike_onwards[owner])
+    # About the edge as far as the heel (ball) turns before it reaches the ground beyond, then
+    # about the heel (ball) there (or no further, where another part of the foot would reach
+    # the ground first); standing on the ground itself, about it at once. (A turn about the
+    # ground's up x forward, right-handed, tips the toe down.)
+    angle = elevation[since] - elevation[at]
+    over = np.clip(angle, -reach, reach)
+    first = rotations.axis_angle_matrix(across, over)
+    second = rotations.axis_angle_matrix(across, np.where(onwards, angle - over, 0.0))
+    on_edge = edge + np.einsum("mij,mj->mi", first, held_ankle[owner] - edge)
+    landed = edge + np.einsum("mij,mj->mi", first, grounded - edge)
+    ankle = landed + np.einsum("mij,mj->mi", second, on_edge - landed)
+    turn = second @ first
     foot = turn @ held_foot[owner]
     lifted = fk.ankle[at] + np.array([a.lift for a in anchors])[owner, None] * UP
     relation = _unit(foot) @ np.swapaxes(unit_foot[at], -1, -2)
@@ -335,6 +464,9 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
         # roll the foot turns about them.
         flat_toe = _unit(held_foot @ geometry.toe_turn)[owner]
         toe = np.swapaxes(_unit(foot), -1, -2) @ flat_toe
+        # Struck about their tip, the toes turn with the foot (as they lie on it at rest).
+        tip_strike = np.array([a.strike_edge is not None and a.strike_edge.on_toes for a in anchors])[owner]
+        toe[tip_strike & (phase == STRIKE)] = _unit(geometry.toe_turn[None])[0]
         fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ _unit(fk.toe[at])
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
     return _Stance(ankle - lifted, relation, toe_change, starts, contact)

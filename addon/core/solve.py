@@ -281,11 +281,12 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
         mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
         references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
     ankles = np.array([legs_fk[foot].ankle[r] for (_, foot, _), r in zip(plants, references)])
+    outlines = np.array([
+        legs_fk[foot].flat_sole(np.array([r]))[0] for (_, foot, _), r in zip(plants, references)
+    ])
     # The whole footprint flat, with the points between its rows: a stone under the arch is
     # found too.
-    soles = footprint.densify(np.array([
-        legs_fk[foot].flat_sole(np.array([r]))[0] for (_, foot, _), r in zip(plants, references)
-    ]))
+    soles = footprint.densify(outlines)
 
     def origins_after(placed, lifts):
         # Each plant starts from the last placed plant before it (the floor before any).
@@ -304,11 +305,13 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
         if np.array_equal(following, origins):
             break
         origins = following
-    for (_, foot, step), reference, ankle, ok, lift, tilt in zip(
-        plants, references, ankles, placed, lifts, tilts
+    strike_edges, roll_edges = placement.edge_pivots(ankles, outlines, terrain, origins, lifts, tilts, settings)
+    for (_, foot, step), reference, ankle, ok, lift, tilt, strike_edge, roll_edge in zip(
+        plants, references, ankles, placed, lifts, tilts, strike_edges, roll_edges
     ):
         if ok:
-            anchors[foot].append(placement.Anchor(step, int(reference), ankle + lift * UP, tilt, float(lift)))
+            anchors[foot].append(placement.Anchor(
+                step, int(reference), ankle + lift * UP, tilt, float(lift), strike_edge, roll_edge))
         else:
             unsupported[foot].append(step)
     return anchors, unsupported
