@@ -265,11 +265,19 @@ def _pinned_contact(leg_sample, terrain, frames, step, heel, ball, pinned: str):
     clearance = np.nan_to_num(terrain.clearance(line[at]), nan=np.inf)[0]
     standing = clearance <= _STANDING
     toes_down = tip is not None and np.nanmin(np.abs(terrain.clearance(tip[at]))) <= _STANDING
+    # An edge across the foot: all of the heel's (ball's) points over it, all of the ball's or
+    # the toe tip's (the heel's) on the ground; where only a corner stands, it holds the foot.
+    def row_clearance(points):
+        return np.nan_to_num(terrain.clearance(points[at]), nan=np.inf)[0]
+
+    beyond = [footprint[:, ball]] + ([tip] if tip is not None else []) if pinned == "heel" else [footprint[:, heel]]
+    over = (row_clearance(own).min() > _OVERHANG
+            and any(np.abs(row_clearance(points)).max() <= _OVERHANG for points in beyond))
     if pinned == "ball" and toes_down:
         choices = [tip]  # toes on the ground hold the roll
-    elif pinned == "heel" and clearance[0] > _OVERHANG and standing.any():
+    elif pinned == "heel" and over and standing.any():
         choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing)[0]), own]
-    elif pinned == "ball" and clearance[ball_end] > _OVERHANG and standing[:ball_end + 1].any():
+    elif pinned == "ball" and over and standing[:ball_end + 1].any():
         choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing[:ball_end + 1])[-1]), own]
     gaps = [np.nanmin(np.abs(terrain.clearance(points)), axis=1) for points in choices]
     motions = [np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1) for points in choices]
@@ -278,9 +286,15 @@ def _pinned_contact(leg_sample, terrain, frames, step, heel, ball, pinned: str):
     # The sole on the edge: a point of the line touches it (its point on the edge, a hair past
     # the nosing, would measure the lower ground's height).
     gaps[0] = np.nanmin(np.abs(terrain.clearance(line)), axis=1)
-    # On the edge while the heel (ball) is off the ground, on the heel (ball) once it is on it.
-    grounded = gaps[1] <= _STANDING
-    return np.where(grounded[:-1], motions[1], motions[0]), np.where(grounded, gaps[1], gaps[0])
+    # On the edge while the heel (ball) is off the ground, on the heel (ball) once it is on it
+    # (or in it).
+    grounded = np.nanmin(np.nan_to_num(terrain.clearance(choices[1]), nan=np.inf), axis=1) <= _STANDING
+    # (Between a frame on the edge and one on the heel or ball, the hold passes from one to the
+    # other: whichever of the two stays.)
+    motion = np.where(grounded[:-1], motions[1], motions[0])
+    passing = grounded[:-1] != grounded[1:]
+    motion[passing] = np.minimum(motions[0], motions[1])[passing]
+    return motion, np.where(grounded, gaps[1], gaps[0])
 
 
 def _roll_pitch(pitch, frames, steps):
@@ -350,7 +364,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
         slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "roll"), motion.max(1), 0))
         pivot_gap = np.full(len(frames), np.nan)
         for step in steps.get(foot, []):
-            masks = _phase_masks(frames, [step])
+            step_masks = _phase_masks(frames, [step])
             for pinned, first, last, turning in (("heel", "strike", "roll", "strike"), ("ball", "plant", "lift", "roll")):
                 pinned_contact = _pinned_contact(leg, terrain, frames, step, heel, ball, pinned)
                 if pinned_contact is None:
@@ -358,7 +372,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
                     path = np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1)
                 else:
                     path, gap = pinned_contact
-                    pivot_gap[masks[turning]] = gap[masks[turning]]
+                    pivot_gap[step_masks[turning]] = gap[step_masks[turning]]
                 slide = np.maximum(slide, np.where(_pinned(frames, [step], first, last), path, 0))
         sliding, sliding_frame = _largest(slide, frames[:-1])
         pivot, pivot_frame = _largest(pivot_gap, frames)

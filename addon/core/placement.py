@@ -52,8 +52,7 @@ class EdgePivot:
     edge until the heel (ball) reaches the ground beyond it, then about the heel (ball) there;
     or, where another part of the foot would reach the ground first, no further than that.
 
-    edge, contact : (3,) the sole's point on the edge and the heel's (ball's), from the
-        anchor's ankle, world
+    edge : (3,) the sole's point on the edge, from the anchor's ankle, world
     turn : the turn (radians, > 0) at which the heel (ball), or that other part, reaches the
         ground; pi / 2 where nothing can reach it
     onwards : whether the turn goes on past ``turn``, about the heel (ball) on the ground
@@ -62,7 +61,6 @@ class EdgePivot:
     """
 
     edge: np.ndarray
-    contact: np.ndarray
     turn: float
     onwards: bool
     on_toes: bool = False
@@ -202,18 +200,28 @@ def edge_pivots(
         turning = lever > 1e-6
         reach = np.full(len(lever), np.inf)
         reach[turning] = np.arcsin(np.clip(dense_gap[k, turning] / lever[turning], 0.0, 1.0))
-        contact_row = footprint.DENSE_ALONG == (1.0 if side > 0 else 0.0)
+        # Past that turn it goes on about the toe joint where the toes (flat, with the ball
+        # row on them) reach the ground first, about the heel where the heel does; where some
+        # point between reaches it first, no further.
+        contact_row = footprint.DENSE_ALONG >= 1.0 if side > 0 else footprint.DENSE_ALONG == 0.0
         turn = float(min(reach.min(), np.pi / 2))
         onwards = bool(reach[contact_row].min() <= reach[~contact_row].min())
-        contact = offsets[k, ball_at if side > 0 else 0]
         # Struck about a point on the toes (only they stand), the toes turn with the foot.
-        return EdgePivot(offsets[k, edge], contact, turn, onwards, on_toes=bool(edge > ball_at))
+        return EdgePivot(offsets[k, edge], turn, onwards, on_toes=bool(edge > ball_at))
 
+    # An edge across the foot: the whole heel (ball) row over it and the whole row beyond it
+    # on the ground (the ball or the toes for the strike, the heel for the roll). Where only a
+    # corner stands (an edge along the foot, a box's corner), that corner holds the foot as it is.
+    def row(along, test):
+        return test(dense_gap[:, footprint.DENSE_ALONG == along]).all(axis=1)
+
+    over, down = (lambda g: g > _OVERHANG), (lambda g: g <= _OVERHANG)
+    strike_across = row(0.0, over) & (row(1.0, down) | row(2.0, down))
+    roll_across = row(1.0, over) & row(0.0, down) & ~toes_down
     strikes, rolls = [], []
     for k in range(len(ankles)):
-        strikes.append(pivot(k, rearmost[k], -1) if standing[k].any() and gap[k, 0] > _OVERHANG else None)
-        rolls.append(pivot(k, frontmost[k], 1)
-                     if on_foot[k].any() and gap[k, ball_at] > _OVERHANG and not toes_down[k] else None)
+        strikes.append(pivot(k, rearmost[k], -1) if standing[k].any() and strike_across[k] else None)
+        rolls.append(pivot(k, frontmost[k], 1) if on_foot[k].any() and roll_across[k] else None)
     return strikes, rolls
 
 
@@ -367,15 +375,14 @@ def foot_targets(
 
 def _over_edges(anchors: list[Anchor], name: str, held_ankle: np.ndarray, pivot: np.ndarray):
     """Per anchor, its ``name`` edge (:class:`EdgePivot`) as arrays: the edge point ``(K, 3)``
-    (``pivot`` where it has none), the heel's or ball's point there ``(K, 3)``, the turn at
-    which the foot reaches the ground ``(K,)`` (infinite where there is no edge), and whether
-    it turns on past it ``(K,)``."""
+    (``pivot``, the heel or the toe joint, where it has none), the turn at which the foot
+    reaches the ground ``(K,)`` (infinite where there is no edge), and whether it turns on past
+    it ``(K,)``, about ``pivot`` where that is then."""
     edges = [getattr(a, name) for a in anchors]
     point = np.array([pivot[k] if e is None else held_ankle[k] + e.edge for k, e in enumerate(edges)])
-    contact = np.array([pivot[k] if e is None else held_ankle[k] + e.contact for k, e in enumerate(edges)])
     turn = np.array([np.inf if e is None else e.turn for e in edges])
     onwards = np.array([True if e is None else e.onwards for e in edges])
-    return point, contact, turn, onwards
+    return point, turn, onwards
 
 
 @dataclass(frozen=True)
@@ -434,13 +441,12 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     across = rotations.normalize(rotations.cross(tilt @ UP, held_forward))[owner]
     forward = geometry.toe_joint(fk.ankle, fk.foot) - fk.ankle
     elevation = np.arctan2(forward[:, 2], rotations.length(forward[:, :2]))
-    strike_edge, strike_heel, strike_reach, strike_onwards = _over_edges(
-        anchors, "strike_edge", held_ankle, held_sole[:, footprint.HEEL])
-    roll_edge, roll_ball, roll_reach, roll_onwards = _over_edges(
-        anchors, "roll_edge", held_ankle, geometry.toe_joint(held_ankle, held_foot))
+    heel, toe_joint = held_sole[:, footprint.HEEL], geometry.toe_joint(held_ankle, held_foot)
+    strike_edge, strike_reach, strike_onwards = _over_edges(anchors, "strike_edge", held_ankle, heel)
+    roll_edge, roll_reach, roll_onwards = _over_edges(anchors, "roll_edge", held_ankle, toe_joint)
     rolling = phase == ROLL
     edge = np.where(rolling[:, None], roll_edge[owner], strike_edge[owner])
-    grounded = np.where(rolling[:, None], roll_ball[owner], strike_heel[owner])
+    grounded = np.where(rolling[:, None], toe_joint[owner], heel[owner])
     reach = np.where(rolling, roll_reach[owner], strike_reach[owner])
     onwards = np.where(rolling, roll_onwards[owner], strike_onwards[owner])
     # About the edge as far as the heel (ball) turns before it reaches the ground beyond, then
