@@ -37,6 +37,9 @@ FLIP_NOISE = np.radians(0.5)
 LIMITS = {"planted_error_m": 0.005, "sliding_m": 0.001, "swing_penetration_m": 0.005,
           "contact_penetration_m": 0.005, "knee_ratio": 2.0, "flips": 0}
 KNEE_RATIO = {"stairs_stride": 3.0}
+# Stairs walked a tread a step: the heel and ball on the ground, or on the edge they turn about,
+# through the strike and the roll (the pivot; metres).
+PIVOT = {"stairs": 0.005, "stairs_updown": 0.005}
 # Motion capture ("mocap" scenes): a capture skeleton's sole is known to about a centimetre.
 # The ball within 15 mm through the roll (the pivot) and the foot's pitch within 10 degrees
 # of FK's. A clip faster than Run Speed is blended towards FK by design: held to the swing,
@@ -231,54 +234,63 @@ _LINE_POINTS = 33
 _STANDING, _OVERHANG = 0.002, 0.02
 
 
-def _on_foot(leg_sample, line, frame: int, index: int) -> np.ndarray:
-    """The point ``index`` of ``line`` on ``frame``, fixed on the foot over all frames
-    ``(N, 1, 3)`` (the line's ball end rides on the toe)."""
-    local = np.linalg.solve(leg_sample["foot"][frame], np.append(line[frame, index], 1.0))
+def _on_foot(leg_sample, terrain, line, frame: int, index: int, step: int) -> np.ndarray:
+    """Where the ground ends between ``line``'s point ``index`` (standing) and the next one
+    ``step`` along on ``frame`` (halved down to a hundredth of a millimetre), fixed on the foot
+    over all frames ``(N, 1, 3)``."""
+    standing, beyond = line[frame, index], line[frame, min(max(index + step, 0), line.shape[1] - 1)]
+    while np.linalg.norm(beyond - standing) > 1e-5:
+        middle = 0.5 * (standing + beyond)
+        if np.nan_to_num(terrain.clearance(middle[None]), nan=np.inf)[0] <= _STANDING:
+            standing = middle
+        else:
+            beyond = middle
+    local = np.linalg.solve(leg_sample["foot"][frame], np.append(standing, 1.0))
     return (leg_sample["foot"] @ local)[:, None, :3]
 
 
-def _pinned_contact(leg_sample, terrain, frames, step, heel, ball, pinned: str):
+def _pinned_contact(leg_sample, terrain, frames, step, rows, pinned: str):
     """What the ground holds on to in ``step``'s strike (``pinned`` "heel") or roll ("ball"):
     the heel's (ball's) footprint points; where they overhang an edge on the first flat (last
     flat) frame (a ball over the nosing, down stairs), the point of the centre line from heel
     to ball on the edge (for the strike, from heel to toe tip: the toes may stand alone on
-    the next tread), until the heel (ball) reaches the ground beyond it; toes standing on the
-    ground hold the roll. Returns the pinned points' horizontal motion to the next frame
+    the next tread), until the heel (the toes) reach the ground beyond it; toes standing on
+    the ground hold the roll. Returns the pinned points' horizontal motion to the next frame
     ``(N-1,)`` and their distance from the ground ``(N,)``; None where the step has no flat
-    frame in the clip (no ground known to turn on)."""
+    frame in the clip (no ground known to turn on). ``rows``: the footprint's heel, ball and
+    toe tip points (indices or slices)."""
     footprint = leg_sample["footprint"]
+    heel, ball, tip_points = rows
+    tip = footprint[:, tip_points]
     own = footprint[:, heel if pinned == "heel" else ball]
     flat = step["plant"] if pinned == "heel" else step.get("roll", step["lift"]) - 1
     at = np.flatnonzero(frames == flat)
     if not at.size:
         return None
     choices = [own]
-    tip = footprint[:, 2 * footprint.shape[1] // 3:] if footprint.shape[1] == 6 else None
-    # The centre line from heel to ball, and on to the toe tip where the outline has one.
-    corners = [footprint[:, heel].mean(axis=1), footprint[:, ball].mean(axis=1)]
-    if tip is not None:
-        corners.append(tip.mean(axis=1))
+    # The centre line from heel to ball, and on to the toe tip.
+    corners = [footprint[:, heel].mean(axis=1), footprint[:, ball].mean(axis=1), tip.mean(axis=1)]
     along = np.linspace(0.0, 1.0, _LINE_POINTS)[None, :, None]
     line = np.concatenate([a[:, None] + along * (b - a)[:, None] for a, b in zip(corners, corners[1:])], axis=1)
     ball_end = _LINE_POINTS - 1
     clearance = np.nan_to_num(terrain.clearance(line[at]), nan=np.inf)[0]
     standing = clearance <= _STANDING
-    toes_down = tip is not None and np.nanmin(np.abs(terrain.clearance(tip[at]))) <= _STANDING
-    # An edge across the foot: all of the heel's (ball's) points over it, all of the ball's or
-    # the toe tip's (the heel's) on the ground; where only a corner stands, it holds the foot.
+    toes_down = np.nanmin(np.abs(terrain.clearance(tip[at]))) <= _STANDING
+    # An edge across the foot: all of the heel's (ball's) points over it, and for the roll all
+    # of the heel's on the ground; where only a corner stands, it holds the foot.
     def row_clearance(points):
         return np.nan_to_num(terrain.clearance(points[at]), nan=np.inf)[0]
 
-    beyond = [footprint[:, ball]] + ([tip] if tip is not None else []) if pinned == "heel" else [footprint[:, heel]]
-    over = (row_clearance(own).min() > _OVERHANG
-            and any(np.abs(row_clearance(points)).max() <= _OVERHANG for points in beyond))
+    end = clearance[0] if pinned == "heel" else clearance[ball_end]  # the row's middle
+    over = min(row_clearance(own).min(), end) > _OVERHANG and (
+        pinned == "heel" or np.abs(row_clearance(footprint[:, heel])).max() <= _OVERHANG)
     if pinned == "ball" and toes_down:
         choices = [tip]  # toes on the ground hold the roll
     elif pinned == "heel" and over and standing.any():
-        choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing)[0]), own]
+        choices = [_on_foot(leg_sample, terrain, line, at[0], np.flatnonzero(standing)[0], -1), own]
     elif pinned == "ball" and over and standing[:ball_end + 1].any():
-        choices = [_on_foot(leg_sample, line, at[0], np.flatnonzero(standing[:ball_end + 1])[-1]), own]
+        # Turned down about the edge, the foot comes onto its toes and rolls on about them.
+        choices = [_on_foot(leg_sample, terrain, line, at[0], np.flatnonzero(standing[:ball_end + 1])[-1], 1), tip]
     gaps = [np.nanmin(np.abs(terrain.clearance(points)), axis=1) for points in choices]
     motions = [np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1) for points in choices]
     if len(choices) == 1:
@@ -286,8 +298,8 @@ def _pinned_contact(leg_sample, terrain, frames, step, heel, ball, pinned: str):
     # The sole on the edge: a point of the line touches it (its point on the edge, a hair past
     # the nosing, would measure the lower ground's height).
     gaps[0] = np.nanmin(np.abs(terrain.clearance(line)), axis=1)
-    # On the edge while the heel (ball) is off the ground, on the heel (ball) once it is on it
-    # (or in it).
+    # On the edge while the heel (toes) are off the ground, on the heel (toes) once they are on
+    # it (or in it).
     grounded = np.nanmin(np.nan_to_num(terrain.clearance(choices[1]), nan=np.inf), axis=1) <= _STANDING
     # (Between a frame on the edge and one on the heel or ball, the hold passes from one to the
     # other: whichever of the two stays.)
@@ -355,18 +367,19 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
         contact, contact_frame = _largest(np.where(masks["contact"], deepest, np.nan), frames)
         motion = np.linalg.norm(np.diff(leg["footprint"][:, :, :2], axis=0), axis=2)  # (N-1, P)
         count = motion.shape[1]
-        heel, ball = slice(0, count // 3), slice(count // 3, 2 * count // 3)
-        if count != 6:  # a mesh's outline: the rear third, the middle third
+        heel, ball, tip = slice(0, count // 3), slice(count // 3, 2 * count // 3), slice(2 * count // 3, count)
+        if count != 6:  # a mesh's outline: the rear third, the middle third, the front third
             order = np.argsort(-np.einsum("pi,i->p", leg["footprint"][0] - leg["ankle"][0],
                                           leg["ball"][0] - leg["ankle"][0]))
-            heel, ball = order[-max(1, count // 3):], order[count // 3: 2 * count // 3]
+            third = max(1, count // 3)
+            heel, ball, tip = order[-third:], order[third: 2 * third], order[:third]
         slide = np.zeros(len(frames) - 1)
         slide = np.maximum(slide, np.where(_pinned(frames, steps.get(foot, []), "plant", "roll"), motion.max(1), 0))
         pivot_gap = np.full(len(frames), np.nan)
         for step in steps.get(foot, []):
             step_masks = _phase_masks(frames, [step])
             for pinned, first, last, turning in (("heel", "strike", "roll", "strike"), ("ball", "plant", "lift", "roll")):
-                pinned_contact = _pinned_contact(leg, terrain, frames, step, heel, ball, pinned)
+                pinned_contact = _pinned_contact(leg, terrain, frames, step, (heel, ball, tip), pinned)
                 if pinned_contact is None:
                     points = leg["footprint"][:, heel if pinned == "heel" else ball]
                     path = np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1)
@@ -426,7 +439,8 @@ def limits(kind: str, running: bool = False) -> dict:
     if kind == "mocap":
         return {key: limit for key, limit in CAPTURE_LIMITS.items()
                 if not (running and key in PLANTED_MEASURES)}
-    return {**LIMITS, "knee_ratio": KNEE_RATIO.get(kind, LIMITS["knee_ratio"])}
+    pivot = {"pivot_error_m": PIVOT[kind]} if kind in PIVOT else {}
+    return {**LIMITS, "knee_ratio": KNEE_RATIO.get(kind, LIMITS["knee_ratio"]), **pivot}
 
 
 def over_limits(numbers: dict, kind: str, running: bool = False) -> list[str]:

@@ -102,8 +102,8 @@ def table_scenes(footfall) -> list[dict]:
 
 # The issue table's columns, as the issue's: FK's knee change, ours, then the other measures.
 TABLE_COLUMNS = tuple(next(c for c in COLUMNS if c[0] == key) for key in (
-    "fk_knee_change_deg", "knee_change_deg", "knee_ratio", "planted_error_m", "sliding_m",
-    "swing_penetration_m", "contact_penetration_m", "flips"))
+    "fk_knee_change_deg", "knee_change_deg", "knee_ratio", "planted_error_m", "pivot_error_m",
+    "sliding_m", "swing_penetration_m", "contact_penetration_m", "flips"))
 
 
 def _print_markdown(headings, lines) -> None:

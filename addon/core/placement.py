@@ -143,6 +143,7 @@ def place_plants(
 # near the ground a point of a placed foot counts as standing on it, and how far above it the
 # heel or ball must hang to overhang an edge rather than a dip of uneven ground (metres).
 _EDGE_SAMPLES = 32
+_EDGE_HALVINGS = 8  # the edge to a 256th of the samples' spacing (under 0.1 mm)
 _TOUCHING = 0.002
 _OVERHANG = 0.02
 
@@ -152,16 +153,17 @@ def edge_pivots(
     lifts: np.ndarray, tilts: np.ndarray, settings,
 ) -> tuple[list, list]:
     """How each placed plant's heel strike and roll turn where its heel or ball overhangs an
-    edge (down stairs the ball hangs over the tread's nosing, up them the heel; off a box):
-    about the rearmost (frontmost) point of the sole's centre line from heel to toe tip (heel
-    to ball) that stands on the ground, until the heel (ball) reaches what lies beyond
-    (:class:`EdgePivot`).
+    edge across the foot (down stairs the ball hangs over the tread's nosing, up them the heel;
+    off a box): about the point where the ground ends behind the rearmost (ahead of the
+    frontmost) point of the sole's centre line from heel to toe tip (heel to ball) that stands
+    on the ground, until the heel (the toes) reach what lies beyond (:class:`EdgePivot`).
     A foot turning about its heel or ball in the air would lift off the edge.
 
     ``ankles``, ``origin_lifts``, ``lifts`` and ``tilts`` as for and from :func:`place_plants`;
     ``soles`` the nine-point footprints ``(K, 9, 3)``. Returns, per plant, the strike's and the
-    roll's :class:`EdgePivot`, or None where the heel (the ball, or the toes) stands on the
-    ground itself, hangs less than ``_OVERHANG`` above it, or nothing between stands.
+    roll's :class:`EdgePivot`, or None where a point of the heel (ball) row stands on the
+    ground or hangs less than ``_OVERHANG`` above it, nothing between stands, the rolling
+    foot's toes stand, or (for the roll) the heel row does not stand whole.
     """
     # The centre line from heel (0) to ball (1) to toe tip (2), finely.
     along = np.concatenate([np.linspace(0.0, 1.0, _EDGE_SAMPLES + 1),
@@ -185,6 +187,22 @@ def edge_pivots(
     frontmost = ball_at - np.argmax(on_foot[:, ::-1], axis=1)
     toes_down = (dense_gap[:, footprint.DENSE_ALONG == 2.0] <= _TOUCHING).any(axis=1)
     forward = rotations.normalize(offsets[:, ball_at] - offsets[:, 0])
+    plants = np.arange(len(ankles))
+
+    def edge_from(index, step):
+        """Where the ground ends between the line's point ``index`` (standing) and the next one
+        ``step`` along, found by halving: the foot turns about the edge itself, not about a
+        point up to a sample short of it, which would dip the sole past it into the step."""
+        standing_at = placed[plants, index]
+        beyond = placed[plants, np.clip(index + step, 0, lines - 1)]
+        for _ in range(_EDGE_HALVINGS):
+            middle = 0.5 * (standing_at + beyond)
+            height = terrain.heights(middle + shift[:, 0], settings.trace_above, settings.trace_below)
+            stands = (middle[:, 2] + lifts - height <= _TOUCHING)[:, None]
+            standing_at, beyond = np.where(stands, middle, standing_at), np.where(stands, beyond, middle)
+        return standing_at - ankles
+
+    strike_edges, roll_edges = edge_from(rearmost, -1), edge_from(frontmost, 1)
 
     def pivot(k, edge, side):
         """About the line's point ``edge``; ``side`` +1: the roll, over the points ahead of
@@ -196,7 +214,8 @@ def edge_pivots(
             offsets[k, 0] + along_foot[:, None] * (offsets[k, ball_at] - offsets[k, 0]),
             offsets[k, ball_at] + (along_foot[:, None] - 1.0) * (offsets[k, -1] - offsets[k, ball_at]),
         )
-        lever = side * (reference - offsets[k, edge]) @ forward[k]
+        at = (roll_edges if side > 0 else strike_edges)[k]
+        lever = side * (reference - at) @ forward[k]
         turning = lever > 1e-6
         reach = np.full(len(lever), np.inf)
         reach[turning] = np.arcsin(np.clip(dense_gap[k, turning] / lever[turning], 0.0, 1.0))
@@ -207,16 +226,17 @@ def edge_pivots(
         turn = float(min(reach.min(), np.pi / 2))
         onwards = bool(reach[contact_row].min() <= reach[~contact_row].min())
         # Struck about a point on the toes (only they stand), the toes turn with the foot.
-        return EdgePivot(offsets[k, edge], turn, onwards, on_toes=bool(edge > ball_at))
+        return EdgePivot(at, turn, onwards, on_toes=bool(edge > ball_at))
 
-    # An edge across the foot: the whole heel (ball) row over it and the whole row beyond it
-    # on the ground (the ball or the toes for the strike, the heel for the roll). Where only a
-    # corner stands (an edge along the foot, a box's corner), that corner holds the foot as it is.
+    # An edge across the foot: the whole heel (ball) row over it; for the roll, the whole heel
+    # row on the ground behind it. Where only a corner of the heel (ball) row stands, or only a
+    # corner of the heel holds a rolling foot (an edge along the foot, a box's corner), that
+    # corner holds the foot as it is. (A strike may land on the toe tip alone.)
     def row(along, test):
         return test(dense_gap[:, footprint.DENSE_ALONG == along]).all(axis=1)
 
     over, down = (lambda g: g > _OVERHANG), (lambda g: g <= _OVERHANG)
-    strike_across = row(0.0, over) & (row(1.0, down) | row(2.0, down))
+    strike_across = row(0.0, over)
     roll_across = row(1.0, over) & row(0.0, down) & ~toes_down
     strikes, rolls = [], []
     for k in range(len(ankles)):

@@ -241,3 +241,66 @@ def test_a_fast_leg_keeps_fk_only_where_that_leaves_the_ankle_within_the_hidden_
     assert np.abs(np.diff(blended)).max() < 0.25  # eased in and out, not switched
     no_terrain = solve._blend_within_hidden_error(ik, fk_ankle, np.zeros(frames), speed, fps=24).weight
     assert np.all(no_terrain == 0.0)
+
+
+def _over_a_nosing(edge_y, ahead_lower):
+    """The cycle over a nosing at ``y = edge_y`` (the foot faces -Y), the tread beyond it
+    0.17 m lower ahead (``ahead_lower``: going down) or behind (going up): the edges
+    ``edge_pivots`` finds, and the foot placed with them, ``(placed (N, 9, 3), the sole's point
+    on the edge on the plant's flat frames carried with the foot bone (N, 3), frame indices,
+    terrain)``."""
+    lower = (lambda y: y < edge_y) if ahead_lower else (lambda y: y > edge_y)
+    terrain = HeightField(lambda x, y: -0.17 if lower(y) else 0.0, lambda x, y: (0.0, 0.0))
+    frames = np.arange(1, 41)
+    path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift)
+    anchor = _flat_anchor(path, frames)
+    sole = GEOMETRY.sole(anchor.ankle[None], path.foot[anchor.reference][None], path.toe[anchor.reference][None])
+    strikes, rolls = placement.edge_pivots(
+        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None], SETTINGS
+    )
+    anchor = placement.Anchor(anchor.step, anchor.reference, anchor.ankle, anchor.rotation, anchor.lift,
+                              strike_edge=strikes[0], roll_edge=rolls[0])
+    targets = _targets(path, frames, [anchor])
+    placed, ankle = _placed(path, targets)
+    foot = targets.rotation @ path.foot
+    flat = anchor.reference
+    heel, ball = placed[flat, footprint.HEEL], placed[flat, footprint.BALL]
+    point = heel + (heel[1] - edge_y) / (heel[1] - ball[1]) * (ball - heel)
+    local = foot[flat].T @ (point - ankle[flat])
+    on_edge = ankle + np.einsum("nij,j->ni", foot, local)
+    at = {frame: index for index, frame in enumerate(frames)}
+    return anchor, placed, on_edge, at, terrain
+
+
+def _inside(placed, terrain):
+    """The deepest point of the dense footprints ``placed`` below ``terrain`` (metres, > 0)."""
+    dense = footprint.densify(placed)
+    ground = np.array([[terrain.height(x, y) for x, y, _ in frame] for frame in dense])
+    return -(dense[..., 2] - ground).min()
+
+
+def test_a_ball_over_a_nosing_turns_about_the_edge_and_the_sole_stays_on_it():
+    """Going down stairs the ball hangs over the nosing: through the roll the foot turns about
+    the sole's point on the edge, which stays put, rather than about its ball in the air, and
+    nothing goes into the step."""
+    edge_y = -0.04  # the toe joint 5 cm past the nosing, the heel 14 cm behind it
+    anchor, placed, on_edge, at, terrain = _over_a_nosing(edge_y, ahead_lower=True)
+    assert anchor.strike_edge is None and anchor.roll_edge is not None  # the heel stands
+    roll = [at[f] for f in range(CYCLE.roll - 1, CYCLE.lift)]
+    assert np.ptp(on_edge[roll], axis=0).max() < 1e-5  # (the edge is found to 0.02 mm)
+    np.testing.assert_allclose(on_edge[roll][:, 1:], [[edge_y, 0.0]] * len(roll), atol=1e-5)
+    assert placed[roll[-1], footprint.HEEL, 2] > 0.05  # the heel rises: the foot tips over the edge
+    assert _inside(placed, terrain) < 1e-9
+
+
+def test_a_heel_over_a_nosing_strikes_about_the_edge_and_the_sole_stays_on_it():
+    """Going up stairs the heel hangs back over the nosing: through the strike the foot turns
+    down about the sole's point on the edge, which stays put, and nothing goes into the step."""
+    edge_y = 0.05  # the heel 5 cm behind the nosing, the rest of the foot on the tread
+    anchor, placed, on_edge, at, terrain = _over_a_nosing(edge_y, ahead_lower=False)
+    assert anchor.strike_edge is not None and anchor.roll_edge is None
+    strike = [at[f] for f in range(CYCLE.strike, CYCLE.plant + 1)]
+    assert np.ptp(on_edge[strike], axis=0).max() < 1e-5
+    np.testing.assert_allclose(on_edge[strike][:, 1:], [[edge_y, 0.0]] * len(strike), atol=1e-5)
+    assert placed[strike[0], footprint.BALL, 2] > 0.02  # the toe comes down onto the tread
+    assert _inside(placed, terrain) < 1e-9
