@@ -10,7 +10,6 @@ import bpy
 from bpy.props import EnumProperty
 
 from ..addon import markers, step_storage
-from ..addon.core import steps as core_steps
 from ..sample import walk_scene
 
 # The armature's name, which the sample keeps (a second one would be "Walker.001").
@@ -55,7 +54,7 @@ class FOOTFALL_OT_add_sample(bpy.types.Operator):
         try:
             built = walk_scene.build_walk_scene(self.terrain.lower(), character=True)
             action = built.armature.animation_data.action
-            step_storage.write_steps(action, core_steps.from_pairs(built.steps))
+            step_storage.write_steps(action, built.heel_toe_steps())
             markers.sync(action)
             built.armature.footfall.terrain = built.terrain
         except Exception as error:  # a bug: take back whatever was built, say so

@@ -43,6 +43,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..addon import compat
+from ..addon.core import steps as core_steps
 from . import character as character_mesh
 
 __all__ = [
@@ -73,8 +74,9 @@ STRIDE = V * CYCLE  # 1.2 m: one foot's advance per cycle
 STEP_LENGTH = STRIDE / 2  # 0.6 m between consecutive plants of the two feet
 PLANTED = 13  # frames flat and still per cycle: lift = plant + 13
 T_HEEL_OFF = PLANTED - 1.0  # the heel starts to rise right after the last planted frame
-T_TOE_OFF = T_HEEL_OFF + 3.0  # 3 frames rolling about the ball
-T_HEEL_STRIKE = CYCLE - 2.0  # 2 frames rolling about the heel
+TOE_ROLL_FRAMES, HEEL_STRIKE_FRAMES = 3, 2
+T_TOE_OFF = T_HEEL_OFF + TOE_ROLL_FRAMES  # 3 frames rolling about the ball
+T_HEEL_STRIKE = CYCLE - HEEL_STRIKE_FRAMES  # 2 frames rolling about the heel
 T_TOE_RELAX = 19.0  # the flexed toes are back at rest by then
 
 # Left foot plants at FIRST_PLANT_L + 24 n (frame 1 is its mid-stance), the right 12 frames later.
@@ -114,6 +116,16 @@ class WalkScene:
     terrain: bpy.types.Collection  # collection "Terrain" holding the ground mesh(es)
     steps: dict[str, list[tuple[int, int]]]  # foot bone name -> [(plant, lift), ...]
     fps: int
+
+    def heel_toe_steps(self) -> core_steps.StepsByFoot:
+        """The steps with their whole heel-toe cycle, as an animator marks them: the heel
+        strikes 2 frames before the plant, rises on the first frame after the flat ones (the
+        pair's ``lift``) and the toe leaves the floor 3 frames later."""
+        return core_steps.from_steps({
+            foot: [core_steps.Step(plant, heel_off + TOE_ROLL_FRAMES, strike=plant - HEEL_STRIKE_FRAMES,
+                                   roll=heel_off) for plant, heel_off in pairs]
+            for foot, pairs in self.steps.items()
+        })
 
 
 # ================================================================================================

@@ -49,7 +49,7 @@ def _annotated_walk(footfall, frames: int, terrain: str = "stairs"):
     scene = _walk_scene().build_walk_scene(terrain, cycles=max(1, frames // 24), verify=False)
     obj = scene.armature
     action = obj.animation_data.action
-    footfall.addon.step_storage.write_steps(action, footfall.addon.core.steps.from_pairs(scene.steps))
+    footfall.addon.step_storage.write_steps(action, scene.heel_toe_steps())
     # As annotating leaves an action: its step markers in step with its steps. (Headless, no
     # depsgraph update has run the sync yet, and the first one after the bake would.)
     footfall.addon.markers.sync(action)

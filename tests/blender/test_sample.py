@@ -54,7 +54,11 @@ def test_each_sample_is_ready_to_bake_and_bakes(empty_file, footfall, walk_scene
     action = obj.animation_data.action
     steps = footfall.addon.step_storage.read_steps(action)
     expected = walk_scene_module.plan_walk()["steps"]
-    assert {foot: [(s.plant, s.lift) for s in foot_steps] for foot, foot_steps in steps.items()} == expected
+    # The whole heel-toe cycle, as the walk does it: the heel strikes 2 frames before the
+    # plant, rises after the flat frames, and the toe leaves 3 frames later.
+    assert {foot: [(s.strike, s.plant, s.roll, s.lift) for s in foot_steps] for foot, foot_steps in steps.items()} == {
+        foot: [(plant - 2, plant, heel_off, heel_off + 3) for plant, heel_off in pairs] for foot, pairs in expected.items()
+    }
     markers = {m.name: m.frame for m in action.pose_markers}
     assert markers["foot.L plant 1"] == expected["foot.L"][0][0]
     assert obj.footfall.terrain is not None and len(obj.footfall.terrain.objects) >= 1
