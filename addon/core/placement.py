@@ -56,8 +56,8 @@ class EdgePivot:
     turn : the turn (radians, > 0) at which the heel (ball), or that other part, reaches the
         ground; pi / 2 where nothing can reach it
     onwards : whether the turn goes on past ``turn``, about the heel (ball) on the ground
-    on_toes : a strike about the toe tip (only the toes stand on the ground): the toes turn
-        with the foot, so that their tip stays put
+    on_toes : a strike on the toe tip (only the toes stand on the ground): the foot keeps its
+        flat pitch through the strike
     """
 
     edge: np.ndarray
@@ -474,6 +474,10 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     # the ground first); standing on the ground itself, about it at once. (A turn about the
     # ground's up x forward, right-handed, tips the toe down.)
     angle = elevation[since] - elevation[at]
+    # Struck on the toe tip alone (the heel and ball over an edge), the foot keeps its flat
+    # pitch: FK's heel-first pitch about the toes would swing the heel down past the edge.
+    tip_strike = np.array([a.strike_edge is not None and a.strike_edge.on_toes for a in anchors])[owner]
+    angle = np.where(tip_strike & (phase == STRIKE), 0.0, angle)
     over = np.clip(angle, -reach, reach)
     first = rotations.axis_angle_matrix(across, over)
     second = rotations.axis_angle_matrix(across, np.where(onwards, angle - over, 0.0))
@@ -490,9 +494,6 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
         # roll the foot turns about them.
         flat_toe = _unit(held_foot @ geometry.toe_turn)[owner]
         toe = np.swapaxes(_unit(foot), -1, -2) @ flat_toe
-        # Struck about their tip, the toes turn with the foot (as they lie on it at rest).
-        tip_strike = np.array([a.strike_edge is not None and a.strike_edge.on_toes for a in anchors])[owner]
-        toe[tip_strike & (phase == STRIKE)] = _unit(geometry.toe_turn[None])[0]
         fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ _unit(fk.toe[at])
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
     return _Stance(ankle - lifted, relation, toe_change, starts, contact)

@@ -44,16 +44,7 @@ MECHANISMS = {
 }
 
 
-# Seeds outside the limits today, and why (README, Limits: Over an edge).
-KNOWN_OVER = {
-    14: "a heel strike onto a box narrower than the foot slides 4.6 mm on its first frame",
-}
-
-
-@pytest.mark.parametrize("seed", [
-    pytest.param(seed, marks=pytest.mark.xfail(strict=True, reason=KNOWN_OVER[seed])) if seed in KNOWN_OVER
-    else seed for seed in sorted(MECHANISMS)
-], ids=[MECHANISMS[s] for s in sorted(MECHANISMS)])
+@pytest.mark.parametrize("seed", sorted(MECHANISMS), ids=[MECHANISMS[s] for s in sorted(MECHANISMS)])
 def test_scene_bakes_within_the_limits(footfall, seed):
     spec, _, _, numbers = _bake(footfall, seed)
     # Issue 14's limits (measurement.LIMITS), each on its own line.

@@ -304,3 +304,14 @@ def test_a_heel_over_a_nosing_strikes_about_the_edge_and_the_sole_stays_on_it():
     np.testing.assert_allclose(on_edge[strike][:, 1:], [[edge_y, 0.0]] * len(strike), atol=1e-5)
     assert placed[strike[0], footprint.BALL, 2] > 0.02  # the toe comes down onto the tread
     assert _inside(placed, terrain) < 1e-9
+
+
+def test_a_strike_on_the_toe_tip_alone_keeps_the_foot_flat_on_it():
+    """A long stride up lands with only the toe tip on the next tread, heel and ball over the
+    nosing: the foot keeps its flat pitch through the strike (turned heel-first about the toes,
+    the heel would swing down past the edge) and stands still on its tip."""
+    anchor, placed, _, at, terrain = _over_a_nosing(-0.12, ahead_lower=False)  # the tip 3 cm on
+    assert anchor.strike_edge is not None and anchor.strike_edge.on_toes
+    strike = [at[f] for f in range(CYCLE.strike, CYCLE.plant + 1)]
+    assert np.ptp(placed[strike], axis=0).max() < 1e-9
+    assert _inside(placed, terrain) < 1e-9
