@@ -4,7 +4,7 @@ character walking over a terrain, its steps stored, its terrain set), saved to a
     python tools/sample_scene.py KIND OUT.blend    # the Python of a bpy environment
 
 KIND is one of ``stairs``, ``stairs_updown``, ``slope``, ``rubble``, ``heightfield`` and
-``flat``. Prints the frames and each foot's steps (plant-lift).
+``flat``. Prints the frames and each foot's steps (strike, plant, roll and lift frames).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def main(argv: list[str]) -> int:
         scene, obj = bpy.context.scene, bpy.context.active_object
         print(f"{kind}: frames {scene.frame_start}-{scene.frame_end} at {scene.render.fps} fps, saved {path}")
         for foot, steps in footfall.addon.step_storage.read_steps(obj.animation_data.action).items():
-            print(f"  {foot}: " + ", ".join(f"{step.plant}-{step.lift}" for step in steps))
+            print(f"  {foot}: " + ", ".join(f"{step.strike}/{step.plant}-{step.roll}/{step.lift}" for step in steps))
         return 0
     finally:
         blender_env.disable_footfall()

@@ -398,7 +398,9 @@ def test_command_line(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert out.exists() and out.stat().st_size > 0
-    assert "foot.L: 19-32" in proc.stdout and "foot.R: 7-20" in proc.stdout
+    # strike/plant-roll/lift: the heel strikes 2 frames before the plant, the toe leaves 3
+    # frames after the heel rises
+    assert "foot.L: 17/19-32/35" in proc.stdout and "foot.R: 5/7-20/23" in proc.stdout
 
 
 # --- the terrains added for the bake tests: stairs up and down, rubble, a heightfield ---------
