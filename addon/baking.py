@@ -274,11 +274,6 @@ def _check_finite(samples) -> None:
         )
 
 
-def rotation_path(obj, name) -> str:
-    """The rotation channel of bone ``name`` that its rotation mode plays."""
-    return "rotation_quaternion" if obj.pose.bones[name].rotation_mode == 'QUATERNION' else "rotation_euler"
-
-
 def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
     """Key values for a solved rotation, continuous with the animator's channel."""
     quaternion = solution.rotations[name]
@@ -286,9 +281,9 @@ def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, 
     mode = obj.pose.bones[name].rotation_mode
     if mode == 'QUATERNION':
         flip = np.einsum("ij,ij->i", quaternion, reference) < 0
-        return np.where(flip[:, None], -quaternion, quaternion), rotation_path(obj, name)
+        return np.where(flip[:, None], -quaternion, quaternion), sampling.rotation_path(mode)
     euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
-    return rotations.euler_make_compatible(euler, reference, mode), rotation_path(obj, name)
+    return rotations.euler_make_compatible(euler, reference, mode), sampling.rotation_path(mode)
 
 
 def _channels_to_key(solution: ClipSolution, channels, obj, rig) -> dict[str, tuple[str, reduction.Channel]]:
@@ -318,6 +313,17 @@ def turned_bones(rig, controlled: bool) -> list[str]:
     """The bones whose rotations a bake keys: each leg's, the toes too (solved on the
     ground); not a generated Rigify rig's toes, whose foot controls carry them."""
     return [name for leg in rig.legs for name in (leg.bones if not controlled else leg.bones[:3])]
+
+
+def keyed_paths(obj, rig) -> set[str]:
+    """The data paths a bake (not a generated Rigify rig's) keys on ``obj``: each turned
+    bone's rotation channel, the pelvis location and the location of each foot that is an IK
+    target."""
+    paths = {f'pose.bones["{name}"].{sampling.rotation_path(obj.pose.bones[name].rotation_mode)}'
+             for name in turned_bones(rig, False)}
+    paths.add(f'pose.bones["{rig.pelvis}"].location')
+    paths.update(f'pose.bones["{leg.foot}"].location' for leg in rig.legs if rig.foot_is_target(leg))
+    return paths
 
 
 def _keys_report(tolerance, written, curves, frames, reduced, controlled) -> dict:

@@ -91,8 +91,7 @@ def _keys(obj, action, slot, rig, frames) -> dict:
     keys = dict.fromkeys(("tolerance_mm", "before", "after", "deviation_mm_max", "per_frame_because"))
     if rigify.is_generated_rigify(obj):
         return keys
-    paths = {f'pose.bones["{name}"].{baking.rotation_path(obj, name)}' for name in baking.turned_bones(rig, False)}
-    paths.add(f'pose.bones["{rig.pelvis}"].location')
+    paths = baking.keyed_paths(obj, rig)
     before = after = 0
     for fcurve in compat.action_fcurves(action, compat.matching_slot(action, slot)):
         if fcurve.data_path in paths:

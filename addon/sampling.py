@@ -248,7 +248,8 @@ def _basis_rotation(rotation, mode, basis) -> np.ndarray:
     return unit
 
 
-def _rotation_path(mode):
+def rotation_path(mode: str) -> str:
+    """The rotation channel a bone in rotation ``mode`` plays."""
     return "rotation_quaternion" if mode == 'QUATERNION' else "rotation_euler"
 
 
@@ -277,9 +278,9 @@ def sample_pose_from_curves(
         pose_bone, bone = obj.pose.bones[name], obj.data.bones[name]
         prefix = f'pose.bones["{name}"].'
         mode = pose_bone.rotation_mode
-        rotation_path = _rotation_path(mode)
+        turned = rotation_path(mode)
         location = _channel(by_path, prefix + "location", pose_bone.location, frames)
-        rotation = _channel(by_path, prefix + rotation_path, getattr(pose_bone, rotation_path), frames)
+        rotation = _channel(by_path, prefix + turned, getattr(pose_bone, turned), frames)
         scale = _channel(by_path, prefix + "scale", pose_bone.scale, frames)
         _require_finite(name, frames, location, rotation, scale)
         if name in moved:
@@ -303,7 +304,7 @@ def sample_pose_from_curves(
     mode = obj.rotation_mode
     object_matrix = _transform(
         _channel(by_path, "location", obj.location, frames),
-        _channel(by_path, _rotation_path(mode), getattr(obj, _rotation_path(mode)), frames),
+        _channel(by_path, rotation_path(mode), getattr(obj, rotation_path(mode)), frames),
         mode,
         _channel(by_path, "scale", obj.scale, frames),
     )

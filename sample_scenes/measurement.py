@@ -381,8 +381,7 @@ def measure(fk: Sample, baked: Sample, terrain, steps: dict, fps: float) -> dict
             for pinned, first, last, turning in (("heel", "strike", "roll", "strike"), ("ball", "plant", "lift", "roll")):
                 pinned_contact = _pinned_contact(leg, terrain, frames, step, (heel, ball, tip), pinned)
                 if pinned_contact is None:
-                    points = leg["footprint"][:, heel if pinned == "heel" else ball]
-                    path = np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1)
+                    path = motion[:, heel if pinned == "heel" else ball].max(1)
                 else:
                     path, gap = pinned_contact
                     pivot_gap[step_masks[turning]] = gap[step_masks[turning]]

@@ -143,12 +143,8 @@ def local_rotation(
     rest, parent_rest : array, shape (4, 4)
         ``Bone.matrix_local`` of the bone and of its parent.
     """
-    relative = rest_relative(rest, parent_rest)[:3, :3]
-    if parent_pose_rotation is None:
-        basis = invert(relative) @ pose_rotation
-    else:
-        basis = invert(times_constant(parent_pose_rotation, relative)) @ pose_rotation
-    return orthonormalize(basis)
+    # The frame the basis turns in is the one the location channels move in.
+    return orthonormalize(invert(location_frame(parent_pose_rotation, rest, parent_rest)) @ pose_rotation)
 
 
 def location_frame(

@@ -3,6 +3,9 @@
 parented to the foot bones; the armature object scaled 100 under a turned parent), found,
 baked over stairs and measured on what Blender evaluates, within the skinned-rig limits."""
 
+import importlib
+import json
+
 import numpy as np
 import pytest
 
@@ -58,6 +61,11 @@ def test_it_bakes_over_stairs_within_the_skinned_limits(footfall, seed):
         # metre), and the source action still walks on the flat.
         moved = np.linalg.norm(locations(baked, foot) - locations(baked.footfall.source, foot), axis=1)
         assert moved.max() * robot.SCALE > 0.1, foot
+    # The saved file counts the keys the bake wrote, the feet's location keys among them.
+    bake_keys = json.loads(obj.footfall.last_report)["keys"]
+    measure = importlib.import_module(footfall.addon.__name__ + ".measure")  # as `footfall report` does
+    file_keys = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["keys"]
+    assert (file_keys["before"], file_keys["after"]) == (bake_keys["before"], bake_keys["after"])
 
 
 def test_a_foot_that_does_not_start_where_a_shin_ends_is_named_with_the_reason(footfall, robot_scene):
