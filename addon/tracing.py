@@ -83,7 +83,7 @@ class TerrainTracer:
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         return self._timed(self._caster.cast_down, points, above, below)
 
-    def heights(self, points: np.ndarray, above: float, below: float) -> np.ndarray:
+    def heights(self, points: np.ndarray, above, below) -> np.ndarray:
         return self._timed(self._caster.heights, points, above, below)
 
     def _timed(self, trace, points, above, below):

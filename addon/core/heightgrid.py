@@ -15,11 +15,17 @@ import numpy as np
 from . import arrays
 from .placement import TraceHits
 
-# Grid cells hold a few triangles each; a grid that would list more pairs than this is
-# coarsened (a few huge triangles among many small ones).
+# Cells start as wide as a typical triangle's narrow side. A grid that would list more
+# (triangle, cell) pairs than this is coarsened (a few huge triangles among many small ones)...
 _MAX_PAIRS = 20_000_000
 _CELLS_PER_TRIANGLE = 12
-_MIN_PAIRS = 250_000  # below this a grid builds in milliseconds: no reason to coarsen it
+# ... and one of few pairs refined, up to this many pairs (it builds in milliseconds): a cell
+# far smaller than its triangles lies inside one of them, so a trace there meets one triangle
+# where a triangle-wide cell, straddling their edges, holds four (two per rectangle face).
+_MIN_PAIRS = 250_000
+_REFINEMENTS = 3
+# No more cells than this in all, however the triangles lie (the empty ones cost memory too).
+_MAX_CELLS = 4_000_000
 # Points traced at once: large enough to amortise numpy's per-call cost, small enough that
 # the per-candidate arrays stay a few tens of megabytes.
 _BATCH = 1 << 16
@@ -60,28 +66,21 @@ class VerticalCaster:
         low = self._corners[:, :, :2].min(axis=1)
         high = self._corners[:, :, :2].max(axis=1)
         self._origin = low.min(axis=0)
-        # Cells as wide as a typical triangle's narrow side, so that a trace meets few
-        # triangles; coarser where that would list a triangle in many cells (long thin
-        # triangles in a dense mesh), which costs more to build than it saves.
-        extent = np.maximum(high - low, 1e-9)
-        cell = max(float(np.median(extent.min(axis=1))), 1e-6)
-        while True:
-            first = np.floor((low - self._origin) / cell).astype(np.int64)
-            last = np.floor((high - self._origin) / cell).astype(np.int64)
-            span = last - first + 1
-            pairs = int((span[:, 0] * span[:, 1]).sum())
-            if pairs <= min(_MAX_PAIRS, max(_MIN_PAIRS, _CELLS_PER_TRIANGLE * len(span))):
-                break
-            cell *= 2.0
-        self._cell = cell
+        self._cell = _cell_size(low, high, self._origin)
+        first = np.floor((low - self._origin) / self._cell).astype(np.int64)
+        last = np.floor((high - self._origin) / self._cell).astype(np.int64)
+        span = last - first + 1
         self._shape = (int(last[:, 0].max()) + 1, int(last[:, 1].max()) + 1)
-        # Every (triangle, cell) pair of each triangle's footprint rectangle, sorted by cell.
+        # Every (triangle, cell) pair of each triangle's footprint rectangle, then only the
+        # cells the triangle itself reaches (half its rectangle, for a typical triangle), sorted
+        # by cell.
         triangle, local = arrays.concatenated_ranges(np.zeros(len(span), dtype=np.int64), span[:, 0] * span[:, 1])
         width = span[triangle, 0]
         x = first[triangle, 0] + local % width
         y = first[triangle, 1] + local // width
-        cells = x * self._shape[1] + y
-        order = np.argsort(cells)
+        reached = self._reaches(triangle, x, y)
+        triangle, cells = triangle[reached], (x * self._shape[1] + y)[reached]
+        order = np.argsort(cells, kind="stable")
         self._members = triangle[order]
         per_cell = np.bincount(cells, minlength=self._shape[0] * self._shape[1])
         self._start = np.concatenate([[0], np.cumsum(per_cell)])
@@ -93,8 +92,33 @@ class VerticalCaster:
         self._cell_low[occupied] = np.minimum.reduceat(heights.min(axis=1)[self._members], self._start[occupied])
         self._cell_high[occupied] = np.maximum.reduceat(heights.max(axis=1)[self._members], self._start[occupied])
 
+    def _reaches(self, triangle: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether each triangle's footprint reaches cell ``(x, y)`` (the closed square), with
+        the traces' own edge slack: no edge of the triangle has the whole square outside it."""
+        reached = np.ones(len(triangle), dtype=bool)
+        half = self._cell / 2.0
+        winding = np.sign(self._twice_area)
+        slack = _EDGE * np.abs(self._twice_area)
+        for start, end in ((0, 1), (1, 2), (2, 0)):
+            origin = self._corners[:, start, :2]
+            edge = self._corners[:, end, :2] - origin
+            # How far the square's centre is on the triangle's side of the edge, plus how far
+            # its farthest corner reaches past the centre: below zero, all of it is outside.
+            offset_x = (self._origin[0] + 0.5 * self._cell - origin[:, 0]) * winding
+            offset_y = (self._origin[1] + 0.5 * self._cell - origin[:, 1]) * winding
+            reach = half * (np.abs(edge[:, 0]) + np.abs(edge[:, 1])) + slack
+            # side = winding * cross(edge, centre - origin), linear in the cell's (x, y).
+            base = edge[:, 0] * offset_y - edge[:, 1] * offset_x + reach
+            per_x, per_y = -edge[:, 1] * winding * self._cell, edge[:, 0] * winding * self._cell
+            for block in range(0, len(triangle), _BATCH * 16):
+                part = slice(block, block + _BATCH * 16)
+                t = triangle[part]
+                reached[part] &= base[t] + per_x[t] * x[part] + per_y[t] * y[part] >= 0.0
+        return reached
+
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
-        """First hit going down from ``points + above`` to ``points - below``, per point."""
+        """First hit going down from ``points + above`` to ``points - below``, per point
+        (``above`` and ``below``: one for all, or one per point)."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         hit = np.zeros(len(points), dtype=bool)
         location = points.copy()
@@ -126,7 +150,8 @@ class VerticalCaster:
         if len(self._members) == 0:
             return
         for offset in range(0, len(points), _BATCH):
-            found = self._batch_hits(points[offset:offset + _BATCH], above, below)
+            batch = slice(offset, offset + _BATCH)
+            found = self._batch_hits(points[batch], _part(above, batch), _part(below, batch))
             if found is not None:
                 yield (offset, *found)
 
@@ -153,7 +178,7 @@ class VerticalCaster:
         query_height = height[query]
         valid = (
             (w_a >= -_EDGE) & (w_b >= -_EDGE) & (w_a + w_b <= 1.0 + _EDGE)
-            & (z <= query_height + above) & (z >= query_height - below)
+            & (z <= query_height + _part(above, query)) & (z >= query_height - _part(below, query))
         )
         if not valid.any():
             return None
@@ -166,6 +191,34 @@ class VerticalCaster:
         best = np.flatnonzero(z == top)
         best = best[np.concatenate([[True], query[best[1:]] != query[best[:-1]]])]
         return query[best], triangle[best], z[best]
+
+
+def _part(window, index):
+    """A trace window's value for the points ``index``: one for all, or each point's own."""
+    return window if np.ndim(window) == 0 else np.asarray(window)[index]
+
+
+def _cell_size(low: np.ndarray, high: np.ndarray, origin: np.ndarray) -> float:
+    """The grid's cell width for triangles whose footprints span ``low``..``high`` (T, 2)."""
+    extent = np.maximum(high - low, 1e-9)
+
+    def pairs_and_cells(cell):
+        span = np.floor((high - origin) / cell) - np.floor((low - origin) / cell) + 1
+        size = np.floor((high.max(axis=0) - origin) / cell) + 1
+        return float((span[:, 0] * span[:, 1]).sum()), float(size[0] * size[1])
+
+    cell = max(float(np.median(extent.min(axis=1))), 1e-6)
+    while True:
+        pairs, cells = pairs_and_cells(cell)
+        if cells <= _MAX_CELLS and pairs <= min(_MAX_PAIRS, max(_MIN_PAIRS, _CELLS_PER_TRIANGLE * len(low))):
+            break
+        cell *= 2.0
+    for _ in range(_REFINEMENTS):
+        pairs, cells = pairs_and_cells(cell / 2.0)
+        if pairs > _MIN_PAIRS or cells > _MAX_CELLS:
+            break
+        cell /= 2.0
+    return cell
 
 
 def _planes(corners: np.ndarray, twice_area: np.ndarray) -> np.ndarray:

@@ -42,8 +42,9 @@ class Terrain(Protocol):
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above * UP`` to ``points - below * UP``."""
 
-    def heights(self, points: np.ndarray, above: float, below: float) -> np.ndarray:
-        """The height of that first hit, shape (N,); ``-inf`` where nothing is hit."""
+    def heights(self, points: np.ndarray, above: float | np.ndarray, below: float | np.ndarray) -> np.ndarray:
+        """The height of that first hit, shape (N,); ``-inf`` where nothing is hit. (The
+        window, ``above`` and ``below``, may be each point's own, shape (N,).)"""
 
 
 @dataclass(frozen=True)

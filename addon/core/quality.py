@@ -36,13 +36,15 @@ def clearance(
     the distance to the side surface it went in through (probed horizontally, to 128 mm).
     NaN where nothing is under the point. ``trace_from`` (same shape as ``points``) sets where
     the traces start (``above`` over it), when the points may be far from the ground (an FK
-    foot on stairs). Without ``side_probes``, inside is minus the vertical depth alone.
+    foot on stairs). ``below`` may be each point's own (shape ``points.shape[:-1]``). Without
+    ``side_probes``, inside is minus the vertical depth alone.
     """
     flat = points.reshape(-1, 3)
     origin = flat if trace_from is None else trace_from.reshape(-1, 3)
     lifted = np.maximum(origin[:, 2] - flat[:, 2], 0.0)
     query = flat + lifted[:, None] * UP
-    height = flat[:, 2] - terrain.heights(query, above, below + lifted.max(initial=0.0))
+    below = np.broadcast_to(below, points.shape[:-1]).reshape(-1)
+    height = flat[:, 2] - terrain.heights(query, above, below + lifted)
     inside = np.flatnonzero(height < -PENETRATION_NOISE)
     if inside.size and side_probes:
         height[inside] = -_depth(flat[inside], -height[inside], terrain)
@@ -72,7 +74,11 @@ def lowest_clearance(sole: np.ndarray, terrain: Terrain, above: float, below: fl
     is under it."""
     dense = footprint.densify(sole)
     origin = None if trace_from is None else footprint.densify(trace_from)
-    values = clearance(dense, terrain, above, below, origin, side_probes)
+    return _lowest(clearance(dense, terrain, above, below, origin, side_probes))
+
+
+def _lowest(values: np.ndarray) -> np.ndarray:
+    """The lowest of each row of clearances (N, K), NaN where the whole row is."""
     return np.where(np.isnan(values).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(values), np.inf, values), axis=1))
 
 
@@ -110,16 +116,18 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
     # the stairs would cost most of the bake).
     fk_clearance = lowest_clearance(leg.fk_sole[planted], terrain, above, below, trace_from=leg.sole[planted],
                                     side_probes=False)
-    planted_clearance = lowest_clearance(leg.sole[planted], terrain, above, below)
     bend = signed_bend(leg.knee - leg.hip, leg.ankle - leg.knee, leg.hinge)
     fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)
     active = leg.weight > 0
     swinging = ~planted
-    # Only points under the ground make a penetration, so the traces need reach no deeper than
-    # the points themselves: the same depths, and the terrain far under a swinging foot is
-    # skipped.
+    # One trace of the footprint (and the ankle) on every frame gives both the planted error
+    # and the depths. Only points under the ground make a penetration, so a swinging foot's
+    # traces need reach no deeper than the points themselves: the same depths, and the
+    # terrain far under it is skipped.
     points = np.concatenate([footprint.densify(leg.sole), leg.ankle[:, None]], axis=1)
-    depth = np.clip(-np.nan_to_num(clearance(points, terrain, above, 0.0), nan=0.0), 0.0, None).max(axis=1)
+    heights = clearance(points, terrain, above, np.where(planted, below, 0.0)[:, None])
+    planted_clearance = _lowest(heights[planted, :-1])
+    depth = np.clip(-np.nan_to_num(heights, nan=0.0), 0.0, None).max(axis=1)
     swing_depth, contact_depth = depth[swinging], depth[planted]
     landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
     landing_error = length(landed)

@@ -97,3 +97,54 @@ def test_narrow_windows_skip_cells_but_find_the_same_hits():
         assert np.abs(hits.location[both, 2] - expected[both]).max() < 1e-9
         # The heights alone: the same hits, -inf where there is none.
         np.testing.assert_array_equal(caster.heights(points, above, below), np.where(hits.hit, hits.location[:, 2], -np.inf))
+
+
+def test_cells_list_only_the_triangles_that_reach_them_and_lose_no_hit():
+    # Large triangles of both windings over each other: cells far finer than the triangles,
+    # each listing only the triangles whose footprint reaches it, not their whole rectangles.
+    rng = np.random.default_rng(8)
+    corners = rng.uniform(-3.0, 3.0, (40, 3, 3))
+    corners[:, :, 2] = rng.uniform(0.0, 0.5, (40, 1)) + 0.05 * corners[:, :, 0]
+    vertices, triangles = corners.reshape(-1, 3), np.arange(120).reshape(-1, 3)
+    caster = VerticalCaster(vertices, triangles)
+    cell_of = lambda xy: np.floor((xy - caster._origin) / caster._cell)
+    rectangle_pairs = np.prod(cell_of(corners[:, :, :2].max(axis=1)) - cell_of(corners[:, :, :2].min(axis=1)) + 1, axis=1).sum()
+    assert len(caster._members) < 0.7 * rectangle_pairs
+    points = np.column_stack([rng.uniform(-3.2, 3.2, 20000), rng.uniform(-3.2, 3.2, 20000), rng.uniform(-0.2, 1.0, 20000)])
+    # Each point its own window, as the report traces a foot far under the stairs.
+    below = rng.uniform(0.0, 1.0, len(points))
+    expected = _brute_force(vertices, triangles, points, 0.3, below)
+    found = np.isfinite(expected)
+    heights = caster.heights(points, 0.3, below)
+    assert found.sum() > 5000
+    assert (np.isfinite(heights) == found).mean() > 0.999
+    both = np.isfinite(heights) & found
+    assert np.abs(heights[both] - expected[both]).max() < 1e-9
+
+
+def test_points_on_shared_edges_and_cell_borders_hit():
+    # A square in two triangles: points exactly on the diagonal and on the grid's cell borders
+    # find ground, never neither side.
+    vertices = np.array([[0.0, 0.0, 0.2], [2.0, 0.0, 0.2], [2.0, 2.0, 0.2], [0.0, 2.0, 0.2]])
+    triangles = np.array([[0, 1, 2], [0, 2, 3]])
+    caster = VerticalCaster(vertices, triangles)
+    along = np.linspace(0.0, 2.0, 401)
+    borders = np.arange(0.0, 2.0, caster._cell)
+    points = np.concatenate([
+        np.column_stack([along, along, np.ones_like(along)]),
+        np.column_stack([np.repeat(borders, 7), np.tile(np.linspace(0, 2, 7), len(borders)), np.ones(7 * len(borders))]),
+    ])
+    np.testing.assert_allclose(caster.heights(points, 0.5, 1.0), 0.2)
+
+
+def test_far_apart_ground_keeps_the_grid_small():
+    from footfall.addon.core import heightgrid
+
+    # Two small tiles a kilometre apart: the cells coarsen rather than fill the gap with
+    # millions of empty ones.
+    tile = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]])
+    vertices = np.concatenate([tile, tile + [1000.0, 1000.0, 0.0]])
+    caster = VerticalCaster(vertices, np.array([[0, 1, 2], [3, 4, 5]]))
+    assert caster._shape[0] * caster._shape[1] <= heightgrid._MAX_CELLS
+    np.testing.assert_allclose(caster.heights(np.array([[0.02, 0.02, 0.1], [1000.02, 1000.02, 0.1]]), 0.5, 0.5), 0.0)
+
