@@ -8,7 +8,8 @@ running ``footfall bake`` (a Blender binary, or the bpy wheel with the extension
 - an output appears under its final name only once complete: the child writes a partial
   file next to it, renamed when the child succeeded; partial files and the batch's working
   folder are named for this process (``temporaries``), so that after a kill the next bake or
-  batch knows them for abandoned;
+  batch knows them for abandoned; the folders a child uses also name the child, so they stay
+  while a child of a killed batch bakes on;
 - Ctrl-C (KeyboardInterrupt; the command line turns SIGTERM into one too) stops the
   children, removes every partial file and returns what was done, with ``interrupted`` set.
 
@@ -116,6 +117,11 @@ class _Running:
             bufsize=1,
             env=env,
         )
+        # The child's own files are in the batch's folder, and its program may be in another
+        # temporary folder of this process: they stay while the child runs, even if this batch
+        # is killed.
+        for folder in (workdir, *temporaries.holding_folders(command)):
+            temporaries.add_writer(folder, self.process.pid)
         self.lines: list[str] = []
         self.reader = threading.Thread(target=self._read, args=(events,), daemon=True)
         self.reader.start()

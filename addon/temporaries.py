@@ -6,7 +6,9 @@ host ``ws1`` (``…blend@`` is Blender's own half-written file of it), and
 ``footfall-ws1-51813-0b8e1f2a.batch`` a batch's working folder. So a temporary that a killed
 process left behind can be told from one that a live bake, a ``--jobs`` child, a second batch
 or a farm worker is still writing: a temporary is *abandoned* only when it was written on this
-host by a process that no longer runs. Nothing else is ever removed, so files written from
+host by a process that no longer runs. A folder that other processes write into (a batch's,
+whose children bake on after their batch is killed) names them too, with a ``writer-PID``
+file each, and is abandoned only when none of them runs either. Nothing else is ever removed, so files written from
 another host into a shared folder stay, and so does everything on Windows, where this module
 does not look for processes.
 
@@ -48,6 +50,38 @@ def temporary_folder(parent: pathlib.Path, kind: str) -> pathlib.Path:
     return path
 
 
+def add_writer(folder: pathlib.Path, pid: int) -> None:
+    """Note that process ``pid`` (on this host) writes into ``folder``, a temporary folder:
+    it stays while that process runs, even once the folder's own process is gone."""
+    (folder / f"{_WRITER}{pid}").touch()
+
+
+_WRITER = "writer-"
+
+
+def holding_folders(paths) -> list[pathlib.Path]:
+    """The Footfall temporary folder nearest above each of ``paths`` that is a file in one:
+    what a child started with those files needs while it runs (the development tools start a
+    batch's children from the extension linked into their own temporary folder)."""
+    found = []
+    for path in map(pathlib.Path, paths):
+        if not path.is_file():
+            continue
+        folder = next((f for f in path.absolute().parents if _MARKED.match(f.name)), None)
+        if folder is not None and folder not in found:
+            found.append(folder)
+    return found
+
+
+def _writers(folder: pathlib.Path) -> list[int]:
+    """The processes :func:`add_writer` noted in ``folder``."""
+    try:
+        names = [entry.name for entry in folder.iterdir()]
+    except OSError:
+        return []
+    return [int(name[len(_WRITER):]) for name in names if name.startswith(_WRITER) and name[len(_WRITER):].isdigit()]
+
+
 def _running(pid: int) -> bool:
     """Whether process ``pid`` exists on this host (a zombie counts, the safe way)."""
     if os.name == "nt" or pid == os.getpid():
@@ -62,9 +96,12 @@ def _running(pid: int) -> bool:
 
 
 def is_abandoned(path: pathlib.Path) -> bool:
-    """A Footfall temporary written on this host by a process that no longer runs."""
+    """A Footfall temporary written on this host by a process that no longer runs (nor any
+    process noted as writing into it, for a folder)."""
     marked = _MARKED.match(path.name)
-    return bool(marked) and marked["host"] == HOST and not _running(int(marked["pid"]))
+    if not marked or marked["host"] != HOST or _running(int(marked["pid"])):
+        return False
+    return not (path.is_dir() and not path.is_symlink() and any(_running(pid) for pid in _writers(path)))
 
 
 def remove_abandoned(folder: pathlib.Path) -> list[pathlib.Path]:

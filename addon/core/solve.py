@@ -277,13 +277,13 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     if not plants:
         return anchors, unsupported
     references = np.empty(len(plants), dtype=np.int64)
+    ankles = np.empty((len(plants), 3))
+    outlines = np.empty((len(plants), footprint.POINTS, 3))
     for foot in {foot for _, foot, _ in plants}:
         mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
         references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
-    ankles = np.array([legs_fk[foot].ankle[r] for (_, foot, _), r in zip(plants, references)])
-    outlines = np.array([
-        legs_fk[foot].flat_sole(np.array([r]))[0] for (_, foot, _), r in zip(plants, references)
-    ])
+        ankles[mine] = legs_fk[foot].ankle[references[mine]]
+        outlines[mine] = legs_fk[foot].flat_sole(references[mine])
     # The whole footprint flat, with the points between its rows: a stone under the arch is
     # found too.
     soles = footprint.densify(outlines)

@@ -202,11 +202,16 @@ def test_only_abandoned_temporaries_are_removed(footfall, tmp_path):
             (tmp_path / name).write_text("x")
         (tmp_path / f"footfall-{host}-{gone}-fedcba98.batch").mkdir()
         (tmp_path / f"footfall-{host}-{gone}-fedcba98.batch" / "child-0").mkdir()
+        (tmp_path / f"footfall-{host}-{gone}-fedcba98.batch" / f"writer-{gone}").touch()
         (tmp_path / f"footfall-{host}-{living.pid}-fedcba98.wheel").mkdir()
+        # A finished batch's folder that a child still running writes into.
+        child_writes = tmp_path / f"footfall-{host}-{gone}-aaaabbbb.batch"
+        child_writes.mkdir()
+        temporaries.add_writer(child_writes, living.pid)
         removed = temporaries.remove_abandoned(tmp_path)
         assert sorted(p.name for p in removed) == sorted(abandoned + [f"footfall-{host}-{gone}-fedcba98.batch"])
         assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-            kept + [f"footfall-{host}-{living.pid}-fedcba98.wheel"]
+            kept + [f"footfall-{host}-{living.pid}-fedcba98.wheel", child_writes.name]
         )
     finally:
         living.kill()
@@ -220,3 +225,93 @@ def test_the_cli_entry_is_the_extensions_own(footfall):
     assert command[:2] == [sys.executable, "-P"]
     entry = pathlib.Path(command[2])
     assert entry.is_file() and entry.parent == pathlib.Path(cli.__file__).parent
+
+
+# Installed in every process of a batch (through PYTHONPATH), so its child holds inside its
+# save as HELD_IN_SAVE's bake does.
+HOLD_ON_IMPORT = """
+import os, pathlib, sys, time
+if "HELD" in os.environ:
+    held, go = pathlib.Path(os.environ["HELD"]), pathlib.Path(os.environ["GO"])
+
+    def hold_before_the_rename(event, args):
+        if event == "os.rename" and ".footfall-" in os.fspath(args[0]) and os.fspath(args[0]).endswith(".blend"):
+            held.write_text(os.fspath(args[0]))
+            while not go.exists():
+                time.sleep(0.05)
+
+    sys.addaudithook(hold_before_the_rename)
+"""
+
+
+def _running(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="adopts the orphaned child (prctl)")
+def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, temp_env):
+    """SIGKILL a batch while its child is inside its save: the child bakes on, and a bake
+    into the same folders meanwhile removes none of its files (the batch's working folder, the
+    child's temporary); once the child is gone too, the next bake removes what is left, and
+    the final output never appears."""
+    import ctypes
+
+    temp, env = temp_env
+    out, hook = tmp_path / "out", tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(HOLD_ON_IMPORT)
+    held, go = tmp_path / "held", tmp_path / "go"
+    batch_env = dict(env, PYTHONPATH=str(hook), HELD=str(held), GO=str(go))
+    libc = ctypes.CDLL(None, use_errno=True)
+    PR_SET_CHILD_SUBREAPER = 36
+    # The killed batch's child becomes this process's, so that it can be waited for (where
+    # nothing reaps orphans, an ended child would stay a zombie, which counts as running).
+    assert libc.prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    try:
+        parent = subprocess.Popen(
+            [sys.executable, str(ROOT / "tools" / "footfall_cli.py"), "batch", str(shots / "plain.blend"),
+             "--output-dir", str(out)],
+            env=batch_env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        deadline = time.monotonic() + 180
+        while not (held.exists() and held.read_text()):
+            assert parent.poll() is None, parent.communicate()
+            assert time.monotonic() < deadline, "the child never reached its save"
+            time.sleep(0.05)
+        child_temporary = pathlib.Path(held.read_text())
+        parent.kill()
+        parent.communicate()
+        # The batch's working folder, and the tools' folder its child's Footfall is linked in.
+        workdir, wheel = sorted(p for p in temp.iterdir() if f"-{parent.pid}-" in p.name)
+        assert workdir.suffix == ".batch" and wheel.suffix == ".wheel"
+        child, = [int(p.name.split("-")[1]) for p in workdir.iterdir() if p.name.startswith("writer-")]
+        assert _running(child) and child_temporary.is_file()
+
+        done = run_cli("bake", shots / "packed.blend", "--output", out / "other.blend", env=env)
+        assert done.returncode == 0, done.stderr
+        assert "footfall: removed" not in done.stdout
+        assert workdir.is_dir() and wheel.is_dir() and child_temporary.is_file()
+
+        go.touch()
+        os.waitpid(child, 0)
+    finally:
+        go.touch()
+        libc.prctl(PR_SET_CHILD_SUBREAPER, 0, 0, 0, 0)
+    # The child renamed its bake to the batch's partial name; no batch is left to finish it.
+    partial, = [p for p in out.iterdir() if p.name.startswith(".plain.footfall-")]
+    assert not (out / "plain.blend").exists()
+    done = run_cli("bake", shots / "packed.blend", "--output", out / "last.blend", env=env)
+    assert done.returncode == 0, done.stderr
+    removed = [line for line in done.stdout.splitlines() if line.startswith("footfall: removed")]
+    assert removed == [
+        f"footfall: removed 1 temporary file(s) that Footfall processes no longer running left in "
+        f"{out}: {partial.name}",
+        f"footfall: removed 2 temporary file(s) that Footfall processes no longer running left in "
+        f"{temp}: {workdir.name}, {wheel.name}",
+    ]
+    assert sorted(p.name for p in out.iterdir()) == ["last.blend", "other.blend"]
+    assert os.listdir(temp) == []
