@@ -15,22 +15,26 @@ from harness import ROOT, bpy, not_footfalls, run_cli, save_walk
 
 ZSTD_MAGIC, BLEND_HEADER = b"\x28\xb5\x2f\xfd", b"BLENDER"
 
-# The command line with the process held inside its save: Blender has written the temporary
-# output, and Footfall has not yet renamed it into place. An audit hook sees the rename coming
-# (os.replace raises "os.rename") and waits there until told to go on, so a kill lands at that
-# moment for certain.
-HELD_IN_SAVE = """
+# A process held inside its save: Blender has written the temporary output, and Footfall has
+# not yet renamed it into place. An audit hook sees the rename coming (os.replace raises
+# "os.rename") and waits there until told to go on, so a kill lands at that moment for certain.
+# (Only where HELD is set: a batch's every process gets it, through sitecustomize.)
+HOLD_IN_SAVE = """
 import os, pathlib, sys, time
+if "HELD" in os.environ:
+    held, go = pathlib.Path(os.environ["HELD"]), pathlib.Path(os.environ["GO"])
+
+    def hold_before_the_rename(event, args):
+        if event == "os.rename" and ".footfall-" in os.fspath(args[0]) and os.fspath(args[0]).endswith(".blend"):
+            held.write_text(os.fspath(args[0]))
+            while not go.exists():
+                time.sleep(0.05)
+
+    sys.addaudithook(hold_before_the_rename)
+"""
+# The command line, held so.
+HELD_IN_SAVE = HOLD_IN_SAVE + """
 sys.path.insert(0, {tools!r})
-held, go = pathlib.Path(os.environ["HELD"]), pathlib.Path(os.environ["GO"])
-
-def hold_before_the_rename(event, args):
-    if event == "os.rename" and ".footfall-" in os.fspath(args[0]) and os.fspath(args[0]).endswith(".blend"):
-        held.write_text(os.fspath(args[0]))
-        while not go.exists():
-            time.sleep(0.05)
-
-sys.addaudithook(hold_before_the_rename)
 import blender_env
 sys.exit(blender_env.run_cli(sys.argv[1:]))
 """
@@ -227,23 +231,6 @@ def test_the_cli_entry_is_the_extensions_own(footfall):
     assert entry.is_file() and entry.parent == pathlib.Path(cli.__file__).parent
 
 
-# Installed in every process of a batch (through PYTHONPATH), so its child holds inside its
-# save as HELD_IN_SAVE's bake does.
-HOLD_ON_IMPORT = """
-import os, pathlib, sys, time
-if "HELD" in os.environ:
-    held, go = pathlib.Path(os.environ["HELD"]), pathlib.Path(os.environ["GO"])
-
-    def hold_before_the_rename(event, args):
-        if event == "os.rename" and ".footfall-" in os.fspath(args[0]) and os.fspath(args[0]).endswith(".blend"):
-            held.write_text(os.fspath(args[0]))
-            while not go.exists():
-                time.sleep(0.05)
-
-    sys.addaudithook(hold_before_the_rename)
-"""
-
-
 def _running(pid):
     try:
         os.kill(pid, 0)
@@ -263,7 +250,7 @@ def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, te
     temp, env = temp_env
     out, hook = tmp_path / "out", tmp_path / "hook"
     hook.mkdir()
-    (hook / "sitecustomize.py").write_text(HOLD_ON_IMPORT)
+    (hook / "sitecustomize.py").write_text(HOLD_IN_SAVE)
     held, go = tmp_path / "held", tmp_path / "go"
     batch_env = dict(env, PYTHONPATH=str(hook), HELD=str(held), GO=str(go))
     libc = ctypes.CDLL(None, use_errno=True)
