@@ -19,16 +19,21 @@ from .placement import TraceHits
 # (triangle, cell) pairs than this is coarsened (a few huge triangles among many small ones)...
 _MAX_PAIRS = 20_000_000
 _CELLS_PER_TRIANGLE = 12
-# ... and one of few pairs refined, up to this many pairs (it builds in milliseconds): a cell
-# far smaller than its triangles lies inside one of them, so a trace there meets one triangle
-# where a triangle-wide cell, straddling their edges, holds four (two per rectangle face).
-_MIN_PAIRS = 250_000
+_MIN_PAIRS = 250_000  # below this a grid builds in milliseconds: no reason to coarsen it
+# ... and one of few pairs refined, up to this many pairs (built in a few milliseconds): a
+# cell far smaller than its triangles lies inside one of them, so a trace there meets one or
+# two triangles where a triangle-wide cell, straddling their edges, holds four (two per
+# rectangle face). (Finer still builds longer and traces no faster.)
+_REFINED_PAIRS = 100_000
 _REFINEMENTS = 3
 # No more cells than this in all, however the triangles lie (the empty ones cost memory too).
 _MAX_CELLS = 4_000_000
-# Points traced at once: large enough to amortise numpy's per-call cost, small enough that
-# the per-candidate arrays stay a few tens of megabytes.
-_BATCH = 1 << 16
+# Points traced at once: enough to amortise numpy's per-call cost, few enough that the
+# per-candidate arrays (a few per point) stay in the processor's cache; eight times as many
+# take two and a half times as long a point.
+_BATCH = 1 << 13
+# Pairs a grid's build checks at once (see _reaches), for the same reason.
+_BUILD_BATCH = 1 << 16
 # Barycentric slack, so a point on a shared edge hits one side or the other, never neither.
 _EDGE = 1e-9
 
@@ -110,8 +115,8 @@ class VerticalCaster:
             # side = winding * cross(edge, centre - origin), linear in the cell's (x, y).
             base = edge[:, 0] * offset_y - edge[:, 1] * offset_x + reach
             per_x, per_y = -edge[:, 1] * winding * self._cell, edge[:, 0] * winding * self._cell
-            for block in range(0, len(triangle), _BATCH * 16):
-                part = slice(block, block + _BATCH * 16)
+            for block in range(0, len(triangle), _BUILD_BATCH):
+                part = slice(block, block + _BUILD_BATCH)
                 t = triangle[part]
                 reached[part] &= base[t] + per_x[t] * x[part] + per_y[t] * y[part] >= 0.0
         return reached
@@ -215,7 +220,7 @@ def _cell_size(low: np.ndarray, high: np.ndarray, origin: np.ndarray) -> float:
         cell *= 2.0
     for _ in range(_REFINEMENTS):
         pairs, cells = pairs_and_cells(cell / 2.0)
-        if pairs > _MIN_PAIRS or cells > _MAX_CELLS:
+        if pairs > _REFINED_PAIRS or cells > _MAX_CELLS:
             break
         cell /= 2.0
     return cell
