@@ -432,6 +432,8 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         bones = rig_module.bones_to_sample(rig)
         # (Rigify's controls are found by stepping the rig as the source action plays it.)
         long_clip = len(frames) >= memory.LONG_CLIP_FRAMES
+        if long_clip and bpy.app.background:
+            memory.map_large_arrays()
         samples, channels, fk_sampling = sampling.sample_fk(
             scene, obj, bones, rotated, [rig.pelvis], frames,
             release_evaluated=long_clip and bpy.app.background and not controlled,

@@ -22,6 +22,28 @@ def _malloc_trim():
         return None
 
 
+# glibc's M_MMAP_THRESHOLD (mallopt's parameter -3), and the size from which an allocation
+# gets pages of its own.
+_MMAP_THRESHOLD, _OWN_PAGES_FROM = -3, 1 << 20
+
+
+def map_large_arrays() -> None:
+    """From now on, every allocation of a megabyte or more gets pages of its own, handed back
+    to the system when it is freed (glibc's ``mallopt(M_MMAP_THRESHOLD)``); for the rest of
+    the process: for a headless process baking a long clip.
+
+    By default glibc raises that threshold to the size of each large block freed, up to
+    32 MB, and serves later blocks from its heap, where they stay resident once freed: a
+    100,000-frame bake's temporaries (1 to 50 MB each) then keep 100 MB more resident than
+    its arrays ever hold at once. Elsewhere than glibc this does nothing.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None).mallopt(_MMAP_THRESHOLD, _OWN_PAGES_FROM)
+        except (OSError, AttributeError):  # another C library
+            pass
+
+
 def release_freed_memory() -> None:
     """Give the C heap's free pages back to the system (glibc's ``malloc_trim``).
 

@@ -24,11 +24,6 @@ HEEL, BALL, TIP = 1, 4, 7  # the centre point of each row
 HEEL_AND_BALL = slice(0, 6)  # the rows that stand flat when the foot does
 
 
-def rows(sole: np.ndarray) -> np.ndarray:
-    """The sole points as rows and columns: ``(..., 9, 3) -> (..., 3, 3, 3)``."""
-    return sole.reshape(sole.shape[:-2] + (ROWS, COLUMNS, 3))
-
-
 # Rows of points between heel and ball, and between ball and toe tip, in a dense footprint:
 # about 4 cm apart on an adult's foot, so that a stone under the arch, a box narrower than the
 # foot or a step edge under the toes meets a point.
@@ -43,13 +38,24 @@ DENSE_POINTS = len(_FRACTIONS) * COLUMNS
 DENSE_ALONG = np.repeat(_FRACTIONS, COLUMNS)
 
 
+def _row_weights() -> np.ndarray:
+    """Each dense row as a blend of the outline's rows, shape (dense rows, ROWS)."""
+    low = np.minimum(np.floor(_FRACTIONS).astype(int), ROWS - 2)
+    weights = np.zeros((len(_FRACTIONS), ROWS))
+    weights[np.arange(len(_FRACTIONS)), low] = 1.0 - (_FRACTIONS - low)
+    weights[np.arange(len(_FRACTIONS)), low + 1] = _FRACTIONS - low
+    return weights
+
+
+_ROW_WEIGHTS = _row_weights()
+
+
 def densify(sole: np.ndarray) -> np.ndarray:
     """The outline with rows of points between its rows: ``(..., 9, 3) -> (..., 21, 3)``."""
-    grid = rows(sole)
-    low = np.minimum(np.floor(_FRACTIONS).astype(int), ROWS - 2)
-    t = (_FRACTIONS - low)[:, None, None]
-    dense = grid[..., low, :, :] * (1 - t) + grid[..., low + 1, :, :] * t
-    return dense.reshape(sole.shape[:-2] + (DENSE_POINTS, 3))
+    # One product per footprint (rows by their columns' coordinates): no temporaries the size
+    # of the result, which a long clip's footprints make hundreds of megabytes.
+    grid = np.asarray(sole).reshape(sole.shape[:-2] + (ROWS, COLUMNS * 3))
+    return (_ROW_WEIGHTS @ grid).reshape(sole.shape[:-2] + (DENSE_POINTS, 3))
 
 
 def length(sole: np.ndarray) -> np.ndarray:

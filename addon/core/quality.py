@@ -39,17 +39,30 @@ def clearance(
     foot on stairs). ``below`` may be each point's own (shape ``points.shape[:-1]``). Without
     ``side_probes``, inside is minus the vertical depth alone.
     """
-    flat = points.reshape(-1, 3)
-    origin = flat if trace_from is None else trace_from.reshape(-1, 3)
-    lifted = np.maximum(origin[:, 2] - flat[:, 2], 0.0)
-    query = flat + lifted[:, None] * UP
-    below = np.broadcast_to(below, points.shape[:-1]).reshape(-1)
-    height = flat[:, 2] - terrain.heights(query, above, below + lifted)
+    shape = points.shape[:-1]
+    rows = points.reshape(-1 if shape else 1, int(np.prod(shape[1:], dtype=np.int64)), 3)
+    starts = rows if trace_from is None else trace_from.reshape(rows.shape)
+    below = np.broadcast_to(below, shape).reshape(rows.shape[:-1])
+    height = np.empty(rows.shape[:-1])
+    # A block of rows at a time: a long clip's every footprint point, with the traces' own
+    # arrays beside it, would take hundreds of megabytes.
+    step = max(1, _CLEARANCE_BLOCK // max(rows.shape[1], 1))
+    for block in range(0, len(rows), step):
+        part = slice(block, block + step)
+        flat, origin = rows[part].reshape(-1, 3), starts[part].reshape(-1, 3)
+        lifted = np.maximum(origin[:, 2] - flat[:, 2], 0.0)
+        query = flat + lifted[:, None] * UP
+        ground = terrain.heights(query, above, below[part].reshape(-1) + lifted)
+        height[part] = (flat[:, 2] - ground).reshape(-1, rows.shape[1])
+    height = height.reshape(-1)
     inside = np.flatnonzero(height < -PENETRATION_NOISE)
     if inside.size and side_probes:
-        height[inside] = -_depth(flat[inside], -height[inside], terrain)
-    height = np.where(np.isfinite(height), height, np.nan)
-    return height.reshape(points.shape[:-1])
+        height[inside] = -_depth(points.reshape(-1, 3)[inside], -height[inside], terrain)
+    height[~np.isfinite(height)] = np.nan
+    return height.reshape(shape)
+
+
+_CLEARANCE_BLOCK = 1 << 16  # points
 
 
 def _depth(points: np.ndarray, vertical: np.ndarray, terrain: Terrain) -> np.ndarray:

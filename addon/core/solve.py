@@ -378,26 +378,9 @@ def solve_clip(
     speed_weight = trajectory.speed_weight(
         pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
-    carried = {
-        leg.foot: _carried_foot(frames, legs_fk[leg.foot], targets[leg.foot], offsets[leg.foot],
-                                anchors[leg.foot], terrain, fps, settings)
-        for leg in rig.legs
-    }
-    weights = {leg.foot: targets[leg.foot].weight * speed_weight for leg in rig.legs}
-    # The pelvis as the raised swings want it with their animated timing: the knees of the
-    # swings' timing are judged with it.
-    raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
-    pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, fps, knee_rounds=0)
-    # The swings timed for that pelvis, the pelvis lowered for them; then the swings timed again
-    # for the pelvis they got, which a climb lowers far more than the first guess (the knee is
-    # judged by how bent it really is), and the pelvis once more for those.
-    for _ in range(_SWING_TIMING_ROUNDS):
-        ik, plans = {}, {}
-        for leg in rig.legs:
-            ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
-                legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
-            )
-        pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
+    ik, plans, pelvis_drop, pelvis_required = _timed_swings(
+        frames, rig, legs_fk, targets, offsets, anchors, body_offset, speed_weight, terrain, fps, settings
+    )
     lift = (body_offset - pelvis_drop)[:, None] * UP
     for leg in rig.legs:
         ik[leg.foot] = _blend_within_hidden_error(
@@ -453,6 +436,36 @@ def solve_clip(
         frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results,
         new_locations,
     )
+
+
+def _timed_swings(frames, rig, legs_fk, targets, offsets, anchors, body_offset, speed_weight, terrain, fps,
+                  settings):
+    """The feet's targets with their swings raised and timed, each swing's plan, and the
+    pelvis drop (with the least drop each frame needs) that goes with them.
+
+    (The carried paths, a long clip's largest arrays, live only in here.)
+    """
+    carried = {
+        leg.foot: _carried_foot(frames, legs_fk[leg.foot], targets[leg.foot], offsets[leg.foot],
+                                anchors[leg.foot], terrain, fps, settings)
+        for leg in rig.legs
+    }
+    weights = {leg.foot: targets[leg.foot].weight * speed_weight for leg in rig.legs}
+    # The pelvis as the raised swings want it with their animated timing: the knees of the
+    # swings' timing are judged with it.
+    raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
+    pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, fps, knee_rounds=0)
+    # The swings timed for that pelvis, the pelvis lowered for them; then the swings timed again
+    # for the pelvis they got, which a climb lowers far more than the first guess (the knee is
+    # judged by how bent it really is), and the pelvis once more for those.
+    for _ in range(_SWING_TIMING_ROUNDS):
+        ik, plans = {}, {}
+        for leg in rig.legs:
+            ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
+                legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
+            )
+        pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
+    return ik, plans, pelvis_drop, pelvis_required
 
 
 def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local) -> dict:

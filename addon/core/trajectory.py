@@ -55,10 +55,10 @@ def clearance_margin(distance_to_contact: np.ndarray, clearance: float, ramp: fl
 def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain, above: float, below: float) -> np.ndarray:
     """How far each footprint ``points`` ``(M, P, 3)`` must go up to keep the clearance
     ``wanted`` ``(M,)`` over the terrain, the worst of its points, shape (M,); 0 where it does."""
-    # Only ground above a point's margin below it can ask for a raise, so the traces need reach
-    # no deeper than the largest margin, and most of the terrain far under a swinging foot is
-    # skipped without looking at its triangles.
-    depth = min(below, float(np.max(wanted, initial=0.0)))
+    # Only ground above a point's margin below it can ask for a raise, so each trace need reach
+    # no deeper than its margin, and most of the terrain far under a swinging foot is skipped
+    # without looking at its triangles.
+    depth = np.repeat(np.minimum(below, wanted), points.shape[1])
     ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
     return np.clip(arrays.reduce_last_axis(np.maximum, ground + wanted[:, None] - points[..., 2]), 0.0, None)
 
@@ -475,9 +475,18 @@ def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.
     """How far the footprint must go up, anywhere between frames ``starts`` and ``starts +
     1``, to keep its margin over the terrain, shape ``starts.shape``."""
     weights = np.linspace(0.0, 1.0, max(int(substeps), 1) + 1)
-    at = (starts[:, None] + weights[None, :]).ravel()
-    samples = resample(sole, at)
-    return clearance_deficit(samples, resample(margin, at), terrain, above, below).reshape(len(starts), -1).max(axis=1)
+    need = np.empty(len(starts))
+    # A block of intervals at a time: a long clip's samples of every footprint point would
+    # take hundreds of megabytes.
+    for block in range(0, len(starts), _NEED_BLOCK):
+        part = slice(block, block + _NEED_BLOCK)
+        at = (starts[part, None] + weights[None, :]).ravel()
+        deficit = clearance_deficit(resample(sole, at), resample(margin, at), terrain, above, below)
+        need[part] = deficit.reshape(-1, len(weights)).max(axis=1)
+    return need
+
+
+_NEED_BLOCK = 2048
 
 
 def _envelope(need, owner, offset, intervals, radius) -> np.ndarray:
