@@ -116,28 +116,112 @@ def _clip_steps(path: pathlib.Path):
 
 
 def bake_capture(footfall, path: pathlib.Path) -> dict | None:
-    """A BVH clip baked over stairs laid under its path: a riser midway between each plant's
-    toe tip and the next plant's heel (walking towards -Y), 0.15 m each. Returns {"label",
-    "numbers" (:func:`measurement.measure`), "running" (faster than Run Speed)}; None for a
-    clip without steps."""
-    import addon_utils
-
+    """A BVH clip baked over stairs laid under its path (:func:`_bake_over_stairs`). Returns
+    {"label", "numbers" (:func:`measurement.measure`), "running" (faster than Run Speed)};
+    None for a clip without steps."""
     steps = _clip_steps(path)
     if steps is None:
         return None
-    if not addon_utils.check("io_anim_bvh")[1]:
-        addon_utils.enable("io_anim_bvh", default_set=True)
+    _enable("io_anim_bvh")
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=BVH_SCALE, update_scene_fps=True)
     obj = bpy.context.active_object
-    scene = bpy.context.scene
     legs = tuple(measurement.Leg(*names) for names in CMU_LEGS)
-    footprint = measurement.footprint_from_bones(obj, legs)
     first = min(s.get("strike", s["plant"]) for foot in steps.values() for s in foot)
     last = max(s["lift"] for foot in steps.values() for s in foot)
     action_first, action_last = (int(round(f)) for f in obj.animation_data.action.frame_range)
     frames = np.arange(max(action_first + 1, first - 20), min(action_last, last + 20) + 1)
-    fk = measurement.sample(obj, legs, footprint, frames, "Hips")
+    return _bake_over_stairs(footfall, obj, legs, measurement.footprint_from_bones(obj, legs), steps, frames,
+                             "Hips", path.name)
+
+
+# CesiumMan (glTF, Khronos sample, CC-BY 4.0): a skinned character walking in place. Its
+# 48-frame cycle is played twice and the object moved forward (-Y) at its stance foot's speed,
+# so that the feet plant; its steps read off its own foot heights and speeds (checked by hand
+# against its mesh: tests/blender/test_real_characters.py).
+CESIUM_SPEED = 0.03  # m per frame at 24 fps: 0.72 m/s
+CESIUM_STEPS = {"leg_joint_L_3": [(22, 29), (70, 77)], "leg_joint_R_3": [(47, 52)]}
+CESIUM_FRAMES = (12, 84)
+CESIUM_PERIOD = 48
+_KEY_PROPERTIES = (("co", 2), ("handle_left", 2), ("handle_right", 2), ("interpolation", 1))
+
+
+def cesium_man(footfall, path: pathlib.Path) -> bpy.types.Object:
+    """CesiumMan imported into a new file, walking forward; returns its armature."""
+    _enable("io_scene_gltf2")
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.import_scene.gltf(filepath=str(path))
+    obj = bpy.data.objects["Armature"]
+    _play_twice(footfall, obj, CESIUM_PERIOD)
+    _walk_forward(footfall, obj, CESIUM_SPEED, 1, 2 * CESIUM_PERIOD)
+    return obj
+
+
+def bake_cesium(footfall, path: pathlib.Path) -> dict:
+    """CesiumMan (:func:`cesium_man`) baked over stairs laid under its path, measured on its
+    shoes' mesh; as :func:`bake_capture`."""
+    obj = cesium_man(footfall, path)
+    found = footfall.addon.rig.find_legs(obj.data)
+    legs = tuple(measurement.Leg(leg.thigh, leg.shin, leg.foot, leg.toe) for leg in found)
+    steps = {foot: [{"plant": plant, "lift": lift} for plant, lift in pairs] for foot, pairs in CESIUM_STEPS.items()}
+    footprint = measurement.footprint_from_mesh(bpy.data.objects["Cesium_Man"], legs)
+    pelvis = footfall.addon.rig.pelvis_of(obj.data, found)
+    return _bake_over_stairs(footfall, obj, legs, footprint, steps, np.arange(CESIUM_FRAMES[0], CESIUM_FRAMES[1] + 1),
+                             pelvis, path.name)
+
+
+def _enable(importer: str) -> None:
+    import addon_utils
+
+    if not addon_utils.check(importer)[1]:
+        addon_utils.enable(importer, default_set=True)
+
+
+def _play_twice(footfall, obj, period: int) -> None:
+    """Append a second copy of the clip's keys, ``period`` frames later."""
+    compat = footfall.addon.compat
+    action = obj.animation_data.action
+    for fcurve in compat.action_fcurves(action, compat.assigned_slot(obj)):
+        points = fcurve.keyframe_points
+        count = len(points)
+        keys = {}
+        for name, width in _KEY_PROPERTIES:
+            values = np.empty(count * width, dtype=np.int32 if width == 1 else np.float64)
+            points.foreach_get(name, values)
+            keys[name] = values.reshape(count, width) if width > 1 else values
+        later = {name: values.copy() for name, values in keys.items()}
+        for name in ("co", "handle_left", "handle_right"):
+            later[name][:, 0] += period
+        new = later["co"][:, 0] > keys["co"][:, 0].max() + 1e-3
+        points.add(int(new.sum()))
+        for name, _ in _KEY_PROPERTIES:
+            points.foreach_set(name, np.concatenate([keys[name], later[name][new]]).ravel())
+        fcurve.update()
+
+
+def _walk_forward(footfall, obj, speed: float, first: int, last: int) -> None:
+    """Key the object (not its bones) moving towards -Y at ``speed`` per frame, linearly."""
+    from mathutils import Matrix
+
+    compat = footfall.addon.compat
+    start = obj.matrix_world.copy()
+    for frame in (first, last):
+        obj.matrix_world = Matrix.Translation((0.0, -speed * (frame - first), 0.0)) @ start
+        obj.keyframe_insert("location", frame=frame)
+    for fcurve in compat.action_fcurves(obj.animation_data.action, compat.assigned_slot(obj)):
+        if fcurve.data_path == "location":
+            for point in fcurve.keyframe_points:
+                point.interpolation = 'LINEAR'
+    # The object where its keys put it again (it was left at the last key's place): its mesh,
+    # a sibling, is measured against it in the rest pose.
+    bpy.context.scene.frame_set(bpy.context.scene.frame_current)
+
+
+def _bake_over_stairs(footfall, obj, legs, footprint, steps: dict, frames, pelvis: str, name: str) -> dict:
+    """Bake ``obj``'s clip over stairs laid under its path, a riser midway between each plant's
+    toe tip and the next plant's heel (walking towards -Y), 0.15 m each, and measure it."""
+    scene = bpy.context.scene
+    fk = measurement.sample(obj, legs, footprint, frames, pelvis)
     plants = []  # (s of heel, s of toe tip) per plant, FK, at its plant frame
     for foot, foot_steps in steps.items():
         for step in foot_steps:
@@ -150,11 +234,11 @@ def bake_capture(footfall, path: pathlib.Path) -> dict | None:
     description = scenes.stairs_profile(edges, plants[0][0] - 2.0, plants[-1][1] + 2.0, "mocap", 0.7, x)
     terrain = build.build_terrain(description)
     bake_steps(footfall, obj, steps, terrain, frames)
-    baked = measurement.sample(obj, legs, footprint, frames, "Hips")
+    baked = measurement.sample(obj, legs, footprint, frames, pelvis)
     fps = scene.render.fps / scene.render.fps_base
     numbers = measurement.measure(fk, baked, description, steps, fps)
     speed = np.linalg.norm(np.diff(fk.pelvis[:, :2], axis=0), axis=1).mean() * fps
     # The bake blends clips faster than Run Speed towards FK by design (measurement.limits).
     running = bool(speed > obj.footfall.run_speed)
-    label = f"{path.name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
+    label = f"{name} ({speed:.2f} m/s{', faster than Run Speed' if running else ''})"
     return {"label": label, "numbers": numbers, "running": running}

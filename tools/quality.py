@@ -7,8 +7,8 @@
 Bakes seeded random scenes (``sample_scenes/scenes.py``: rigs, gaits and terrains drawn from
 each seed, skinned or bones only; the stairs a tread a step walked again by a game rig whose
 feet are IK targets, ``sample_scenes/robot.py``) and the motion capture in
-``tests/data/mocap/`` over stairs
-laid under each clip's path (risers between its own plants), each with
+``tests/data/mocap/`` (the CMU clips, and the skinned glTF CesiumMan measured on its shoes'
+mesh) over stairs laid under each clip's path (risers between its own plants), each with
 ``bpy.ops.footfall.bake``, and measures them with ``sample_scenes/measurement.py`` (no
 Footfall code) on what Blender evaluates. Prints a table per terrain kind, the seeds of the
 worst cases, and the fixed scenes of the README's Quality section (``scenes.ISSUE_TABLE``),
@@ -73,11 +73,12 @@ def robot_scene(footfall, sample_scenes, seed: int) -> dict:
 
 
 def mocap_clip(footfall, sample_scenes, path: pathlib.Path) -> dict:
-    """A BVH clip baked over stairs laid under its path (``bakes.bake_capture``)."""
+    """A capture clip (BVH, or the glTF CesiumMan) baked over stairs laid under its path
+    (``bakes.bake_capture``, ``bakes.bake_cesium``)."""
     from sample_scenes import bakes
 
     row = {"name": path.stem, "kind": "mocap", "label": path.name}
-    measured = bakes.bake_capture(footfall, path)
+    measured = bakes.bake_cesium(footfall, path) if path.suffix == ".glb" else bakes.bake_capture(footfall, path)
     if measured is None:
         return {**row, "skipped": "no annotations yet"}
     return {**row, **measured}
@@ -211,7 +212,7 @@ def main(argv=None) -> int:
                     rows.append(robot_scene(footfall, sample_scenes, seed))
                     _progress(rows[-1])
             if not args.no_mocap:
-                for path in sorted(MOCAP.glob("*.bvh")):
+                for path in [*sorted(MOCAP.glob("*.bvh")), MOCAP / "CesiumMan.glb"]:
                     rows.append(mocap_clip(footfall, sample_scenes, path))
                     _progress(rows[-1])
         fixed = table_scenes(footfall)

@@ -21,7 +21,7 @@ from mathutils import Matrix, Quaternion
 from harness import ROOT, blender_env, bpy, file_state, ground_height, world_matrices
 
 blender_env.load_sample_scenes()
-from sample_scenes import metarig  # noqa: E402
+from sample_scenes import bakes, metarig  # noqa: E402
 
 DATA = ROOT / "tests" / "data" / "mocap"
 BVH_SCALE = 0.056444  # one BVH unit (1/0.45 inch) in metres
@@ -306,66 +306,22 @@ def test_bvh_sole_is_the_toe_end(footfall):
 
 # --- CesiumMan: a skinned glTF character walking in place ------------------------------------
 
-# Its stance foot moves back (+Y) relative to the body at 0.015-0.04 m/frame, 0.03 on average
-# over the plants below: the object is moved forward (-Y) at that speed, so the feet plant.
-CESIUM_SPEED = 0.03  # m per frame at 24 fps: 0.72 m/s
-# The 48-frame cycle played twice (frames 49-96 repeat 1-48). leg_joint_L_3 (ankle): at
-# 0.082-0.087 with the ball joint at 0.022-0.027 (flat, the rest pose has 0.086 / 0.021) on
-# frames 22-24, rolling down to 0.070 / 0.005 by 27, lifting from 29 (0.085 / 0.020).
-# leg_joint_R_3: lands on 46 (0.076 / 0.017), its toes still settling (the toe tip moves
-# 2 mm from 46 to 47), flat to 51 (0.069 / 0.004), lifting from 52.
-CESIUM_STEPS = {"leg_joint_L_3": [(22, 29), (70, 77)], "leg_joint_R_3": [(47, 52)]}
-CESIUM_FRAMES = (12, 84)
+# The clip played twice and the object walking forward (sample_scenes/bakes.py). Its stance
+# foot moves back (+Y) relative to the body at 0.015-0.04 m/frame, 0.03 on average over the
+# plants: the object is moved forward (-Y) at that speed, so the feet plant. The steps:
+# leg_joint_L_3 (ankle) at 0.082-0.087 with the ball joint at 0.022-0.027 (flat, the rest pose
+# has 0.086 / 0.021) on frames 22-24, rolling down to 0.070 / 0.005 by 27, lifting from 29
+# (0.085 / 0.020). leg_joint_R_3: lands on 46 (0.076 / 0.017), its toes still settling (the toe
+# tip moves 2 mm from 46 to 47), flat to 51 (0.069 / 0.004), lifting from 52.
+CESIUM_STEPS, CESIUM_FRAMES = bakes.CESIUM_STEPS, bakes.CESIUM_FRAMES
 # Ankle y at the plants (with the object's motion): L -0.82, R -1.54, L -2.26; the mesh's
 # heel is 0.075 m behind the ankle and its toe tip 0.18 m ahead: risers midway between.
 CESIUM_RISERS = (-1.23, -1.95)
-_KEY_PROPERTIES = (("co", 2), ("handle_left", 2), ("handle_right", 2), ("interpolation", 1))
-
-
-def _play_twice(footfall, obj, period=48):
-    """Append a second copy of the clip's keys, ``period`` frames later."""
-    compat = footfall.addon.compat
-    action = obj.animation_data.action
-    for fcurve in compat.action_fcurves(action, compat.assigned_slot(obj)):
-        points = fcurve.keyframe_points
-        count = len(points)
-        keys = {}
-        for name, width in _KEY_PROPERTIES:
-            values = np.empty(count * width, dtype=np.int32 if width == 1 else np.float64)
-            points.foreach_get(name, values)
-            keys[name] = values.reshape(count, width) if width > 1 else values
-        later = {name: values.copy() for name, values in keys.items()}
-        for name in ("co", "handle_left", "handle_right"):
-            later[name][:, 0] += period
-        new = later["co"][:, 0] > keys["co"][:, 0].max() + 1e-3
-        points.add(int(new.sum()))
-        for name, _ in _KEY_PROPERTIES:
-            points.foreach_set(name, np.concatenate([keys[name], later[name][new]]).ravel())
-        fcurve.update()
-
-
-def _walk_forward(footfall, obj, speed, first, last):
-    """Key the object (not its bones) moving towards -Y at ``speed`` per frame, linearly."""
-    compat = footfall.addon.compat
-    start = obj.matrix_world.copy()
-    for frame in (first, last):
-        obj.matrix_world = Matrix.Translation((0.0, -speed * (frame - first), 0.0)) @ start
-        obj.keyframe_insert("location", frame=frame)
-    for fcurve in compat.action_fcurves(obj.animation_data.action, compat.assigned_slot(obj)):
-        if fcurve.data_path == "location":
-            for point in fcurve.keyframe_points:
-                point.interpolation = 'LINEAR'
-    # The object where its keys put it again (it was left at the last key's place): its mesh,
-    # a sibling, is measured against it in the rest pose.
-    bpy.context.scene.frame_set(bpy.context.scene.frame_current)
 
 
 @pytest.fixture
 def cesium_man(footfall):
-    obj = _import_cesium_man()
-    _play_twice(footfall, obj)
-    _walk_forward(footfall, obj, CESIUM_SPEED, 1, 96)
-    return obj
+    return bakes.cesium_man(footfall, DATA / "CesiumMan.glb")
 
 
 def _foot_vertices(mesh_obj, bones):
