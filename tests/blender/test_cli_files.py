@@ -273,7 +273,7 @@ def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, te
         parent.kill()
         parent.communicate()
         # The batch's working folder, and the tools' folder its child's Footfall is linked in.
-        workdir, wheel = sorted(p for p in temp.iterdir() if f"-{parent.pid}-" in p.name)
+        workdir, wheel = sorted((p for p in temp.iterdir() if f"-{parent.pid}-" in p.name), key=lambda p: p.suffix)
         assert workdir.suffix == ".batch" and wheel.suffix == ".wheel"
         child, = [int(p.name.split("-")[1]) for p in workdir.iterdir() if p.name.startswith("writer-")]
         assert _running(child) and child_temporary.is_file()
@@ -298,7 +298,7 @@ def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, te
         f"footfall: removed 1 temporary file(s) that Footfall processes no longer running left in "
         f"{out}: {partial.name}",
         f"footfall: removed 2 temporary file(s) that Footfall processes no longer running left in "
-        f"{temp}: {workdir.name}, {wheel.name}",
+        f"{temp}: {', '.join(sorted([workdir.name, wheel.name]))}",
     ]
     assert sorted(p.name for p in out.iterdir()) == ["last.blend", "other.blend"]
     assert os.listdir(temp) == []
