@@ -225,13 +225,15 @@ class LegFK:
     def of(cls, world: dict[str, np.ndarray], rig: RigRest, leg: LegRig, toe_solved: bool = True) -> "LegFK":
         """The leg ``leg`` in the world matrices ``world``; ``toe_solved``: whether the bake
         turns its toe (a rig whose controls carry the toe keeps the animated one)."""
-        ankle = _translation(world[leg.foot])
+        # The joints copied out of their (N, 4, 4) stacks: the bake's results keep them, and
+        # views would keep the stacks, a long clip's largest arrays, after the solve.
+        ankle = _translation(world[leg.foot]).copy()
         path = placement.FootPath(
             ankle, world[leg.foot][:, :3, :3], world[leg.toe][:, :3, :3] if leg.toe else None,
             toe_solved=toe_solved and leg.toe is not None,
         )
         return cls(
-            _translation(world[leg.thigh]), _translation(world[leg.shin]), ankle, path,
+            _translation(world[leg.thigh]).copy(), _translation(world[leg.shin]).copy(), ankle, path,
             sole_points(world, leg), foot_geometry(rig, leg),
         )
 
@@ -355,16 +357,9 @@ def solve_clip(
                 "it plants and lifts"
             )
 
-    # One anchor per step on the terrain; targets for every frame of its cycle.
+    # One anchor per step on the terrain (the feet's targets on every frame of its cycle come
+    # with the swings).
     anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
-    blend_frames = settings.blend_time * fps
-    targets = {
-        leg.foot: placement.foot_targets(
-            frames, legs_fk[leg.foot].foot, legs_fk[leg.foot].geometry, anchors[leg.foot],
-            unsupported[leg.foot], blend_frames,
-        )
-        for leg in rig.legs
-    }
     offsets = {
         leg.foot: _carried_height(frames, legs_fk[leg.foot], anchors[leg.foot], terrain, settings)
         for leg in rig.legs
@@ -378,13 +373,13 @@ def solve_clip(
     speed_weight = trajectory.speed_weight(
         pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
-    ik, plans, pelvis_drop, pelvis_required = _timed_swings(
-        frames, rig, legs_fk, targets, offsets, anchors, body_offset, speed_weight, terrain, fps, settings
+    ik, plans, pelvis_drop, pelvis_required, contact_weights = _timed_swings(
+        frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, fps, settings
     )
     lift = (body_offset - pelvis_drop)[:, None] * UP
     for leg in rig.legs:
         ik[leg.foot] = _blend_within_hidden_error(
-            ik[leg.foot], legs_fk[leg.foot].ankle + lift, targets[leg.foot].weight, speed_weight, fps
+            ik[leg.foot], legs_fk[leg.foot].ankle + lift, contact_weights[leg.foot], speed_weight, fps
         )
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)
@@ -438,13 +433,22 @@ def solve_clip(
     )
 
 
-def _timed_swings(frames, rig, legs_fk, targets, offsets, anchors, body_offset, speed_weight, terrain, fps,
+def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, fps,
                   settings):
-    """The feet's targets with their swings raised and timed, each swing's plan, and the
-    pelvis drop (with the least drop each frame needs) that goes with them.
+    """The feet's targets through each step's cycle (:func:`placement.foot_targets`) with
+    their swings raised and timed, each swing's plan, the pelvis drop (with the least drop each
+    frame needs) that goes with them, and each foot's weight from its steps (0 where it has no
+    ground to stand on).
 
-    (The carried paths, a long clip's largest arrays, live only in here.)
+    (The targets and the carried paths, a long clip's largest arrays, live only in here.)
     """
+    targets = {
+        leg.foot: placement.foot_targets(
+            frames, legs_fk[leg.foot].foot, legs_fk[leg.foot].geometry, anchors[leg.foot],
+            unsupported[leg.foot], settings.blend_time * fps,
+        )
+        for leg in rig.legs
+    }
     carried = {
         leg.foot: _carried_foot(frames, legs_fk[leg.foot], targets[leg.foot], offsets[leg.foot],
                                 anchors[leg.foot], terrain, fps, settings)
@@ -465,7 +469,7 @@ def _timed_swings(frames, rig, legs_fk, targets, offsets, anchors, body_offset, 
                 legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
             )
         pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
-    return ik, plans, pelvis_drop, pelvis_required
+    return ik, plans, pelvis_drop, pelvis_required, {foot: target.weight for foot, target in targets.items()}
 
 
 def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local) -> dict:
@@ -474,14 +478,21 @@ def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg
     One leg at a time, and only these paths kept: for a long clip the (N, 4, 4) stacks of
     every leg bone would be the largest thing the solve holds.
     """
-    world = evaluate_legs(rig, samples, new_rotations, armature_lift, legs=(leg,), new_locations=new_locations)
-    return {  # (copies: views would keep the stacks)
-        "hip": _translation(world[leg.thigh]).copy(),
-        "knee": _translation(world[leg.shin]).copy(),
-        "ankle": _translation(world[leg.foot]).copy(),
-        "sole": sole_points(world, leg),
-        "hinge": pose.times_constant(pose.orthonormalize(world[leg.thigh][:, :3, :3]), hinge_local),
-    }
+    sole = np.full((len(samples.frames), len(leg.sole), 3), np.nan)
+    paths = {"sole": sole}
+    # Bone by bone, each bone's stack let go once the next is posed: what the paths need is
+    # taken from each as it comes. (Copies: views would keep the stacks.)
+    for name, posed in _posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg):
+        world = pose.to_world(samples.object_matrix, posed)
+        for key, bone in (("hip", leg.thigh), ("knee", leg.shin), ("ankle", leg.foot)):
+            if name == bone:
+                paths[key] = _translation(world).copy()
+        if name == leg.thigh:
+            paths["hinge"] = pose.times_constant(pose.orthonormalize(world[:, :3, :3]), hinge_local)
+        for index, point in enumerate(leg.sole):
+            if point.bone == name:
+                sole[:, index] = pose.times_constant(world, point.local)[:, :3]
+    return paths
 
 
 def _carried_height(frames, fk: LegFK, anchors, terrain, settings) -> np.ndarray:
@@ -843,7 +854,12 @@ def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None, new_loc
 
 def _posed_leg(rig, samples, new_rotations, new_locations, armature_lift, leg) -> dict:
     """Armature-space pose matrices ``(N, 4, 4)`` of ``leg``'s bones with the new channels."""
-    posed = {}
+    return dict(_posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg))
+
+
+def _posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg):
+    """``(name, pose)`` of each of ``leg``'s bones, top down: as :func:`_posed_leg`, one at a
+    time."""
     parent_pose = _parent_pose(rig, samples, leg.thigh, armature_lift)
     for name in leg.bones:
         if name == leg.foot and rig.foot_is_target(leg):
@@ -857,8 +873,7 @@ def _posed_leg(rig, samples, new_rotations, new_locations, armature_lift, leg) -
                 samples.basis_scale[name],
             )
         parent_pose = pose.times_constant(parent_pose, _relative(rig, name)) @ basis
-        posed[name] = parent_pose
-    return posed
+        yield name, parent_pose
 
 
 def _check_uniform_scale(object_matrix: np.ndarray) -> None:
