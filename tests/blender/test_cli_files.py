@@ -40,6 +40,32 @@ sys.exit(blender_env.run_cli(sys.argv[1:]))
 """
 
 
+# The command line held inside Blender's own write. Blender writes a .blend to "<name>@" and
+# renames it when done: that name made a named pipe beforehand, which no one reads, opening it
+# for writing blocks, so a kill lands while Blender writes, for certain.
+HELD_IN_BLENDERS_WRITE = """
+import os, pathlib, sys
+sys.path.insert(0, {tools!r})
+import blender_env
+held = pathlib.Path(os.environ["HELD"])
+os.environ.setdefault("BLENDER_USER_RESOURCES", str(blender_env.private_folder() / "user"))
+os.environ["TMPDIR"] = str(blender_env.private_folder())
+footfall = blender_env.enable_footfall()
+temporaries = footfall.addon.temporaries
+named = temporaries.temporary_file
+
+def held_in_the_write(final, mark=None):
+    temporary = named(final, mark)
+    if temporary.suffix == ".blend":
+        os.mkfifo(str(temporary) + "@")
+        held.write_text(str(temporary) + "@")
+    return temporary
+
+temporaries.temporary_file = held_in_the_write
+sys.exit(footfall.operators.cli.execute(sys.argv[1:]))
+"""
+
+
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory, footfall, walk_scene_module):
     folder = tmp_path_factory.mktemp("shots")
@@ -111,12 +137,18 @@ def _held_bake(shot, output, tmp_path, env):
         env=dict(env, HELD=str(held), GO=str(go)), stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    deadline = time.monotonic() + 120
+    return process, _held_at(held, process), go
+
+
+def _held_at(held, process, seconds=120):
+    """Wait for ``process`` (or a child of it) to be held, and return the path it wrote to
+    ``held``: where it is held."""
+    deadline = time.monotonic() + seconds
     while not (held.exists() and held.read_text()):
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "the bake never reached its save"
         time.sleep(0.05)
-    return process, pathlib.Path(held.read_text()), go
+    return pathlib.Path(held.read_text())
 
 
 @pytest.fixture
@@ -127,6 +159,16 @@ def temp_env(tmp_path):
     env = dict(os.environ, TMPDIR=str(temp))
     env.pop("BLENDER_USER_RESOURCES", None)
     return temp, env
+
+
+def _removals(stdout: str) -> list[str]:
+    return [line for line in stdout.splitlines() if line.startswith("footfall: removed")]
+
+
+def _removal(folder, *names) -> str:
+    """The line a bake says for the abandoned temporaries ``names`` it removed in ``folder``."""
+    return (f"footfall: removed {len(names)} temporary file(s) that Footfall processes no longer "
+            f"running left in {folder}: {', '.join(names)}")
 
 
 def test_a_bake_killed_in_its_save_leaves_a_temporary_that_the_next_bake_removes(
@@ -147,13 +189,37 @@ def test_a_bake_killed_in_its_save_leaves_a_temporary_that_the_next_bake_removes
     done = run_cli("bake", shots / "plain.blend", "--output", out / "next.blend", env=env)
     assert done.returncode == 0, done.stderr
     assert not not_footfalls(done.stdout) and done.stderr == ""
-    removed = [line for line in done.stdout.splitlines() if line.startswith("footfall: removed")]
-    assert removed == [
-        f"footfall: removed 1 temporary file(s) that Footfall processes no longer running left in "
-        f"{out}: {temporary.name}",
-        f"footfall: removed 1 temporary file(s) that Footfall processes no longer running left in "
-        f"{temp}: {left.name}",
-    ]
+    assert _removals(done.stdout) == [_removal(out, temporary.name), _removal(temp, left.name)]
+    assert sorted(p.name for p in out.iterdir()) == ["next.blend"]
+    assert os.listdir(temp) == []
+
+
+def test_a_bake_killed_inside_blenders_write_leaves_its_at_file_that_the_next_bake_removes(
+    shots, tmp_path, temp_env
+):
+    temp, env = temp_env
+    out, held = tmp_path / "out", tmp_path / "held"
+    out.mkdir()
+    process = subprocess.Popen(
+        [sys.executable, "-c", HELD_IN_BLENDERS_WRITE.format(tools=str(ROOT / "tools")), "bake",
+         str(shots / "plain.blend"), "--output", str(out / "shot.blend")],
+        env=dict(env, HELD=str(held)), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True,
+    )
+    writing = _held_at(held, process)
+    time.sleep(1.0)
+    assert process.poll() is None, "the bake was to be held inside Blender's write"
+    process.kill()
+    process.communicate()
+    assert process.returncode == -9
+    # Blender's half-written file is all there is: no Footfall temporary, no final output.
+    assert sorted(out.iterdir()) == [writing] and writing.name.endswith(".blend@")
+    assert f"-{process.pid}-" in writing.name
+    left, = os.listdir(temp)  # the killed process's own temporary folder
+
+    done = run_cli("bake", shots / "plain.blend", "--output", out / "next.blend", env=env)
+    assert done.returncode == 0, done.stderr
+    assert _removals(done.stdout) == [_removal(out, writing.name), _removal(temp, left)]
     assert sorted(p.name for p in out.iterdir()) == ["next.blend"]
     assert os.listdir(temp) == []
 
@@ -264,12 +330,7 @@ def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, te
              "--output-dir", str(out)],
             env=batch_env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
-        deadline = time.monotonic() + 180
-        while not (held.exists() and held.read_text()):
-            assert parent.poll() is None, parent.communicate()
-            assert time.monotonic() < deadline, "the child never reached its save"
-            time.sleep(0.05)
-        child_temporary = pathlib.Path(held.read_text())
+        child_temporary = _held_at(held, parent, seconds=180)
         parent.kill()
         parent.communicate()
         # The batch's working folder, and the tools' folder its child's Footfall is linked in.
@@ -293,12 +354,6 @@ def test_a_killed_batchs_child_keeps_its_files_until_it_ends(shots, tmp_path, te
     assert not (out / "plain.blend").exists()
     done = run_cli("bake", shots / "packed.blend", "--output", out / "last.blend", env=env)
     assert done.returncode == 0, done.stderr
-    removed = [line for line in done.stdout.splitlines() if line.startswith("footfall: removed")]
-    assert removed == [
-        f"footfall: removed 1 temporary file(s) that Footfall processes no longer running left in "
-        f"{out}: {partial.name}",
-        f"footfall: removed 2 temporary file(s) that Footfall processes no longer running left in "
-        f"{temp}: {', '.join(sorted([workdir.name, wheel.name]))}",
-    ]
+    assert _removals(done.stdout) == [_removal(out, partial.name), _removal(temp, *sorted([workdir.name, wheel.name]))]
     assert sorted(p.name for p in out.iterdir()) == ["last.blend", "other.blend"]
     assert os.listdir(temp) == []
