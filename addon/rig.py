@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from .core import pose, rotations
 from .core.errors import RigError
 from .core.solve import LegRig, RigRest, SolePoint
 
@@ -342,7 +343,7 @@ def skinned_meshes(obj: bpy.types.Object) -> list[bpy.types.Object]:
 def _weighted_vertices(obj: bpy.types.Object, meshes, bones: set[str]) -> dict[str, np.ndarray]:
     """Rest positions (armature space) of the vertices each of ``bones`` moves most of
     (weight >= 0.5) in ``meshes``: bone name -> array, shape (V, 3); one pass per mesh."""
-    to_armature = np.linalg.inv(np.array(obj.matrix_world))
+    to_armature = pose.invert(np.array(obj.matrix_world))
     found: dict[str, list[np.ndarray]] = {}
     for mesh_obj in meshes:
         wanted = {g.index: g.name for g in mesh_obj.vertex_groups if g.name in bones}
@@ -369,7 +370,7 @@ def _parented_vertices(obj: bpy.types.Object, bones: set[str]) -> dict[str, np.n
     """Rest positions (armature space) of the vertices of meshes parented to ``bones`` (the
     rigid parts of a game character's feet, directly or through other objects): bone name ->
     array, shape (V, 3)."""
-    to_armature = np.linalg.inv(np.array(obj.matrix_world))
+    to_armature = pose.invert(np.array(obj.matrix_world))
     found: dict[str, list[np.ndarray]] = {}
     for mesh_obj in bpy.data.objects:
         if mesh_obj.type != 'MESH' or not len(mesh_obj.data.vertices):
@@ -381,7 +382,7 @@ def _parented_vertices(obj: bpy.types.Object, bones: set[str]) -> dict[str, np.n
             continue
         # The part follows its bone's pose: taken back to the bone's rest, it is where it rests.
         bone = holder.parent_bone
-        back_to_rest = np.array(obj.data.bones[bone].matrix_local) @ np.linalg.inv(np.array(obj.pose.bones[bone].matrix))
+        back_to_rest = np.array(obj.data.bones[bone].matrix_local) @ pose.invert(np.array(obj.pose.bones[bone].matrix))
         co = np.empty(len(mesh_obj.data.vertices) * 3)
         mesh_obj.data.vertices.foreach_get("co", co)
         matrix = back_to_rest @ to_armature @ np.array(mesh_obj.matrix_world)
@@ -393,9 +394,9 @@ def _up_in_armature(obj: bpy.types.Object) -> np.ndarray:
     """World up (+Z) as a unit direction in the armature's space, with the object as it is
     now (the bake reads the rig before it samples the clip)."""
     rotation = np.array(obj.matrix_world)[:3, :3]
-    if abs(np.linalg.det(rotation)) < 1e-12:
+    if abs(rotations.determinant(rotation)) < 1e-12:
         raise RigError(f"Armature object '{obj.name}' is scaled to zero: give it a scale")
-    up = np.linalg.solve(rotation, [0.0, 0.0, 1.0])
+    up = pose.invert(rotation) @ [0.0, 0.0, 1.0]
     return up / np.linalg.norm(up)
 
 
@@ -496,7 +497,7 @@ def _sole(
     def on_floor(along, side, bone):
         point = ankle + along * forward + side * across
         point = point - (np.dot(point, up) - floor) * up
-        local = np.linalg.inv(np.array(bone.matrix_local)) @ np.append(point, 1.0)
+        local = pose.invert(np.array(bone.matrix_local)) @ np.append(point, 1.0)
         return SolePoint(bone.name, local)
 
     # The ball and tip rows ride on the toe: in the roll the foot turns about the toe joint

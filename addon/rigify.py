@@ -278,7 +278,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
         bend = np.linalg.norm(out, axis=1, keepdims=True)
         # A straight leg has no bend plane: keep the rest pole's side, carried with the thigh.
         rest_out = np.array(bones[control.pole].head_local) - np.array(bones[leg.shin].head_local)
-        fallback = (solved[leg.thigh][:, :3, :3] @ np.linalg.inv(np.array(bones[leg.thigh].matrix_local)[:3, :3]) @ rest_out)
+        fallback = (solved[leg.thigh][:, :3, :3] @ pose_math.invert(np.array(bones[leg.thigh].matrix_local)[:3, :3]) @ rest_out)
         direction = np.where(bend > 1e-4 * reach, out / np.maximum(bend, 1e-12), rotations.normalize(fallback))
         pole_pose = after[control.pole].copy()
         pole_pose[:, :3, 3] = knee + reach * direction

@@ -20,11 +20,13 @@ def invert(matrices: np.ndarray) -> np.ndarray:
     ``0 0 0 1``), from the adjugate.
 
     ``np.linalg.inv`` calls LAPACK once per matrix; a clip is thousands of small matrices, for
-    which a few array products over all of them at once are many times faster.
+    which a few array products over all of them at once are many times faster. Even one matrix
+    (a rest pose) goes this way: a LAPACK call can cost milliseconds where its threads have to
+    wake up first.
     """
     matrices = np.asarray(matrices, dtype=float)
-    if matrices.ndim == 2:  # one matrix (a rest pose): a single LAPACK call is quicker
-        return np.linalg.inv(matrices)
+    if matrices.ndim == 2:
+        return invert(matrices[None])[0]
     if matrices.shape[-1] == 4:
         linear = invert(matrices[..., :3, :3])
         out = np.zeros(matrices.shape)

@@ -41,6 +41,11 @@ def dot(a, b):
     return total
 
 
+def determinant(matrices: np.ndarray) -> np.ndarray:
+    """Determinants of ``(..., 3, 3)`` matrices, the rows' triple product (no LAPACK call)."""
+    return dot(matrices[..., 0, :], cross(matrices[..., 1, :], matrices[..., 2, :]))
+
+
 def length(v):
     """Euclidean lengths along the last axis, shape ``(...)`` (see :func:`dot`)."""
     return np.sqrt(dot(v, v))

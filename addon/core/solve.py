@@ -200,7 +200,7 @@ def hinge_axis_local(thigh_rotation: np.ndarray, thigh_dir: np.ndarray, shin_dir
     if strength[best] < 1e-6:
         # A leg that never bends in the clip: Blender's convention, knees bend about bone X.
         return np.array([1.0, 0.0, 0.0])
-    axis = np.linalg.solve(thigh_rotation[best], bend_axis[best])  # in the thigh's frame
+    axis = pose.invert(thigh_rotation[best]) @ bend_axis[best]  # in the thigh's frame
     return axis / np.linalg.norm(axis)
 
 

@@ -96,7 +96,7 @@ def resample_rotations(matrices: np.ndarray, progress: np.ndarray) -> np.ndarray
     low = np.clip(np.floor(progress).astype(np.int64), 0, len(matrices) - 1)
     high = np.minimum(low + 1, len(matrices) - 1)
     mirror = np.ones((len(low), 3))
-    mirror[:, 0] = np.sign(np.linalg.det(matrices[low]))
+    mirror[:, 0] = np.sign(rotations.determinant(matrices[low]))
     first = rotations.quat_from_matrix(matrices[low] * mirror[:, None, :])
     second = rotations.quat_from_matrix(matrices[high] * mirror[:, None, :])
     turned = rotations.matrix_from_quat(rotations.quat_slerp(first, second, progress - low))
