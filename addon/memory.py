@@ -13,12 +13,14 @@ LONG_CLIP_FRAMES = 20_000
 
 
 @functools.cache
-def _malloc_trim():
+def _glibc(name: str):
+    """glibc's function ``name``, in the process already; None elsewhere (another system, or
+    another C library: musl has no malloc_trim)."""
     if not sys.platform.startswith("linux"):
         return None
     try:
-        return ctypes.CDLL(None).malloc_trim  # glibc's, in the process already
-    except (OSError, AttributeError):  # another C library (musl has no malloc_trim)
+        return getattr(ctypes.CDLL(None), name)
+    except (OSError, AttributeError):
         return None
 
 
@@ -37,11 +39,9 @@ def map_large_arrays() -> None:
     100,000-frame bake's temporaries (1 to 50 MB each) then keep 100 MB more resident than
     its arrays ever hold at once. Elsewhere than glibc this does nothing.
     """
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None).mallopt(_MMAP_THRESHOLD, _OWN_PAGES_FROM)
-        except (OSError, AttributeError):  # another C library
-            pass
+    mallopt = _glibc("mallopt")
+    if mallopt is not None:
+        mallopt(_MMAP_THRESHOLD, _OWN_PAGES_FROM)
 
 
 def release_freed_memory() -> None:
@@ -51,6 +51,6 @@ def release_freed_memory() -> None:
     100,000-frame bake 316 MB of them were still held while Blender copied the action
     beside them. Elsewhere than glibc this does nothing.
     """
-    trim = _malloc_trim()
+    trim = _glibc("malloc_trim")
     if trim is not None:
         trim(0)

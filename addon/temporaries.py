@@ -8,9 +8,9 @@ process left behind can be told from one that a live bake, a ``--jobs`` child, a
 or a farm worker is still writing: a temporary is *abandoned* only when it was written on this
 host by a process that no longer runs. A folder that other processes write into (a batch's,
 whose children bake on after their batch is killed) names them too, with a ``writer-PID``
-file each, and is abandoned only when none of them runs either. Nothing else is ever removed, so files written from
-another host into a shared folder stay, and so does everything on Windows, where this module
-does not look for processes.
+file each, and is abandoned only when none of them runs either. Nothing else is ever
+removed, so files written from another host into a shared folder stay, and so does
+everything on Windows, where this module does not look for processes.
 
 No bpy here: the batch runner and the tools' set-up use it too.
 """

@@ -146,12 +146,17 @@ CESIUM_PERIOD = 48
 _KEY_PROPERTIES = (("co", 2), ("handle_left", 2), ("handle_right", 2), ("interpolation", 1))
 
 
-def cesium_man(footfall, path: pathlib.Path) -> bpy.types.Object:
-    """CesiumMan imported into a new file, walking forward; returns its armature."""
+def import_cesium_man(path: pathlib.Path) -> bpy.types.Object:
+    """CesiumMan as its file has it, imported into a new file; returns its armature."""
     _enable("io_scene_gltf2")
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     bpy.ops.import_scene.gltf(filepath=str(path))
-    obj = bpy.data.objects["Armature"]
+    return bpy.data.objects["Armature"]
+
+
+def cesium_man(footfall, path: pathlib.Path) -> bpy.types.Object:
+    """CesiumMan imported into a new file, walking forward; returns its armature."""
+    obj = import_cesium_man(path)
     _play_twice(footfall, obj, CESIUM_PERIOD)
     _walk_forward(footfall, obj, CESIUM_SPEED, 1, 2 * CESIUM_PERIOD)
     return obj

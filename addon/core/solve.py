@@ -178,7 +178,12 @@ def _translation(matrices: np.ndarray) -> np.ndarray:
 
 def sole_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
     """World footprint, shape (N, 9, 3), from the world matrices of the leg's bones."""
-    return np.stack([pose.times_constant(world[p.bone], p.local)[:, :3] for p in leg.sole], axis=1)
+    return np.stack([_sole_point(world[p.bone], p) for p in leg.sole], axis=1)
+
+
+def _sole_point(bone_world: np.ndarray, point: SolePoint) -> np.ndarray:
+    """Where ``point`` is, shape (N, 3), on its bone posed at ``bone_world`` (N, 4, 4)."""
+    return pose.times_constant(bone_world, point.local)[:, :3]
 
 
 def foot_geometry(rig: RigRest, leg: LegRig) -> footprint.FootGeometry:
@@ -482,16 +487,16 @@ def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg
     paths = {"sole": sole}
     # Bone by bone, each bone's stack let go once the next is posed: what the paths need is
     # taken from each as it comes. (Copies: views would keep the stacks.)
+    joints = {leg.thigh: "hip", leg.shin: "knee", leg.foot: "ankle"}
     for name, posed in _posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg):
         world = pose.to_world(samples.object_matrix, posed)
-        for key, bone in (("hip", leg.thigh), ("knee", leg.shin), ("ankle", leg.foot)):
-            if name == bone:
-                paths[key] = _translation(world).copy()
+        if name in joints:
+            paths[joints[name]] = _translation(world).copy()
         if name == leg.thigh:
             paths["hinge"] = pose.times_constant(pose.orthonormalize(world[:, :3, :3]), hinge_local)
         for index, point in enumerate(leg.sole):
             if point.bone == name:
-                sole[:, index] = pose.times_constant(world, point.local)[:, :3]
+                sole[:, index] = _sole_point(world, point)
     return paths
 
 

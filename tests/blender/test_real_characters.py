@@ -72,9 +72,7 @@ def _import_bvh(name):
 
 
 def _import_cesium_man():
-    _new_file()
-    bpy.ops.import_scene.gltf(filepath=str(DATA / "CesiumMan.glb"))
-    return bpy.data.objects["Armature"]
+    return bakes.import_cesium_man(DATA / "CesiumMan.glb")
 
 
 def _stairs(path_x, risers, rise=RISE, half_width=0.7):
