@@ -15,9 +15,11 @@ it matters, in world space:
 
 A channel's components share their keys, so that a key is a pose of the bone; a turned toe is
 a channel of its own, which moves only the footprint points on the toe. Keys are
-Blender's Bezier keys with aligned handles a third of the way to the neighbouring keys, along
-the slope the baked values run through the key: between two keys each curve is the cubic
-through both with those slopes, a curve that reads as what it is in the Graph Editor.
+Blender's Bezier keys with aligned handles a third of the way to the neighbouring keys: between
+two keys each curve is the cubic through both with their handles' slopes, a curve that reads as
+what it is in the Graph Editor. Each key holds its frame's baked value; the slopes are fitted,
+all at once, to the baked values on the frames between the keys (least squares), which misses
+them by several times less than the values' own slope at each key would.
 
 Keys are added where the legs are off, top down, over all channels and frames at once:
 starting from a key every half second (a gait cycle, about a second, needs more than two keys
@@ -49,6 +51,12 @@ PLANTED_TOLERANCE = 5e-5
 # A channel gets keys on a frame out of tolerance where its own share of the leg's deviation
 # is at least this fraction of the largest share: the channels that put the leg out there.
 _SHARE = 0.5
+# How strongly a key's fitted slope is drawn towards the values' own slope there: a least
+# squares weight, next to a segment's (from 0.06 for one frame between the keys, growing with
+# the cube of the frames).
+_SLOPE_PULL = 1e-3
+# A fitted slope this close to the one before it (value units per frame) changes no curve.
+_SLOPE_UNCHANGED = 1e-10
 # Positions evaluated at once (see _Timeline.evaluate).
 _CHUNK = 1 << 16
 # A leg's points, in order: the heads of its bones (hip, knee, ankle, and the ball where the
@@ -101,9 +109,9 @@ def keys_through(frames: np.ndarray, values: np.ndarray, keyed: np.ndarray) -> C
     """Keys on the ``keyed`` frames (bool, shape (N,)) of a channel's ``values`` (N, D) on
     consecutive ``frames`` (N,).
 
-    Each key holds the value of its frame; its handles are aligned along the slope the values
-    run through it (their central difference; at the ends, the second-order one-sided one) and
-    reach a third of the way to the neighbouring keys (at the ends, as far out as in).
+    Each key holds the value of its frame; its handles are aligned along the slope that fits
+    the values between the keys best (see :meth:`_Timeline.fit_slopes`) and reach a third of
+    the way to the neighbouring keys (at the ends, as far out as in).
     """
     timeline = _Timeline(
         np.asarray(values, dtype=float)[None], np.asarray(keyed, dtype=bool)[None].copy(), frames[0]
@@ -166,20 +174,22 @@ class _Timeline:
         channels, self.count, self.widths = values.shape
         self.first_frame = float(first_frame)
         self.values = values
-        # Every position as a key would be written: its frame and values; and the slope of
-        # its values. (Second-order differences at the ends too: exact for a parabola, like
-        # the middle.)
+        # Every position as a key would be written: its frame and values; and the slope its
+        # values run through it, which a key's fitted slope is drawn towards. (Second-order
+        # differences at the ends too: exact for a parabola, like the middle.)
         self._co = np.empty((channels * self.count, 1 + self.widths))
         self._co[:, 0] = self.first_frame + np.tile(np.arange(self.count), channels)
         self._co[:, 1:] = values.reshape(-1, self.widths)
-        self._slopes = (
+        self._differences = (
             np.gradient(values, axis=1, edge_order=2 if self.count > 2 else 1)
             if self.count > 1 else np.zeros_like(values)
         ).reshape(-1, self.widths)
+        self._slopes = self._differences.copy()  # on a key, the slope its handles lie along
         self.keyed = keyed
         self.keyed[:, [0, -1]] = True
         if spacing:
             self.keyed[:, ::spacing] = True
+        self.fit_slopes()
 
     def keys(self, index: np.ndarray | None = None, on_timeline: bool = True, written: bool = True):
         """``co``, left and right handles, each (K, 1 + 4), of the keys at flat positions
@@ -231,8 +241,9 @@ class _Timeline:
         return ChannelKeys(co[:, columns], left[:, columns], right[:, columns])
 
     def add(self, new: np.ndarray) -> np.ndarray:
-        """Key the flat positions ``new`` as well; returns the flat positions (bool (C N,))
-        whose curve values that changes: those inside the segments the new keys split."""
+        """Key the flat positions ``new`` as well, and fit the slopes again; returns the flat
+        positions (bool (C N,)) whose curve values that changes: those inside the segments the
+        new keys split, and beside the keys whose slopes moved."""
         keyed = self.keyed.reshape(-1)
         new = np.unique(new[~keyed[new]])
         changed = np.zeros(keyed.shape, dtype=bool)
@@ -243,7 +254,55 @@ class _Timeline:
         start, end = index[segment], index[segment + 1]
         changed[arrays.concatenated_ranges(start + 1, end - start - 1)[1]] = True
         keyed[new] = True
+        return changed | self.fit_slopes()
+
+    def fit_slopes(self) -> np.ndarray:
+        """Give every key the slope that, with its neighbours', puts the curves nearest the
+        values between the keys (least squares, all keys at once: one tridiagonal system);
+        returns the positions (bool (C N,)) whose curve values that changes.
+
+        A cubic through two keys misses the frames between them by much less with fitted
+        slopes than with the values' own slope at the keys: on a 24-frame sine keyed every
+        fourth frame, ten times less. A slope the frames leave free (a key whose neighbours
+        are both one frame away) stays the values' own, and every slope is drawn towards it
+        a little (:data:`_SLOPE_PULL`), so that no slope runs off where the frames barely
+        decide it."""
+        keyed = self.keyed.reshape(-1)
+        index = np.flatnonzero(keyed)
+        between = np.flatnonzero(~keyed)
+        segment = np.searchsorted(index, between) - 1
+        start, width = index[segment], (index[segment + 1] - index[segment]).astype(float)
+        t = (between - start) / width
+        values = self._co[:, 1:]
+        # The cubic Hermite basis: the frames between two keys are what the keys' values put
+        # there plus what their slopes (times the segment's width) do.
+        miss = values[between] - ((1 + 2 * t) * (1 - t) ** 2)[:, None] * values[start] - (
+            t * t * (3 - 2 * t))[:, None] * values[start + width.astype(int)]
+        from_start, from_end = width * t * (1 - t) ** 2, width * t * t * (t - 1)
+        segments = len(index) - 1
+
+        def per_segment(weights):
+            return np.bincount(segment, weights, minlength=segments)
+
+        coupling = per_segment(from_start * from_end)
+        diagonal = np.full(len(index), _SLOPE_PULL)
+        diagonal[:-1] += per_segment(from_start ** 2)
+        diagonal[1:] += per_segment(from_end ** 2)
+        rhs = _SLOPE_PULL * self._differences[index]
+        for column in range(self.widths):
+            rhs[:-1, column] += per_segment(from_start * miss[:, column])
+            rhs[1:, column] += per_segment(from_end * miss[:, column])
+        lower, upper = np.zeros(len(index)), np.zeros(len(index))
+        lower[1:], upper[:-1] = coupling, coupling
+        fitted = solve_tridiagonal(lower, diagonal, upper, rhs)
+        moved = rotations.length(fitted - self._slopes[index]) > _SLOPE_UNCHANGED
+        self._slopes[index] = fitted
+        # The positions between a key whose slope moved and its neighbours.
+        changed = np.zeros(keyed.shape, dtype=bool)
+        touched = np.flatnonzero(moved[:-1] | moved[1:])
+        changed[arrays.concatenated_ranges(index[touched] + 1, index[touched + 1] - index[touched] - 1)[1]] = True
         return changed
+
 
     def split(self, need: np.ndarray, share: np.ndarray) -> np.ndarray:
         """New keys in each segment between keys that holds a position with ``need`` (C N,)
@@ -270,6 +329,41 @@ class _Timeline:
         candidate = np.flatnonzero(wanted[segment_of] & (available == largest[segment_of]) & ~keyed)
         _, first = np.unique(segment_of[candidate], return_index=True)
         return self.add(np.concatenate([evenly, candidate[first]]))
+
+
+def solve_tridiagonal(lower: np.ndarray, diagonal: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """The solution x (K, W) of the tridiagonal system ``lower[k] x[k-1] + diagonal[k] x[k] +
+    upper[k] x[k+1] = rhs[k]`` (each (K,), ``rhs`` (K, W); ``lower[0]`` and ``upper[-1]`` are
+    not used), by cyclic reduction: the odd unknowns are eliminated from the even equations,
+    which form a tridiagonal system of half the size, and so on down (log2 K levels, each a few
+    whole-array operations). Stable without pivoting for a symmetric positive definite system,
+    such as least squares'."""
+    count = len(diagonal)
+    if count == 1:
+        return rhs / diagonal[:, None]
+    lower, upper = lower.copy(), upper.copy()
+    lower[0], upper[-1] = 0.0, 0.0
+    odd_lower, odd_diagonal, odd_upper, odd_rhs = lower[1::2], diagonal[1::2], upper[1::2], rhs[1::2]
+    evens, odds = (count + 1) // 2, count // 2
+    # Each even equation's multiples of the odd equations before and after it.
+    before, after = np.zeros(evens), np.zeros(evens)
+    before[1:] = lower[2::2] / odd_diagonal[: evens - 1]
+    after[:odds] = upper[0::2][:odds] / odd_diagonal
+    even_lower, even_upper = np.zeros(evens), np.zeros(evens)
+    even_diagonal, even_rhs = diagonal[0::2].copy(), rhs[0::2].copy()
+    even_diagonal[1:] -= before[1:] * odd_upper[: evens - 1]
+    even_diagonal[:odds] -= after[:odds] * odd_lower
+    even_lower[1:] = -before[1:] * odd_lower[: evens - 1]
+    even_upper[:odds] = -after[:odds] * odd_upper
+    even_rhs[1:] -= before[1:, None] * odd_rhs[: evens - 1]
+    even_rhs[:odds] -= after[:odds, None] * odd_rhs
+    even = solve_tridiagonal(even_lower, even_diagonal, even_upper, even_rhs)
+    following = np.zeros((odds, rhs.shape[1]))
+    following[: evens - 1] = even[1:]  # (the last odd unknown of an even count has none)
+    out = np.empty_like(rhs)
+    out[0::2] = even
+    out[1::2] = (odd_rhs - odd_lower[:, None] * even[:odds] - odd_upper[:, None] * following) / odd_diagonal[:, None]
+    return out
 
 
 @dataclass
@@ -480,11 +574,11 @@ def reduce_keys(
             for channel, name in enumerate(names)
         }
         paths, off = clip.measure(legs, rotations_now, curve[pelvis, :, :3] - values[pelvis, :, :3])
-        changed = np.zeros((pelvis + 1, count), dtype=bool)
-        for leg, leg_off in zip(legs, off):
-            missed = np.flatnonzero((leg_off > leg.tolerance).any(axis=1))
-            for channel in leg.channels:
-                changed |= timeline.add(channel * count + missed).reshape(changed.shape)
+        missed = [
+            channel * count + np.flatnonzero((leg_off > leg.tolerance).any(axis=1))
+            for leg, leg_off in zip(legs, off) for channel in leg.channels
+        ]
+        changed = timeline.add(np.concatenate(missed)).reshape(pelvis + 1, count)
         if not changed.any():
             break
     return ReducedKeys(

@@ -168,8 +168,8 @@ def _deviations(samples, quaternions, location, rig, curves, reduced_location):
 
 
 def test_a_curve_through_keys_of_a_parabola_is_the_parabola():
-    # Central differences (second-order ones at the ends) give a parabola's slope exactly, and
-    # the cubic through two keys with their slopes is then the parabola itself.
+    # The cubic through two keys with the parabola's slopes is the parabola itself: no slope
+    # fits the frames between better.
     frames = np.arange(10, 50)
     values = np.column_stack([0.01 * (frames - 23.0) ** 2, 3.0 - 0.5 * frames])
     keyed = np.zeros(len(frames), dtype=bool)
@@ -192,11 +192,62 @@ def test_handles_are_aligned_and_a_third_of_the_way_to_the_neighbours():
     # The end keys reach out as far as in.
     assert co[0, 0] - left[0, 0] == pytest.approx(gaps[0] / 3, abs=single)
     assert right[-1, 0] - co[-1, 0] == pytest.approx(gaps[-1] / 3, abs=single)
-    # Aligned: both handles on one line through the key, along the values' own slope.
+    # Aligned: both handles on one line through the key.
     slope_in = (co[:, 1] - left[:, 1]) / (co[:, 0] - left[:, 0])
     slope_out = (right[:, 1] - co[:, 1]) / (right[:, 0] - co[:, 0])
     np.testing.assert_allclose(slope_in, slope_out, atol=10 * single)
-    np.testing.assert_allclose(slope_in, np.gradient(values[:, 0], edge_order=2)[keyed], atol=10 * single)
+
+
+def _squared_miss(co, slopes, frames, values):
+    """How far the curve through keys ``co`` (K, 2) with aligned handles along ``slopes`` (K,),
+    a third of the way to the neighbours, misses ``values`` on ``frames``: the sum of squares."""
+    reach = np.diff(co[:, 0]) / 3.0
+    before, after = np.r_[reach[:1], reach], np.r_[reach, reach[-1:]]
+    left = np.column_stack([co[:, 0] - before, co[:, 1] - slopes * before])
+    right = np.column_stack([co[:, 0] + after, co[:, 1] + slopes * after])
+    curve = reduction.ChannelKeys(co, left, right).evaluate(frames.astype(float))
+    return float(np.sum((curve - values) ** 2))
+
+
+def test_the_slopes_are_those_that_fit_the_frames_between_the_keys_best():
+    # Least squares: turning any key's handles either way misses the frames between by more.
+    frames = np.arange(60)
+    values = np.sin(frames / 5.0) + 0.2 * np.sin(frames / 1.7)
+    keyed = np.zeros(60, dtype=bool)
+    keyed[[0, 4, 5, 13, 20, 27, 40, 59]] = True
+    co, left, _ = reduction.keys_through(frames, values[:, None], keyed).curve(0)
+    slopes = (co[:, 1] - left[:, 1]) / (co[:, 0] - left[:, 0])
+    best = _squared_miss(co, slopes, frames, values)
+    for key in range(len(co)):
+        for nudge in (-0.01, 0.01):
+            turned = slopes.copy()
+            turned[key] += nudge
+            assert _squared_miss(co, turned, frames, values) > best, (key, nudge)
+    # Nearer than keys along the values' own slope (central differences).
+    own = np.gradient(values, edge_order=2)[keyed]
+    assert best * 2 < _squared_miss(co, own, frames, values)
+
+
+def test_a_slope_the_frames_leave_free_is_the_values_own():
+    # A key whose neighbours are both one frame away has no frame between it and them.
+    frames = np.arange(12)
+    values = (0.3 * frames ** 3 - frames ** 2)[:, None] / 100.0
+    keyed = np.zeros(12, dtype=bool)
+    keyed[[0, 5, 6, 7, 11]] = True
+    co, left, _ = reduction.keys_through(frames, values, keyed).curve(0)
+    slope = (co[2, 1] - left[2, 1]) / (co[2, 0] - left[2, 0])
+    assert slope == pytest.approx(np.gradient(values[:, 0])[6], abs=1e-5)
+
+
+@pytest.mark.parametrize("count", [1, 2, 3, 4, 5, 8, 31, 64, 257])
+def test_cyclic_reduction_solves_tridiagonal_systems(count):
+    rng = np.random.default_rng(count)
+    coupling = rng.uniform(-1.0, 1.0, count - 1)
+    diagonal = 2.0 + rng.uniform(0.0, 1.0, count)
+    matrix = np.diag(diagonal) + np.diag(coupling, 1) + np.diag(coupling, -1)
+    rhs = rng.normal(size=(count, 3))
+    solution = reduction.solve_tridiagonal(np.r_[0.0, coupling], diagonal, np.r_[coupling, 0.0], rhs)
+    np.testing.assert_allclose(matrix @ solution, rhs, atol=1e-12)
 
 
 @pytest.mark.parametrize("mode", ["QUATERNION", "XYZ", "ZXY"])
@@ -230,11 +281,13 @@ def test_turned_toes_are_channels_of_their_own_and_move_only_the_toes():
 
 
 def test_a_larger_tolerance_keeps_fewer_keys_and_still_holds():
+    # No foot planted: on planted frames the planted tolerance, not this one, sets the keys.
     samples, quaternions, location, planted = _walk()
+    swinging = {foot: np.zeros_like(frames) for foot, frames in planted.items()}
     counts = []
     for tolerance in (2e-4, 5e-4, 2e-3):
         rig, reduced, curves, reduced_location = _reduce(
-            samples, quaternions, location, planted, tolerance=tolerance
+            samples, quaternions, location, swinging, tolerance=tolerance
         )
         deviations, _ = _deviations(samples, quaternions, location, rig, curves, reduced_location)
         assert max(d.max() for d in deviations.values()) <= tolerance
