@@ -151,7 +151,7 @@ _OVERHANG = 0.02
 
 def edge_pivots(
     ankles: np.ndarray, soles: np.ndarray, terrain: Terrain, origin_lifts: np.ndarray,
-    lifts: np.ndarray, tilts: np.ndarray, settings,
+    lifts: np.ndarray, tilts: np.ndarray, settings, toe_joints: np.ndarray | None = None,
 ) -> tuple[list, list]:
     """How each placed plant's heel strike and roll turn where its heel or ball overhangs an
     edge across the foot (down stairs the ball hangs over the tread's nosing, up them the heel;
@@ -161,7 +161,9 @@ def edge_pivots(
     A foot turning about its heel or ball in the air would lift off the edge.
 
     ``ankles``, ``origin_lifts``, ``lifts`` and ``tilts`` as for and from :func:`place_plants`;
-    ``soles`` the nine-point footprints ``(K, 9, 3)``. Returns, per plant, the strike's and the
+    ``soles`` the nine-point footprints ``(K, 9, 3)``; ``toe_joints`` ``(K, 3)`` where the toes
+    are a bone of their own that lies flat through the roll (None: the toes turn with the
+    foot). Returns, per plant, the strike's and the
     roll's :class:`EdgePivot`, or None where a point of the heel (ball) row stands on the
     ground or hangs less than ``_OVERHANG`` above it, nothing between stands, the rolling
     foot's toes stand, or (for the roll) the heel row does not stand whole.
@@ -188,6 +190,8 @@ def edge_pivots(
     frontmost = ball_at - np.argmax(on_foot[:, ::-1], axis=1)
     toes_down = (dense_gap[:, footprint.DENSE_ALONG == 2.0] <= _TOUCHING).any(axis=1)
     forward = rotations.normalize(offsets[:, ball_at] - offsets[:, 0])
+    normal = tilts @ UP  # the sole's up
+    flat_toes = None if toe_joints is None else np.einsum("kij,kj->ki", tilts, toe_joints - ankles)
     plants = np.arange(len(ankles))
 
     def edge_from(index, step):
@@ -220,6 +224,15 @@ def edge_pivots(
         turning = lever > 1e-6
         reach = np.full(len(lever), np.inf)
         reach[turning] = np.arcsin(np.clip(dense_gap[k, turning] / lever[turning], 0.0, 1.0))
+        if side > 0 and flat_toes is not None:
+            # Flat toes go down as their joint does, which sits above the sole: a turn t about
+            # the edge lowers a point ``along`` ahead of it and ``up`` above it by
+            # along sin t + up (1 - cos t), more than the sole's own points at the edge's height.
+            toes = turning & (footprint.DENSE_ALONG >= 1.0)
+            joint = flat_toes[k] - at  # (both from the ankle)
+            along, up = joint @ forward[k], joint @ normal[k]
+            radius = np.hypot(along, up)
+            reach[toes] = np.arctan2(up, along) + np.arcsin(np.clip((dense_gap[k, toes] - up) / radius, -1.0, 1.0))
         # Past that turn it goes on about the toe joint where the toes (flat, with the ball
         # row on them) reach the ground first, about the heel where the heel does; where some
         # point between reaches it first, no further.
@@ -406,6 +419,33 @@ def _over_edges(anchors: list[Anchor], name: str, held_ankle: np.ndarray, pivot:
     return point, turn, onwards
 
 
+def _passing_frames(angle: np.ndarray, reach: np.ndarray, owner: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """The rows (bool ``(M,)``) on which a foot turning over an edge has turned exactly as far
+    as the ``reach``, where its hold passes from the edge to the heel (ball) beyond, given each
+    row's FK turn ``angle``, anchor ``owner`` and ``phase``.
+
+    Between two frames, one short of the reach and one past it, the edge would hold for part
+    of the frame and the heel (ball) for the rest: each moves. So the hold passes on a frame:
+    the one of the two whose turn is nearer the reach turns just that far (the foot then
+    pitches at most half a frame's turn off FK's, on that frame alone)."""
+    at_reach = np.zeros(len(angle), dtype=bool)
+    past = np.abs(angle) > reach
+    rows = np.arange(len(angle))
+    for turning, step in ((phase == ROLL, -1), (phase == STRIKE, 1)):
+        # The roll's first row past the reach, the strike's last; and its neighbour on the
+        # edge side (before it in the roll, after it in the strike), in the same turn.
+        neighbour = np.clip(rows + step, 0, len(rows) - 1)
+        on_edge = turning[neighbour] & (owner[neighbour] == owner) & (neighbour != rows)
+        passing = np.flatnonzero(turning & past & ~(past[neighbour] & on_edge))
+        beside = neighbour[passing]
+        nearer = on_edge[passing] & (
+            reach[beside] - np.abs(angle[beside]) < np.abs(angle[passing]) - reach[passing]
+        )
+        at_reach[passing[~nearer]] = True
+        at_reach[beside[nearer]] = True
+    return at_reach
+
+
 @dataclass(frozen=True)
 class _Stance:
     """The foot on every contact frame of its anchors, one row per (anchor, frame).
@@ -479,9 +519,10 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     # pitch: FK's heel-first pitch about the toes would swing the heel down past the edge.
     tip_strike = np.array([a.strike_edge is not None and a.strike_edge.on_toes for a in anchors])[owner]
     angle = np.where(tip_strike & (phase == STRIKE), 0.0, angle)
-    over = np.clip(angle, -reach, reach)
+    at_reach = onwards & _passing_frames(angle, reach, owner, phase)  # (where it turns on)
+    over = np.where(at_reach, np.copysign(reach, angle), np.clip(angle, -reach, reach))
     first = rotations.axis_angle_matrix(across, over)
-    second = rotations.axis_angle_matrix(across, np.where(onwards, angle - over, 0.0))
+    second = rotations.axis_angle_matrix(across, np.where(onwards & ~at_reach, angle - over, 0.0))
     on_edge = edge + np.einsum("mij,mj->mi", first, held_ankle[owner] - edge)
     landed = edge + np.einsum("mij,mj->mi", first, grounded - edge)
     ankle = landed + np.einsum("mij,mj->mi", second, on_edge - landed)

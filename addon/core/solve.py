@@ -286,11 +286,18 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     references = np.empty(len(plants), dtype=np.int64)
     ankles = np.empty((len(plants), 3))
     outlines = np.empty((len(plants), footprint.POINTS, 3))
+    # Toes that lie flat through the roll go down over an edge as their joint does (see
+    # placement.edge_pivots); toes as animated, as the ball's sole point does.
+    toe_joints = np.empty((len(plants), 3))
     for foot in {foot for _, foot, _ in plants}:
         mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
         references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
         ankles[mine] = legs_fk[foot].ankle[references[mine]]
         outlines[mine] = legs_fk[foot].flat_sole(references[mine])
+        toe_joints[mine] = (
+            legs_fk[foot].geometry.toe_joint(ankles[mine], legs_fk[foot].foot.foot[references[mine]])
+            if legs_fk[foot].foot.toe_solved else outlines[mine][:, footprint.BALL]
+        )
     # The whole footprint flat, with the points between its rows: a stone under the arch is
     # found too.
     soles = footprint.densify(outlines)
@@ -312,7 +319,9 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
         if np.array_equal(following, origins):
             break
         origins = following
-    strike_edges, roll_edges = placement.edge_pivots(ankles, outlines, terrain, origins, lifts, tilts, settings)
+    strike_edges, roll_edges = placement.edge_pivots(
+        ankles, outlines, terrain, origins, lifts, tilts, settings, toe_joints
+    )
     for (_, foot, step), reference, ankle, ok, lift, tilt, strike_edge, roll_edge in zip(
         plants, references, ankles, placed, lifts, tilts, strike_edges, roll_edges
     ):

@@ -34,17 +34,7 @@ def _row_summary(measured):
                                   for foot, f in n["feet"].items()) + " (planted/sliding/knee)")
 
 
-# Rows outside the limits today, and why (README, Limits: Over an edge).
-KNOWN_OVER = {
-    "rubble": "a foot rolling off a box's edge onto its toes slides 3.4 mm a frame on its last "
-              "roll frames, where the skinned toe, bent 35 degrees, sinks 5.1 mm into the ground",
-}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=KNOWN_OVER[name])) if name in KNOWN_OVER
-    else name for name in scenes.ISSUE_TABLE
-])
+@pytest.mark.parametrize("name", list(scenes.ISSUE_TABLE))
 def test_issue_table_scene_is_within_the_measures(footfall, request, name):
     row = scenes.ISSUE_TABLE[name]
     rig_file = request.getfixturevalue("rigify_file") if row.rig == "metarig" else None

@@ -243,20 +243,22 @@ def test_a_fast_leg_keeps_fk_only_where_that_leaves_the_ankle_within_the_hidden_
     assert np.all(no_terrain == 0.0)
 
 
-def _over_a_nosing(edge_y, ahead_lower):
+def _over_a_nosing(edge_y, ahead_lower, drop=0.17):
     """The cycle over a nosing at ``y = edge_y`` (the foot faces -Y), the tread beyond it
-    0.17 m lower ahead (``ahead_lower``: going down) or behind (going up): the edges
+    ``drop`` lower ahead (``ahead_lower``: going down) or behind (going up): the edges
     ``edge_pivots`` finds, and the foot placed with them, ``(placed (N, 9, 3), the sole's point
     on the edge on the plant's flat frames carried with the foot bone (N, 3), frame indices,
     terrain)``."""
     lower = (lambda y: y < edge_y) if ahead_lower else (lambda y: y > edge_y)
-    terrain = HeightField(lambda x, y: -0.17 if lower(y) else 0.0, lambda x, y: (0.0, 0.0))
+    terrain = HeightField(lambda x, y: -drop if lower(y) else 0.0, lambda x, y: (0.0, 0.0))
     frames = np.arange(1, 41)
     path = _cycle_fk(frames, CYCLE.strike, CYCLE.plant, CYCLE.roll, CYCLE.lift)
     anchor = _flat_anchor(path, frames)
-    sole = GEOMETRY.sole(anchor.ankle[None], path.foot[anchor.reference][None], path.toe[anchor.reference][None])
+    foot = path.foot[anchor.reference][None]
+    sole = GEOMETRY.sole(anchor.ankle[None], foot, path.toe[anchor.reference][None])
     strikes, rolls = placement.edge_pivots(
-        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None], SETTINGS
+        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None], SETTINGS,
+        GEOMETRY.toe_joint(anchor.ankle[None], foot),
     )
     anchor = placement.Anchor(anchor.step, anchor.reference, anchor.ankle, anchor.rotation, anchor.lift,
                               strike_edge=strikes[0], roll_edge=rolls[0])
@@ -291,6 +293,26 @@ def test_a_ball_over_a_nosing_turns_about_the_edge_and_the_sole_stays_on_it():
     np.testing.assert_allclose(on_edge[roll][:, 1:], [[edge_y, 0.0]] * len(roll), atol=1e-5)
     assert placed[roll[-1], footprint.HEEL, 2] > 0.05  # the heel rises: the foot tips over the edge
     assert _inside(placed, terrain) < 1e-9
+
+
+def test_a_ball_over_a_low_edge_rolls_onto_its_toes_beyond_it_and_none_goes_in():
+    """Off a box 3 cm high the roll brings the toes down to the floor beyond: the foot turns
+    about the edge until the toes touch (their joint sits above the sole, so they go down
+    further than the sole's own point under it would), and about the toes from then on. The
+    hold passes on a frame: the edge holds up to it, the toes from it on."""
+    edge_y = -0.04
+    anchor, placed, on_edge, at, terrain = _over_a_nosing(edge_y, ahead_lower=True, drop=0.03)
+    assert anchor.roll_edge is not None and anchor.roll_edge.onwards
+    assert _inside(placed, terrain) < 1e-9
+    roll = np.array([at[f] for f in range(CYCLE.roll - 1, CYCLE.lift)])
+    toes = placed[roll][:, footprint.BALL:]  # the ball and tip rows, on the toe bone
+    landed = np.flatnonzero(np.abs(toes[:, :, 2] + 0.03).max(axis=1) < 1e-9)
+    assert 1 < landed[0] < len(roll) - 2, landed  # the toes land within the roll
+    assert np.array_equal(landed, np.arange(landed[0], len(roll)))  # and stay down
+    # The edge holds until the toes are down, the toes from then on.
+    before, after = roll[: landed[0] + 1], roll[landed[0]:]
+    assert np.ptp(on_edge[before], axis=0).max() < 1e-5
+    assert np.ptp(placed[after][:, footprint.BALL:], axis=0).max() < 1e-9
 
 
 def test_a_heel_over_a_nosing_strikes_about_the_edge_and_the_sole_stays_on_it():
