@@ -295,9 +295,10 @@ def _pinned_contact(leg_sample, terrain, frames, step, rows, pinned: str):
     motions = [np.linalg.norm(np.diff(points[:, :, :2], axis=0), axis=2).max(1) for points in choices]
     if len(choices) == 1:
         return motions[0], gaps[0]
-    # The sole on the edge: a point of the line touches it (its point on the edge, a hair past
-    # the nosing, would measure the lower ground's height).
-    gaps[0] = np.nanmin(np.abs(terrain.clearance(line)), axis=1)
+    # The sole on the edge: its point on the edge touches it, or, where that point measures the
+    # lower ground's height a hair past the nosing, a point of the line does. (The line's points
+    # alone, 5 mm apart, would put a foot pitched 60 degrees about the edge 4-15 mm off it.)
+    gaps[0] = np.fmin(gaps[0], np.nanmin(np.abs(terrain.clearance(line)), axis=1))
     # On the edge while the heel (toes) are off the ground, on the heel (toes) once they are on
     # it (or in it).
     grounded = np.nanmin(np.nan_to_num(terrain.clearance(choices[1]), nan=np.inf), axis=1) <= _STANDING
