@@ -16,6 +16,7 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
+from .bone_names import LegBones, side_of
 from .core import quality, reduction, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
@@ -76,14 +77,14 @@ def source_action(obj: bpy.types.Object) -> bpy.types.Action:
     return action
 
 
-def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
+def leg_bones(obj: bpy.types.Object) -> list[LegBones]:
     """The legs set in the armature's Footfall settings, or found from the bone names."""
     stored = obj.footfall.legs
     if not stored:
         return rig_module.find_legs(obj.data, obj)
     return [
-        rig_module.LegBones(
-            rig_module.side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
+        LegBones(
+            side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
         )
         for index, leg in enumerate(stored)
     ]

@@ -24,6 +24,7 @@ import numpy as np
 from mathutils import Matrix
 
 from . import compat, keys
+from .bone_names import LegBones, side_of
 from .core import pose as pose_math, rotations
 from .core.errors import RigError
 from .core.solve import evaluate_legs, legs_lift
@@ -35,27 +36,20 @@ _IK_FK = "IK_FK"  # 0: IK, 1: FK
 _POLE_VECTOR = "pole_vector"  # False: knee by the IK control's rotation, True: by the pole
 
 
-def is_generated_rigify(obj: bpy.types.Object) -> bool:
-    """True for an armature object whose armature Rigify generated (not a metarig)."""
-    return obj.type == 'ARMATURE' and obj.data.get("rig_id") is not None
+def is_generated_rigify(rig: bpy.types.Object | bpy.types.Armature) -> bool:
+    """True for a control rig Rigify generated (not its metarig): the armature, or its
+    object."""
+    armature = rig.data if isinstance(rig, bpy.types.Object) else rig
+    return isinstance(armature, bpy.types.Armature) and armature.get("rig_id") is not None
 
 
-def _leg_bones_type():
-    from .rig import LegBones  # rig imports this module for discovery: import late
-
-    return LegBones
-
-
-def control_legs(obj: bpy.types.Object) -> list:
+def control_legs(obj: bpy.types.Object) -> list[LegBones]:
     """The legs of a generated Rigify rig as its ORG chains, left first.
 
     A leg is an ``ORG-foot<suffix>`` whose parent is ``ORG-shin<suffix>`` and grandparent
     ``ORG-thigh<suffix>`` (the toe ``ORG-toe<suffix>`` where present), and which has the
     leg controls :func:`leg_controls` finds. Raises RigError when there is no such leg.
     """
-    LegBones = _leg_bones_type()
-    from .rig import side_of
-
     bones = obj.data.bones
     legs = []
     for bone in bones:
@@ -105,7 +99,8 @@ def _copy_target(obj, name: str, not_prefix: str) -> str | None:
 
 
 def leg_controls(obj: bpy.types.Object, leg) -> LegControls:
-    """The IK controls driving ``leg`` (an ORG chain), read from the rig's constraints and
+    """The IK controls driving ``leg`` (an ORG chain: its ``shin`` and ``foot`` names, of a
+    :class:`.bone_names.LegBones` or the core's ``LegRig``), read from the rig's constraints and
     drivers. Raises RigError where the rig is not a Rigify leg Footfall can key."""
     def refuse(what):
         raise RigError(
@@ -225,8 +220,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
     frames = np.asarray(solution.frames)
     count = len(frames)
     legs = [leg for leg in rig.legs if leg.foot in solution.legs]
-    controls = [leg_controls(obj, _leg_bones_type()("?", leg.thigh, leg.shin, leg.foot, leg.toe))
-                for leg in legs]
+    controls = [leg_controls(obj, leg) for leg in legs]
     lift = legs_lift(solution, samples.object_matrix)
     to_armature = pose_math.invert(samples.object_matrix)
     solved = {
