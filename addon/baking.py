@@ -257,24 +257,6 @@ def _check_editable(obj, source) -> None:
         raise FootfallError(f"Action '{source.name}' has no keys to bake")
 
 
-def _check_finite(samples) -> None:
-    """NaN or infinite keys make every later number meaningless: name the first one."""
-    if np.isfinite(samples.object_matrix).all() and all(np.isfinite(m).all() for m in samples.pose.values()):
-        return
-    for name, matrices in samples.pose.items():
-        bad = ~np.isfinite(matrices).all(axis=(1, 2))
-        if bad.any():
-            frame = int(samples.frames[np.argmax(bad)])
-            raise FootfallError(
-                f"Bone '{name}' is not a number (NaN or infinite keys) on frame {frame}: fix its keys"
-            )
-    bad = ~np.isfinite(samples.object_matrix).all(axis=(1, 2))
-    if bad.any():
-        raise FootfallError(
-            f"The armature object's transform is not a number on frame {int(samples.frames[np.argmax(bad)])}"
-        )
-
-
 def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
     """Key values for a solved rotation, continuous with the animator's channel."""
     quaternion = solution.rotations[name]
@@ -439,7 +421,6 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             scene, obj, bones, rotated, [rig.pelvis], frames,
             release_evaluated=long_clip and bpy.app.background and not controlled,
         )
-        _check_finite(samples)
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()

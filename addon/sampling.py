@@ -195,16 +195,23 @@ def _channel(curves_by_path, path, static, frames) -> np.ndarray:
     return out
 
 
-def _require_finite(name, frames, *channels) -> None:
-    """NaN or infinite keys: name the bone and the first frame (numpy would hide them)."""
-    if all(np.isfinite(c).all() for c in channels):
+def _require_finite(samples: PoseSamples) -> None:
+    """NaN or infinite keys make every later number meaningless, and numpy carries them on
+    silently: name the first bone (from the root down, so the one whose keys they are) and
+    its first such frame."""
+    if np.isfinite(samples.object_matrix).all() and all(np.isfinite(m).all() for m in samples.pose.values()):
         return
-    bad = ~np.all([np.isfinite(c).all(axis=1) for c in channels], axis=0)
-    if bad.any():
-        raise FootfallError(
-            f"Bone '{name}' is not a number (NaN or infinite keys) on frame "
-            f"{int(frames[np.argmax(bad)])}: fix its keys"
-        )
+    for name, matrices in samples.pose.items():
+        bad = ~np.isfinite(matrices).all(axis=(1, 2))
+        if bad.any():
+            frame = int(samples.frames[np.argmax(bad)])
+            raise FootfallError(
+                f"Bone '{name}' is not a number (NaN or infinite keys) on frame {frame}: fix its keys"
+            )
+    bad = ~np.isfinite(samples.object_matrix).all(axis=(1, 2))
+    raise FootfallError(
+        f"The armature object's transform is not a number on frame {int(samples.frames[np.argmax(bad)])}"
+    )
 
 
 def _transform(location, rotation, mode, scale) -> np.ndarray:
@@ -282,7 +289,6 @@ def sample_pose_from_curves(
         location = _channel(by_path, prefix + "location", pose_bone.location, frames)
         rotation = _channel(by_path, prefix + turned, getattr(pose_bone, turned), frames)
         scale = _channel(by_path, prefix + "scale", pose_bone.scale, frames)
-        _require_finite(name, frames, location, rotation, scale)
         if name in moved:
             location_channels[name] = location
         if bone.use_connect:  # Blender ignores a connected bone's location
@@ -333,7 +339,8 @@ def sample_fk(
     evaluated copy of it (unless something else plays it), as large as the action itself
     (300 MB for a 100,000-frame clip), before the samples take their own memory. Once
     sampled, the armature plays no action until the caller gives it one; on any error it
-    plays its action again.
+    plays its action again. NaN or infinite keys raise FootfallError, naming the bone and
+    the frame.
     """
     blockers = fast_path_blockers(obj, bones)
     if not blockers:
@@ -343,7 +350,9 @@ def sample_fk(
             if release_evaluated:
                 compat.assign_action(obj, None, None)
                 bpy.context.evaluated_depsgraph_get()  # evaluates the armature without it
-            sampled = sample_pose_from_curves(scene, obj, bones, rotated, moved, frames, action, slot)
+            from_curves = sample_pose_from_curves(scene, obj, bones, rotated, moved, frames, action, slot)
+            _require_finite(from_curves[0])
+            sampled = from_curves
         except _NeedsDepsgraph as reason:
             blockers = [str(reason)]
         finally:
@@ -351,4 +360,6 @@ def sample_fk(
                 compat.assign_action(obj, action, slot)
         if sampled is not None:
             return (*sampled, "f-curves")
-    return (*sample_pose(scene, obj, bones, rotated, moved, frames), "depsgraph (" + "; ".join(blockers) + ")")
+    evaluated = sample_pose(scene, obj, bones, rotated, moved, frames)
+    _require_finite(evaluated[0])
+    return (*evaluated, "depsgraph (" + "; ".join(blockers) + ")")
