@@ -199,6 +199,15 @@ class StepProblem:
     fixes: tuple[str, ...] = ()
 
 
+# The Problems panel's words for a step's order problem, and the fixes it offers.
+_ORDER_LABELS = {
+    "OPEN": ("{foot} {step.plant}: no lift marked", ("DELETE",)),
+    core_steps.REVERSED: ("{foot} {step.plant}-{step.lift}: lift before plant", ("SWAP", "DELETE")),
+    core_steps.STRIKE_ORDER: ("{label}: strike ({step.strike}) after the plant", ("CLEAR_STRIKE", "DELETE")),
+    core_steps.ROLL_ORDER: ("{label}: roll ({step.roll}) outside plant to lift", ("CLEAR_ROLL", "DELETE")),
+}
+
+
 def step_problems(
     steps: list[StoredStep], feet: list[str], frame_range: tuple[int, int] | None
 ) -> list[StepProblem]:
@@ -226,30 +235,13 @@ def step_problems(
             continue
         ordered = sorted(foot_steps, key=lambda s: (s.plant, s.lift))
         for step in ordered:
-            if step.is_open:
+            problem = "OPEN" if step.is_open else core_steps.order_problem(step)
+            if problem is not None:
+                message, fixes = _ORDER_LABELS[problem]
                 problems.append(StepProblem(
-                    "OPEN", foot, f"{foot} {step.plant}: no lift marked", step.index, ("DELETE",)
+                    problem, foot, message.format(foot=foot, label=step.label(), step=step), step.index, fixes
                 ))
-            elif step.lift < step.plant:
-                problems.append(StepProblem(
-                    "REVERSED", foot, f"{foot} {step.plant}-{step.lift}: lift before plant",
-                    step.index, ("SWAP", "DELETE"),
-                ))
-            elif step.strike is not None and step.strike > step.plant:
-                problems.append(StepProblem(
-                    "STRIKE_ORDER", foot,
-                    f"{step.label()}: strike ({step.strike}) after the plant", step.index,
-                    ("CLEAR_STRIKE", "DELETE"),
-                ))
-            elif step.roll is not None and not step.plant <= step.roll <= step.lift:
-                problems.append(StepProblem(
-                    "ROLL_ORDER", foot,
-                    f"{step.label()}: roll ({step.roll}) outside plant to lift", step.index,
-                    ("CLEAR_ROLL", "DELETE"),
-                ))
-            elif frame_range is not None and (
-                step.contact < frame_range[0] or step.lift - 1 > frame_range[1]
-            ):
+            elif frame_range is not None and core_steps.outside(step, frame_range):
                 problems.append(StepProblem(
                     "OUTSIDE", foot,
                     f"{step.label()}: outside the action (frames {frame_range[0]}-{frame_range[1]})",
@@ -262,7 +254,7 @@ def step_problems(
                 ))
         proper = [s for s in ordered if s.lift > s.plant]
         for before, after in zip(proper, proper[1:]):
-            if after.contact < before.lift:
+            if core_steps.overlaps(before, after):
                 problems.append(StepProblem(
                     "OVERLAP", foot, f"{before.label()} overlaps {after.plant}-{after.lift}",
                     before.index, ("TRIM", "MERGE"),

@@ -83,16 +83,40 @@ class Step:
 StepsByFoot = dict[str, tuple[Step, ...]]
 
 
-def step_order_problem(strike, plant, roll, lift) -> str | None:
-    """What is wrong with one step's order of events, or None: ``strike <= plant < lift`` and
-    ``plant <= roll <= lift`` (``strike``, ``roll``: None where not marked)."""
-    if lift <= plant:
-        return f"lift ({lift}) must come after plant ({plant})"
-    if strike is not None and strike > plant:
-        return f"strike ({strike}) must not come after plant ({plant})"
-    if roll is not None and not plant <= roll <= lift:
-        return f"roll ({roll}) must lie between plant ({plant}) and lift ({lift})"
+# The rules a foot's steps must keep, which the bake enforces (:func:`validate`) and the
+# Problems panel lists, each with its own words and fixes (``step_storage.step_problems``).
+REVERSED, STRIKE_ORDER, ROLL_ORDER = "REVERSED", "STRIKE_ORDER", "ROLL_ORDER"
+_ORDER_MESSAGES = {
+    REVERSED: "lift ({lift}) must come after plant ({plant})",
+    STRIKE_ORDER: "strike ({strike}) must not come after plant ({plant})",
+    ROLL_ORDER: "roll ({roll}) must lie between plant ({plant}) and lift ({lift})",
+}
+
+
+def order_problem(step) -> str | None:
+    """The rule ``step``'s events break, or None: ``strike <= plant < lift`` and ``plant <=
+    roll <= lift`` (``strike``, ``roll``: None where not marked). :data:`REVERSED`: the lift not
+    after the plant; :data:`STRIKE_ORDER`: the strike after it; :data:`ROLL_ORDER`: the roll
+    outside plant to lift. ``step``: a :class:`Step`, or anything with its four events."""
+    if step.lift <= step.plant:
+        return REVERSED
+    if step.strike is not None and step.strike > step.plant:
+        return STRIKE_ORDER
+    if step.roll is not None and not step.plant <= step.roll <= step.lift:
+        return ROLL_ORDER
     return None
+
+
+def outside(step, frame_range: tuple[int, int]) -> bool:
+    """Whether a contact frame of ``step`` lies outside ``frame_range`` (first, last,
+    inclusive)."""
+    first, last = frame_range
+    return step.contact < first or step.lift - 1 > last
+
+
+def overlaps(before, after) -> bool:
+    """Whether ``after``, the foot's next step, makes contact before ``before`` lifts."""
+    return after.contact < before.lift
 
 
 def validate(steps: StepsByFoot, frame_range: tuple[int, int] | None = None) -> None:
@@ -107,21 +131,22 @@ def validate(steps: StepsByFoot, frame_range: tuple[int, int] | None = None) -> 
     for foot, foot_steps in steps.items():
         previous = None
         for step in foot_steps:
-            problem = step_order_problem(step.strike, step.plant, step.roll, step.lift)
+            problem = order_problem(step)
             if problem:
-                raise StepsError(f"Step of '{foot}' at frame {step.plant}: {problem}")
-            if previous is not None and step.contact < previous.lift:
+                message = _ORDER_MESSAGES[problem].format(
+                    strike=step.strike, plant=step.plant, roll=step.roll, lift=step.lift
+                )
+                raise StepsError(f"Step of '{foot}' at frame {step.plant}: {message}")
+            if previous is not None and overlaps(previous, step):
                 raise StepsError(
                     f"Steps of '{foot}' overlap: {_span(previous)} and {_span(step)}"
                     + (" (a step's strike comes at or after the previous lift)" if step.strike is not None else "")
                 )
-            if frame_range is not None:
-                first, last = frame_range
-                if step.contact < first or step.lift - 1 > last:
-                    raise StepsError(
-                        f"Step of '{foot}' {_span(step)} lies outside the animation "
-                        f"(frames {first}-{last})"
-                    )
+            if frame_range is not None and outside(step, frame_range):
+                raise StepsError(
+                    f"Step of '{foot}' {_span(step)} lies outside the animation "
+                    f"(frames {frame_range[0]}-{frame_range[1]})"
+                )
             previous = step
 
 

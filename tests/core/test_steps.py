@@ -125,3 +125,26 @@ def test_contact_phases_follow_the_cycle():
     assert steps.planted_mask(foot, frames).tolist() == [p in (F, R) for p in phases]
     assert steps.contact_mask(foot, frames).tolist() == [p != S for p in phases]
     assert steps.step_index(foot, frames).tolist() == [-1, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1, 1, 1, -1]
+
+
+@pytest.mark.parametrize(("events", "problem"), [
+    ({"plant": 12, "lift": 30}, None),
+    ({"strike": 12, "plant": 12, "roll": 30, "lift": 30}, None),  # events may share a frame
+    ({"plant": 12, "lift": 12}, steps.REVERSED),
+    ({"plant": 12, "lift": 5}, steps.REVERSED),
+    ({"strike": 13, "plant": 12, "lift": 30}, steps.STRIKE_ORDER),
+    ({"plant": 12, "roll": 11, "lift": 30}, steps.ROLL_ORDER),
+])
+def test_a_step_out_of_order_breaks_one_rule(events, problem):
+    # Any record with the four events: a Step, or a stored step before it is validated.
+    record = type("Record", (), {"strike": None, "roll": None, **events})()
+    assert steps.order_problem(record) == problem
+
+
+def test_outside_and_overlapping_count_the_contact_from_the_strike():
+    Step = steps.Step
+    struck = Step(12, 30, strike=9)
+    assert steps.outside(struck, (10, 100)) and not steps.outside(struck, (9, 100))
+    assert steps.outside(Step(12, 30), (1, 28)) and not steps.outside(Step(12, 30), (1, 29))
+    assert steps.overlaps(Step(1, 10), Step(12, 20, strike=9))
+    assert not steps.overlaps(Step(1, 10), Step(12, 20, strike=10))
