@@ -30,7 +30,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from . import step_storage
-from .step_storage import StoredStep
+from .core.marking import StoredStep
 
 _NAME = re.compile(r"^(?P<foot>.+) (?P<kind>strike|plant|roll|lift) (?P<number>\d+)(?P<suggested>\?)?$")
 

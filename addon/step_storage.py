@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import bpy
 
 from .core import steps as core_steps
 from .core.errors import StepsError
+from .core.marking import StoredStep
 
 
 def read_steps(action: bpy.types.Action) -> core_steps.StepsByFoot:
@@ -24,48 +23,6 @@ def write_steps(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> None
 
 
 # --- Steps as the animator edits them: unvalidated, open, suggested ----------------------
-
-
-@dataclass(frozen=True)
-class StoredStep:
-    """A step as stored, before validation: it may be open (marked plant, no lift yet: ``lift
-    == plant``), out of order or overlapping. ``index`` is its position in
-    ``action.footfall.steps`` (-1 for a step not stored yet); ``strike`` and ``roll`` are None
-    where not marked."""
-
-    foot: str
-    plant: int
-    lift: int
-    suggested: bool = False
-    index: int = -1
-    strike: int | None = None
-    roll: int | None = None
-
-    @classmethod
-    def of(cls, foot: str, step: core_steps.Step, suggested: bool = False) -> "StoredStep":
-        return cls(foot, step.plant, step.lift, suggested, strike=step.strike, roll=step.roll)
-
-    def as_step(self) -> core_steps.Step:
-        return core_steps.Step(self.plant, self.lift, self.strike, self.roll)
-
-    @property
-    def is_open(self) -> bool:
-        return self.lift == self.plant
-
-    @property
-    def contact(self) -> int:
-        """First frame of contact: the strike, or the plant without one."""
-        return self.plant if self.strike is None else self.strike
-
-    def contains(self, frame: int) -> bool:
-        return self.contact <= frame < self.lift
-
-    def label(self) -> str:
-        return f"{self.foot} {self.plant}-" + ("?" if self.is_open else str(self.lift))
-
-    def key(self) -> tuple:
-        """What identifies the step's annotation (not its place in the list)."""
-        return self.foot, self.plant, self.lift, self.strike, self.roll
 
 
 def stored_steps(action: bpy.types.Action) -> list[StoredStep]:
@@ -180,83 +137,3 @@ def add_suggestions(action: bpy.types.Action, steps: core_steps.StepsByFoot) -> 
 
 
 # --- Problems the panel shows, each with its fix ------------------------------------------
-
-
-@dataclass(frozen=True)
-class StepProblem:
-    """One thing that keeps the bake from using the steps.
-
-    kind : 'OPEN', 'REVERSED', 'STRIKE_ORDER', 'ROLL_ORDER', 'OVERLAP', 'OUTSIDE',
-        'UNKNOWN_FOOT', 'SUGGESTED' or 'NO_STEPS'
-    index : the stored step to fix (-1 for NO_STEPS)
-    fixes : values of ``footfall.fix_step``'s ``fix`` that repair it
-    """
-
-    kind: str
-    foot: str
-    message: str
-    index: int = -1
-    fixes: tuple[str, ...] = ()
-
-
-# The Problems panel's words for a step's order problem, and the fixes it offers.
-_ORDER_LABELS = {
-    "OPEN": ("{foot} {step.plant}: no lift marked", ("DELETE",)),
-    core_steps.REVERSED: ("{foot} {step.plant}-{step.lift}: lift before plant", ("SWAP", "DELETE")),
-    core_steps.STRIKE_ORDER: ("{label}: strike ({step.strike}) after the plant", ("CLEAR_STRIKE", "DELETE")),
-    core_steps.ROLL_ORDER: ("{label}: roll ({step.roll}) outside plant to lift", ("CLEAR_ROLL", "DELETE")),
-}
-
-
-def step_problems(
-    steps: list[StoredStep], feet: list[str], frame_range: tuple[int, int] | None
-) -> list[StepProblem]:
-    """Every problem of ``steps`` (not only the first, as :func:`core.steps.validate`).
-
-    Parameters
-    ----------
-    feet : the armature's foot bones
-    frame_range : (first, last) keyed frames of the action, inclusive
-    """
-    problems = []
-    for foot in feet:
-        if not any(step.foot == foot for step in steps):
-            problems.append(StepProblem("NO_STEPS", foot, f"{foot} has no steps"))
-    by_foot: dict[str, list[StoredStep]] = {}
-    for step in steps:
-        by_foot.setdefault(step.foot, []).append(step)
-    for foot, foot_steps in by_foot.items():
-        if foot not in feet:
-            for step in foot_steps:
-                problems.append(StepProblem(
-                    "UNKNOWN_FOOT", foot, f"{step.label()}: '{foot}' is not a foot of the legs",
-                    step.index, ("DELETE",),
-                ))
-            continue
-        ordered = sorted(foot_steps, key=lambda s: (s.plant, s.lift))
-        for step in ordered:
-            problem = "OPEN" if step.is_open else core_steps.order_problem(step)
-            if problem is not None:
-                message, fixes = _ORDER_LABELS[problem]
-                problems.append(StepProblem(
-                    problem, foot, message.format(foot=foot, label=step.label(), step=step), step.index, fixes
-                ))
-            elif frame_range is not None and core_steps.outside(step, frame_range):
-                problems.append(StepProblem(
-                    "OUTSIDE", foot,
-                    f"{step.label()}: outside the action (frames {frame_range[0]}-{frame_range[1]})",
-                    step.index, ("CLAMP", "DELETE"),
-                ))
-            if step.suggested:
-                problems.append(StepProblem(
-                    "SUGGESTED", foot, f"{step.label()}: suggested, not accepted", step.index,
-                    ("ACCEPT", "DELETE"),
-                ))
-        proper = [s for s in ordered if s.lift > s.plant]
-        for before, after in zip(proper, proper[1:]):
-            if core_steps.overlaps(before, after):
-                problems.append(StepProblem(
-                    "OVERLAP", foot, f"{before.label()} overlaps {after.plant}-{after.lift}",
-                    before.index, ("TRIM", "MERGE"),
-                ))
-    return problems

@@ -15,6 +15,7 @@ import json
 import bpy
 
 from . import baking, compat, markers, overlay, rigify, step_storage
+from .core import marking
 from .core.errors import FootfallError
 
 
@@ -262,9 +263,9 @@ class _Steps:
         row.operator("footfall.export_steps", icon='EXPORT')
 
 
-def _problems(obj, action) -> list[step_storage.StepProblem]:
+def _problems(obj, action) -> list[marking.StepProblem]:
     feet = [leg.foot for leg in _legs(obj)]
-    return step_storage.step_problems(
+    return marking.step_problems(
         step_storage.stored_steps(action), feet, baking.action_range(action)
     )
 

@@ -20,7 +20,9 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..addon import baking, detection, markers, overlay, step_storage
 from ..addon.core.errors import FootfallError, StepsError
-from ..addon.step_storage import StoredStep
+from ..addon.core.marking import (
+    fixed, jump_target, plan_lift, plan_plant, plan_roll, plan_strike, replaced, step_at,
+)
 from .polls import ArmatureOperator
 
 SIDES = (
@@ -28,187 +30,6 @@ SIDES = (
     ('L', "Left", "The left foot"),
     ('R', "Right", "The right foot"),
 )
-
-
-# --- What each edit does, on plain data ----------------------------------------------------
-
-
-def _of_foot(steps: list[StoredStep], foot: str) -> list[StoredStep]:
-    return sorted((s for s in steps if s.foot == foot), key=lambda s: (s.plant, s.lift))
-
-
-def _replace(steps, old: StoredStep | None, new: StoredStep | None) -> list[StoredStep]:
-    kept = [s for s in steps if s is not old]
-    return kept + ([new] if new is not None else [])
-
-
-def plan_plant(steps: list[StoredStep], foot: str, frame: int):
-    """Mark Plant at ``frame``: ``(steps, active step, what was done)``.
-
-    Inside a step, its plant moves to ``frame``; otherwise the foot's open step moves there,
-    or a new open step starts there.
-    """
-    own = _of_foot(steps, foot)
-    inside = next((s for s in own if s.plant < frame < s.lift), None)
-    if inside is not None:
-        new = _within(replace(inside, plant=frame, suggested=False), None)
-        return _replace(steps, inside, new), new, f"Moved the plant of {foot} to frame {frame}"
-    if any(s.plant == frame and not s.suggested for s in own):
-        raise StepsError(f"{foot} already plants at frame {frame}")
-    same = next((s for s in own if s.plant == frame), None)
-    if same is not None:  # a suggestion planted here: marking it accepts it
-        new = replace(same, suggested=False)
-        return _replace(steps, same, new), new, f"Accepted the step of {foot} at frame {frame}"
-    opened = next((s for s in reversed(own) if s.is_open), None)
-    new = StoredStep(foot, frame, frame)
-    if opened is not None:
-        return _replace(steps, opened, new), new, f"Moved the open plant of {foot} to frame {frame}"
-    return steps + [new], new, f"{foot} plants at frame {frame}: mark its lift next"
-
-
-def plan_lift(steps: list[StoredStep], foot: str, frame: int):
-    """Mark Lift at ``frame``: ``(steps, active step, what was done)``.
-
-    The foot's last step planted before ``frame`` ends there: an open step is closed, a
-    closed one gets its lift moved (earlier or later). No other plant lies between that
-    step's plant and ``frame``, so steps never overlap.
-    """
-    before = [s for s in _of_foot(steps, foot) if s.plant < frame]
-    if not before:
-        raise StepsError(f"{foot} has no plant before frame {frame}: mark the plant first")
-    step = before[-1]
-    new = _within(replace(step, lift=frame, suggested=False), None)
-    verb = "closed" if step.is_open else "moved the lift of"
-    return _replace(steps, step, new), new, f"{foot}: {verb} the step {step.plant}-{frame}"
-
-
-def plan_strike(steps: list[StoredStep], foot: str, frame: int):
-    """Mark Strike at ``frame``: ``(steps, active step, what was done)``.
-
-    The heel strike of the foot's next plant (at or after ``frame``) is set to ``frame``: the
-    heel touches down there and the foot turns down onto the plant. It must come at or after
-    the lift of the step before.
-    """
-    own = _of_foot(steps, foot)
-    step = next((s for s in own if s.plant >= frame), None)
-    if step is None:
-        raise StepsError(f"{foot} has no plant at or after frame {frame}: mark the plant first")
-    before = [s for s in own if s.plant < step.plant and not s.is_open]
-    if before and frame < before[-1].lift:
-        raise StepsError(
-            f"{foot} is still on the ground at frame {frame} ({before[-1].label()}): a heel strike "
-            "comes after the lift of the step before"
-        )
-    new = replace(step, strike=frame, suggested=False)
-    return _replace(steps, step, new), new, f"{foot}: heel strike at frame {frame}, plant at {step.plant}"
-
-
-def plan_roll(steps: list[StoredStep], foot: str, frame: int):
-    """Mark Roll at ``frame``: ``(steps, active step, what was done)``.
-
-    The heel-off of the step the foot stands on at ``frame`` (planted at or before it and
-    lifting after it, or open) is set to ``frame``: the heel rises there and the foot turns
-    about the ball until the lift.
-    """
-    step = next(
-        (s for s in reversed(_of_foot(steps, foot)) if s.plant <= frame and (frame < s.lift or s.is_open)),
-        None,
-    )
-    if step is None:
-        raise StepsError(
-            f"{foot} stands on no step at frame {frame}: a roll marks the heel-off of a step, "
-            "between its plant and its lift"
-        )
-    new = replace(step, roll=frame, suggested=False)
-    return _replace(steps, step, new), new, f"{foot}: heel-off (roll) at frame {frame} in {new.label()}"
-
-
-def step_at(steps: list[StoredStep], foot: str | None, frame: int) -> StoredStep:
-    """The step of ``foot`` (any foot when None, if only one) at ``frame``: planted there or
-    open at that frame."""
-    found = [
-        s for s in steps
-        if (foot is None or s.foot == foot) and (s.contains(frame) or s.plant == frame)
-    ]
-    if not found:
-        where = foot or "any foot"
-        raise StepsError(f"No step of {where} at frame {frame}")
-    if len(found) > 1:
-        feet = ", ".join(sorted({s.foot for s in found}))
-        raise StepsError(f"Steps of {feet} are at frame {frame}: select the foot (or choose a side)")
-    return found[0]
-
-
-# The events of a step in time order, as ``jump_step``'s ``event`` names them.
-EVENTS = ('STRIKE', 'PLANT', 'ROLL', 'LIFT')
-
-
-def _event_frame(step: StoredStep, event: str) -> int | None:
-    """The frame of one event of ``step``, None where it has none (an open step's lift)."""
-    return {
-        'STRIKE': step.strike, 'PLANT': step.plant, 'ROLL': step.roll,
-        'LIFT': None if step.is_open else step.lift,
-    }[event]
-
-
-def jump_target(steps: list[StoredStep], frame: int, direction: str, event: str) -> int:
-    """The next (or previous) frame after (before) ``frame`` of ``event`` ('STRIKE', 'PLANT',
-    'ROLL', 'LIFT', or 'ANY' of them) of any of ``steps``."""
-    events = EVENTS if event == 'ANY' else (event,)
-    frames = {f for step in steps for e in events if (f := _event_frame(step, e)) is not None}
-    candidates = sorted(f for f in frames if (f > frame if direction == 'NEXT' else f < frame))
-    if not candidates:
-        what = "strike, plant, roll or lift" if event == 'ANY' else event.lower()
-        side = "after" if direction == 'NEXT' else "before"
-        raise StepsError(f"No {what} {side} frame {frame}")
-    return candidates[0] if direction == 'NEXT' else candidates[-1]
-
-
-def _within(step: StoredStep, first: int | None) -> StoredStep:
-    """``step`` with a strike after its plant or before ``first``, or a roll outside plant to
-    lift, dropped: an edit of the plant or lift never leaves the events out of order."""
-    if step.strike is not None and (step.strike > step.plant or first is not None and step.strike < first):
-        step = replace(step, strike=None)
-    if step.roll is not None and not step.plant <= step.roll <= step.lift:
-        step = replace(step, roll=None)
-    return step
-
-
-def fixed(steps: list[StoredStep], index: int, fix: str, frame_range) -> list[StoredStep]:
-    """``steps`` with the stored step ``index`` repaired by ``fix`` (see StepProblem.fixes)."""
-    step = next((s for s in steps if s.index == index), None)
-    if step is None:
-        raise StepsError(f"There is no step number {index}")
-    if fix == 'DELETE':
-        return _replace(steps, step, None)
-    if fix == 'ACCEPT':
-        return _replace(steps, step, replace(step, suggested=False))
-    if fix == 'SWAP':
-        return _replace(steps, step, replace(step, plant=step.lift, lift=step.plant, strike=None, roll=None))
-    if fix == 'CLEAR_STRIKE':
-        return _replace(steps, step, replace(step, strike=None))
-    if fix == 'CLEAR_ROLL':
-        return _replace(steps, step, replace(step, roll=None))
-    if fix == 'CLAMP':
-        first, last = frame_range
-        plant, lift = max(step.plant, first), min(step.lift, last + 1)
-        new = _within(replace(step, plant=plant, lift=lift), first) if lift > plant else None
-        return _replace(steps, step, new)
-    if fix in {'TRIM', 'MERGE'}:
-        own = _of_foot([s for s in steps if s.lift > s.plant], step.foot)
-        later = [s for s in own if s is not step and step.plant <= s.contact < step.lift]
-        if not later:
-            raise StepsError(f"{step.label()} overlaps no other step")
-        if fix == 'TRIM':
-            lift = later[0].contact
-            new = _within(replace(step, lift=lift), None) if lift > step.plant else None
-            return _replace(steps, step, new)
-        last_step = max(later + [step], key=lambda s: s.lift)
-        merged = [s for s in steps if s is not step and s not in later]
-        return merged + [replace(
-            step, lift=last_step.lift, roll=last_step.roll, suggested=any(s.suggested for s in later + [step])
-        )]
-    raise StepsError(f"Unknown fix '{fix}'")
 
 
 # --- Blender side --------------------------------------------------------------------------
@@ -325,7 +146,7 @@ class FOOTFALL_OT_delete_step(_FootChoice, ArmatureOperator, bpy.types.Operator)
                     raise
                 foot = None  # no foot selected: the only step at this frame
             step = step_at(steps, foot, context.scene.frame_current)
-        _commit(action, _replace(steps, step, None))
+        _commit(action, replaced(steps, step, None))
         return f"Deleted the step {step.label()}"
 
 

@@ -9,6 +9,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..addon import baking, markers, step_storage
 from ..addon.core import steps as core_steps
+from ..addon.core.marking import StoredStep
 from ..addon.core.errors import FootfallError
 from .polls import ArmaturePoll
 
@@ -102,7 +103,7 @@ class FOOTFALL_OT_add_step(ArmaturePoll, bpy.types.Operator):
                 )
             steps = step_storage.stored_steps(action)
             plant = context.scene.frame_current
-            new = step_storage.StoredStep(self.foot, plant, plant + self.length)
+            new = StoredStep(self.foot, plant, plant + self.length)
             for other in (s for s in steps if s.foot == self.foot):
                 if new.plant < max(other.lift, other.plant + 1) and other.plant < new.lift:
                     raise FootfallError(

@@ -84,7 +84,7 @@ StepsByFoot = dict[str, tuple[Step, ...]]
 
 
 # The rules a foot's steps must keep, which the bake enforces (:func:`validate`) and the
-# Problems panel lists, each with its own words and fixes (``step_storage.step_problems``).
+# Problems panel lists, each with its own words and fixes (:func:`.marking.step_problems`).
 REVERSED, STRIKE_ORDER, ROLL_ORDER = "REVERSED", "STRIKE_ORDER", "ROLL_ORDER"
 _ORDER_MESSAGES = {
     REVERSED: "lift ({lift}) must come after plant ({plant})",

@@ -276,7 +276,7 @@ def test_moving_a_marker_moves_its_step(walker, footfall):
     action.pose_markers["foot.L plant 1"].frame = 35
     bpy.context.view_layer.update()
     assert _steps(obj) == [("foot.L", 35, 30)]
-    problems = footfall.addon.step_storage.step_problems(
+    problems = footfall.addon.core.marking.step_problems(
         footfall.addon.step_storage.stored_steps(action), ["foot.L"], (1, 49)
     )
     assert [p.kind for p in problems] == ["REVERSED"]
@@ -322,22 +322,22 @@ def test_steps_markers_and_suggestions_survive_save_and_reload(walker, tmp_path)
 
 def test_problems_each_have_a_fix(walker, footfall):
     obj = walker.armature
-    storage = footfall.addon.step_storage
+    storage, marking = footfall.addon.step_storage, footfall.addon.core.marking
     action = obj.animation_data.action
     storage.write_stored(action, [
-        storage.StoredStep("foot.L", 5, 15),
-        storage.StoredStep("foot.L", 12, 20),  # overlaps the one before
-        storage.StoredStep("foot.L", 30, 25),  # lift before plant
-        storage.StoredStep("foot.L", 45, 60),  # past the last frame (49)
-        storage.StoredStep("foot.L", 40, 40),  # open
+        marking.StoredStep("foot.L", 5, 15),
+        marking.StoredStep("foot.L", 12, 20),  # overlaps the one before
+        marking.StoredStep("foot.L", 30, 25),  # lift before plant
+        marking.StoredStep("foot.L", 45, 60),  # past the last frame (49)
+        marking.StoredStep("foot.L", 40, 40),  # open
     ])
-    kinds = lambda: sorted(p.kind for p in storage.step_problems(
+    kinds = lambda: sorted(p.kind for p in marking.step_problems(
         storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49)))
     assert kinds() == ["NO_STEPS", "OPEN", "OUTSIDE", "OVERLAP", "REVERSED"]
     with pytest.raises(RuntimeError):
         bpy.ops.footfall.bake()  # refused with a message, nothing baked
     for kind, fix in (("OVERLAP", 'TRIM'), ("REVERSED", 'SWAP'), ("OUTSIDE", 'CLAMP'), ("OPEN", 'DELETE')):
-        problem = next(p for p in storage.step_problems(
+        problem = next(p for p in marking.step_problems(
             storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49)) if p.kind == kind)
         assert fix in problem.fixes
         assert bpy.ops.footfall.fix_step(index=problem.index, fix=fix) == {'FINISHED'}
@@ -355,7 +355,7 @@ def test_strike_and_roll_out_of_order_show_in_problems_with_their_fixes(walker, 
 
     obj = walker.armature
     action = obj.animation_data.action
-    storage = footfall.addon.step_storage
+    storage, marking = footfall.addon.step_storage, footfall.addon.core.marking
     for foot, frame, operator in (("foot.L", 19, "mark_plant"), ("foot.L", 35, "mark_lift"),
                                   ("foot.L", 17, "mark_strike"), ("foot.R", 7, "mark_plant"),
                                   ("foot.R", 23, "mark_lift"), ("foot.R", 20, "mark_roll")):
@@ -365,7 +365,7 @@ def test_strike_and_roll_out_of_order_show_in_problems_with_their_fixes(walker, 
     action.pose_markers["foot.L strike 1"].frame = 22
     action.pose_markers["foot.R roll 1"].frame = 26
     bpy.context.view_layer.update()
-    problems = storage.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49))
+    problems = marking.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49))
     assert [(p.kind, p.fixes) for p in problems] == [
         ("STRIKE_ORDER", ("CLEAR_STRIKE", "DELETE")), ("ROLL_ORDER", ("CLEAR_ROLL", "DELETE")),
     ]
@@ -379,7 +379,7 @@ def test_strike_and_roll_out_of_order_show_in_problems_with_their_fixes(walker, 
     for problem in problems:
         assert bpy.ops.footfall.fix_step(index=problem.index, fix=problem.fixes[0]) == {'FINISHED'}
     assert _cycles(obj) == [("foot.L", None, 19, None, 35), ("foot.R", None, 7, None, 23)]
-    assert storage.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49)) == []
+    assert marking.step_problems(storage.stored_steps(action), ["foot.L", "foot.R"], (1, 49)) == []
 
 
 def test_editing_operators_are_undoable(footfall):
