@@ -19,7 +19,7 @@ import numpy as np
 from . import baking, compat, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
-from .core.solve import LegResult, LegRig, hinge_axis_local, sole_points
+from .core.solve import LegPaths, LegRig, hinge_axis_local, sole_points
 from .core.steps import contact_mask, contact_phases
 
 def baked_action(obj: bpy.types.Object) -> bpy.types.Action:
@@ -50,19 +50,16 @@ def _sample_world(scene, obj, action, slot, bones, frames) -> tuple[dict, float]
     return world, samples.fps
 
 
-def _leg_result(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) -> LegResult:
-    """What the bake did to one leg, as far as the file shows it."""
-    count = len(frames)
+def _leg_paths(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) -> LegPaths:
+    """One leg's paths, as the file shows them."""
     hip, knee, ankle = (baked[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
     fk_hip, fk_knee, fk_ankle = (fk[b][:, :3, 3] for b in (leg.thigh, leg.shin, leg.foot))
     # The knee's hinge, fixed in the thigh, found from the FK pose as the bake finds it.
     hinge_local = hinge_axis_local(pose.orthonormalize(fk[leg.thigh][:, :3, :3]), fk_knee - fk_hip,
-                               fk_ankle - fk_knee)
-    return LegResult(
+                                   fk_ankle - fk_knee)
+    return LegPaths(
         planted=contact_mask(steps, frames),
         phases=contact_phases(steps, frames),
-        unsupported=(),
-        target=ankle,
         hip=hip,
         knee=knee,
         ankle=ankle,
@@ -73,13 +70,6 @@ def _leg_result(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) -
         fk_sole=sole_points(fk, leg),
         fk_hinge=pose.times_constant(pose.orthonormalize(fk[leg.thigh][:, :3, :3]), hinge_local),
         hinge=pose.times_constant(pose.orthonormalize(baked[leg.thigh][:, :3, :3]), hinge_local),
-        # Not known from the file; the report leaves out what depends on them.
-        weight=np.zeros(count),
-        reached=np.ones(count, dtype=bool),
-        swing_lift=np.zeros(count),
-        swing_delay=np.zeros(count),
-        landing_frames=np.zeros(0, dtype=int),
-        landing_points=np.zeros((0, 3)),
     )
 
 
@@ -131,9 +121,9 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
     settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:
-        result = _leg_result(leg, fk, baked, steps.get(leg.foot, ()), frames)
+        paths = _leg_paths(leg, fk, baked, steps.get(leg.foot, ()), frames)
         legs_report[leg.foot] = quality.leg_report(
-            result, terrain, settings.trace_above, settings.trace_below, frames
+            paths, terrain, settings.trace_above, settings.trace_below, frames
         )
     timings["trace"] = terrain.seconds
     timings["measure"] = time.perf_counter() - clock - terrain.seconds

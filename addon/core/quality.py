@@ -11,7 +11,7 @@ from .arrays import reduce_last_axis
 from .ccd import signed_bend
 from .placement import UP, Terrain
 from .rotations import length
-from .solve import ClipSolution, LegResult
+from .solve import ClipSolution, LegPaths, LegResult
 from .steps import FLAT, ROLL, STRIKE
 
 # Penetration shallower than this is numerical noise, not a foot in the ground; deeper counts.
@@ -122,7 +122,17 @@ def _mm(metres: float, digits: int = 3) -> float:
     return round(float(metres) * 1000, digits) + 0.0  # (+ 0.0: no -0.0)
 
 
-def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
+# The numbers of a leg that only the solve knows: a saved file's report has them null.
+SOLVE_NUMBERS = (
+    "unsupported_steps", "unreachable_frames", "unreachable", "swing_lift_mm_max",
+    "swing_delay_frames_max", "landing_error_mm_max",
+)
+
+
+def leg_report(leg: LegPaths, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
+    """One leg's numbers, as plain JSON-ready data. A :class:`.solve.LegResult` (the bake's)
+    also gives what only the solve knows (unreachable frames, swing lift and delay, landing
+    error, unsupported steps); the paths alone (a saved file's) leave those None."""
     planted = leg.planted
     # FK's feet stand whole treads deep in stairs: how far under the surface they are, not
     # how near a side, is what they are off by (and probing every side of every point deep in
@@ -131,7 +141,6 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
                                     side_probes=False)
     bend = signed_bend(leg.knee - leg.hip, leg.ankle - leg.knee, leg.hinge)
     fk_bend = signed_bend(leg.fk_knee - leg.fk_hip, leg.fk_ankle - leg.fk_knee, leg.fk_hinge)
-    active = leg.weight > 0
     swinging = ~planted
     # One trace of the footprint (and the ankle) on every frame gives both the planted error
     # and the depths. Only points under the ground make a penetration, so a swinging foot's
@@ -142,31 +151,27 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
     planted_clearance = _lowest(heights[planted, :-1])
     depth = np.clip(-np.nan_to_num(heights, nan=0.0), 0.0, None).max(axis=1)
     swing_depth, contact_depth = depth[swinging], depth[planted]
-    landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
-    landing_error = length(landed)
     jump = length(np.diff(leg.ankle, axis=0))
     fk_jump = length(np.diff(leg.fk_ankle, axis=0))
-    missed = np.flatnonzero(active & ~leg.reached)
-    miss = length(leg.ankle[missed] - leg.target[missed])
-    labels = np.arange(len(planted)) if frames is None else np.asarray(frames)
     flips = np.flatnonzero(
         (np.sign(bend) * np.sign(fk_bend) < 0) & (np.abs(bend) > KNEE_FLIP_MIN_BEND)
         & (np.abs(fk_bend) > KNEE_FLIP_MIN_BEND)
     )
+    solved = _solve_numbers(leg, frames) if isinstance(leg, LegResult) else dict.fromkeys(SOLVE_NUMBERS)
     return {
         "planted_frames": int(planted.sum()),
-        "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
+        "unsupported_steps": solved["unsupported_steps"],
         "plant_error_mm": _stats_mm(np.abs(planted_clearance)),
         "fk_plant_error_mm": _stats_mm(np.abs(fk_clearance)),
         "slide_mm_per_frame_max": _mm(pinned_slide(leg.sole, leg.phases, planted).max(initial=0.0)),
-        "unreachable_frames": int(missed.size),
-        "unreachable": [[int(labels[f]), _mm(m, 1)] for f, m in zip(missed, miss)],
+        "unreachable_frames": solved["unreachable_frames"],
+        "unreachable": solved["unreachable"],
         "swing_penetration_frames": int(np.sum(swing_depth > PENETRATION_NOISE)),
         "swing_penetration_mm_max": _mm(swing_depth.max(initial=0.0) if (swing_depth > PENETRATION_NOISE).any() else 0.0),
         "contact_penetration_mm_max": _mm(contact_depth.max(initial=0.0) if (contact_depth > PENETRATION_NOISE).any() else 0.0),
-        "swing_lift_mm_max": _mm(leg.swing_lift.max(initial=0.0)),
-        "swing_delay_frames_max": round(float(np.abs(leg.swing_delay).max(initial=0.0)), 2),
-        "landing_error_mm_max": _mm(landing_error.max(initial=0.0)),
+        "swing_lift_mm_max": solved["swing_lift_mm_max"],
+        "swing_delay_frames_max": solved["swing_delay_frames_max"],
+        "landing_error_mm_max": solved["landing_error_mm_max"],
         "foot_motion_mm_per_frame_max": _mm(jump.max(initial=0.0), 2),
         "fk_foot_motion_mm_per_frame_max": _mm(fk_jump.max(initial=0.0), 2),
         "knee_bend_deg": {
@@ -178,6 +183,22 @@ def leg_report(leg: LegResult, terrain: Terrain, above: float, below: float, fra
             float(np.degrees(np.abs(np.diff(fk_bend)).max(initial=0))), 2
         ),
         "knee_flip_frames": int(flips.size),
+    }
+
+
+def _solve_numbers(leg: LegResult, frames: np.ndarray | None) -> dict:
+    """The leg's :data:`SOLVE_NUMBERS`."""
+    missed = np.flatnonzero((leg.weight > 0) & ~leg.reached)
+    miss = length(leg.ankle[missed] - leg.target[missed])
+    labels = np.arange(len(leg.planted)) if frames is None else np.asarray(frames)
+    landed = leg.ankle[leg.landing_frames, :2] - leg.landing_points[:, :2]
+    return {
+        "unsupported_steps": [[s.plant, s.lift] for s in leg.unsupported],
+        "unreachable_frames": int(missed.size),
+        "unreachable": [[int(labels[f]), _mm(m, 1)] for f, m in zip(missed, miss)],
+        "swing_lift_mm_max": _mm(leg.swing_lift.max(initial=0.0)),
+        "swing_delay_frames_max": round(float(np.abs(leg.swing_delay).max(initial=0.0)), 2),
+        "landing_error_mm_max": _mm(length(landed).max(initial=0.0)),
     }
 
 

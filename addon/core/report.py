@@ -13,17 +13,14 @@ from __future__ import annotations
 
 import math
 
-from .quality import KNEE_FLIP_MIN_BEND, PENETRATION_NOISE
+from .quality import KNEE_FLIP_MIN_BEND, PENETRATION_NOISE, SOLVE_NUMBERS
 
 FORMAT = "footfall.report"
 VERSION = 1
 
 # Keys of each section that only the solve knows.
 SOLVE_ONLY = {
-    "legs": (
-        "unsupported_steps", "unreachable_frames", "unreachable", "swing_lift_mm_max",
-        "swing_delay_frames_max", "landing_error_mm_max",
-    ),
+    "legs": SOLVE_NUMBERS,
     "pelvis": (
         "drop_max_m", "drop_mean_m", "drop_beyond_needed_max_m", "body_offset_min_m",
         "body_offset_max_m",

@@ -123,13 +123,13 @@ class PoseSamples:
 
 
 @dataclass(frozen=True)
-class LegResult:
-    """What the bake did to one leg; positions in world space, shape (N, ...)."""
+class LegPaths:
+    """One leg over the clip as its poses show it, baked and FK: what a bake and a saved file
+    (``footfall report``) both tell, and what :func:`.quality.leg_report` measures. Positions
+    in world space, shape (N, ...)."""
 
     planted: np.ndarray  # (N,) on the ground (strike to lift, annotated and traced)
     phases: np.ndarray  # (N,) the contact phase of each frame (steps.SWING, STRIKE, FLAT, ROLL)
-    unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
-    target: np.ndarray  # (N, 3) IK ankle target
     hip: np.ndarray  # (N, 3) final hip joint
     knee: np.ndarray  # (N, 3)
     ankle: np.ndarray  # (N, 3)
@@ -140,6 +140,14 @@ class LegResult:
     fk_sole: np.ndarray  # (N, 9, 3)
     fk_hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the FK pose
     hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the baked pose
+
+
+@dataclass(frozen=True)
+class LegResult(LegPaths):
+    """What the bake did to one leg: its paths, and what only the solve knows."""
+
+    unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
+    target: np.ndarray  # (N, 3) IK ankle target
     weight: np.ndarray  # (N,) IK weight
     reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
     swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
