@@ -257,25 +257,14 @@ def _check_editable(obj, source) -> None:
         raise FootfallError(f"Action '{source.name}' has no keys to bake")
 
 
-def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
-    """Key values for a solved rotation, continuous with the animator's channel."""
-    quaternion = solution.rotations[name]
-    reference = channels.rotation[name]
-    mode = obj.pose.bones[name].rotation_mode
-    if mode == 'QUATERNION':
-        flip = np.einsum("ij,ij->i", quaternion, reference) < 0
-        return np.where(flip[:, None], -quaternion, quaternion), sampling.rotation_path(mode)
-    euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
-    return rotations.euler_make_compatible(euler, reference, mode), sampling.rotation_path(mode)
-
-
 def _channels_to_key(solution: ClipSolution, channels, obj, rig) -> dict[str, tuple[str, reduction.Channel]]:
     """``data path -> (group, channel on every frame)`` of what the bake keys: each solved
     bone's rotation, continuous with the animator's channel, and the pelvis location."""
     out = {}
-    for name in solution.rotations:
-        values, path = _rotation_values(solution, channels, obj, name)
-        out[f'pose.bones["{name}"].{path}'] = (name, reduction.Channel(values, obj.pose.bones[name].rotation_mode))
+    for name, quaternion in solution.rotations.items():
+        mode = obj.pose.bones[name].rotation_mode
+        values = rotations.channel_values(quaternion, mode, channels.rotation[name])
+        out[f'pose.bones["{name}"].{sampling.rotation_path(mode)}'] = (name, reduction.Channel(values, mode))
     location = channels.location[rig.pelvis] + solution.pelvis_location_delta
     out[f'pose.bones["{rig.pelvis}"].location'] = (rig.pelvis, reduction.Channel(location))
     # Feet that are IK targets, moved to where the solved shins end (keyed on every frame).

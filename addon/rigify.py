@@ -189,15 +189,13 @@ def _basis(obj, name, pose, parent_pose) -> np.ndarray:
 def _rotation_channel(obj, name, basis, sampled):
     """(data path, values) of the rotation in ``basis``, continuous with the animation."""
     mode = obj.pose.bones[name].rotation_mode
-    rotation = basis[:, :3, :3] / np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
-    if mode == 'QUATERNION':
-        quaternion = rotations.quat_from_matrix(rotation)
-        flip = np.einsum("ij,ij->i", quaternion, sampled[name + "/quaternion"]) < 0
-        return "rotation_quaternion", np.where(flip[:, None], -quaternion, quaternion)
-    if mode not in rotations.EULER_ORDERS:
+    if mode != 'QUATERNION' and mode not in rotations.EULER_ORDERS:
         raise RigError(f"Control '{name}' uses rotation mode {mode}: set it to Quaternion or Euler")
-    euler = rotations.matrix_to_euler(rotation, mode)
-    return "rotation_euler", rotations.euler_make_compatible(euler, sampled[name + "/euler"], mode)
+    rotation = basis[:, :3, :3] / np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
+    quaternion = rotations.quat_from_matrix(rotation)
+    if mode == 'QUATERNION':
+        return "rotation_quaternion", rotations.channel_values(quaternion, mode, sampled[name + "/quaternion"])
+    return "rotation_euler", rotations.channel_values(quaternion, mode, sampled[name + "/euler"])
 
 
 def _channels_of(name, path, values):

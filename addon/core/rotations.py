@@ -465,3 +465,14 @@ def euler_make_compatible(e, reference, order="XYZ"):
     ]
     distance = [np.abs(c - reference).sum(axis=-1) for c in candidates]
     return np.where((distance[1] < distance[0])[..., None], candidates[1], candidates[0])
+
+
+def channel_values(quaternion: np.ndarray, mode: str, reference: np.ndarray) -> np.ndarray:
+    """A bone's rotation as its channel keys it in ``mode`` ('QUATERNION' or an Euler order),
+    continuous with the ``reference`` channel on the same frames (the animator's, shape
+    (N, 4) or (N, 3)): each unit quaternion ``(N, 4)`` with the sign nearer the reference's,
+    or the Euler angles nearest the reference's (:func:`euler_make_compatible`)."""
+    if mode == 'QUATERNION':
+        flip = np.einsum("ij,ij->i", quaternion, reference) < 0
+        return np.where(flip[:, None], -quaternion, quaternion)
+    return euler_make_compatible(matrix_to_euler(matrix_from_quat(quaternion), mode), reference, mode)

@@ -425,3 +425,25 @@ def test_slerp_property_unit_endpoints_and_continuity(q0, q1, weight):
     angle = np.arccos(np.clip(abs(np.dot(q0, q1)), -1, 1))
     nearby = rotations.quat_slerp(q0, q1, min(weight + 1e-3, 1.0))
     assert np.linalg.norm(nearby - out) <= angle * 1e-3 * 1.01 + 1e-9
+
+
+@pytest.mark.parametrize("mode", ["QUATERNION", "XYZ", "ZXY"])
+def test_channel_values_follow_the_animators_channel_and_are_the_same_rotation(mode):
+    # A turn about Z past 180 degrees: the quaternion's sign and the Euler angles would jump
+    # there, unless kept continuous with the channel the animator keyed.
+    angles = np.linspace(0.0, 1.5 * np.pi, 40)
+    quaternion = np.column_stack([np.cos(angles / 2), np.zeros(40), np.zeros(40), np.sin(angles / 2)])
+    arbitrary = quaternion * np.where(np.arange(40) % 3 == 0, -1.0, 1.0)[:, None]  # signs mixed
+    if mode == 'QUATERNION':
+        reference = quaternion
+    else:
+        reference = rotations.euler_make_compatible(
+            rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode), np.zeros(3), mode
+        )
+        reference = np.unwrap(reference, axis=0)
+    values = rotations.channel_values(arbitrary, mode, reference)
+    assert np.abs(np.diff(values, axis=0)).max() < 0.2  # no jump
+    back = rotations.quat_from_matrix(
+        rotations.matrix_from_quat(values) if mode == 'QUATERNION' else rotations.euler_to_matrix(values, mode)
+    )
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", back, quaternion)), 1.0, atol=1e-9)
