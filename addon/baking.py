@@ -16,6 +16,7 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
+from .bone_names import LegBones, side_of
 from .core import quality, reduction, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
 from .core.solve import ClipSolution, solve_clip
@@ -76,14 +77,14 @@ def source_action(obj: bpy.types.Object) -> bpy.types.Action:
     return action
 
 
-def leg_bones(obj: bpy.types.Object) -> list[rig_module.LegBones]:
+def leg_bones(obj: bpy.types.Object) -> list[LegBones]:
     """The legs set in the armature's Footfall settings, or found from the bone names."""
     stored = obj.footfall.legs
     if not stored:
         return rig_module.find_legs(obj.data, obj)
     return [
-        rig_module.LegBones(
-            rig_module.side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
+        LegBones(
+            side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
         )
         for index, leg in enumerate(stored)
     ]
@@ -256,43 +257,14 @@ def _check_editable(obj, source) -> None:
         raise FootfallError(f"Action '{source.name}' has no keys to bake")
 
 
-def _check_finite(samples) -> None:
-    """NaN or infinite keys make every later number meaningless: name the first one."""
-    if np.isfinite(samples.object_matrix).all() and all(np.isfinite(m).all() for m in samples.pose.values()):
-        return
-    for name, matrices in samples.pose.items():
-        bad = ~np.isfinite(matrices).all(axis=(1, 2))
-        if bad.any():
-            frame = int(samples.frames[np.argmax(bad)])
-            raise FootfallError(
-                f"Bone '{name}' is not a number (NaN or infinite keys) on frame {frame}: fix its keys"
-            )
-    bad = ~np.isfinite(samples.object_matrix).all(axis=(1, 2))
-    if bad.any():
-        raise FootfallError(
-            f"The armature object's transform is not a number on frame {int(samples.frames[np.argmax(bad)])}"
-        )
-
-
-def _rotation_values(solution: ClipSolution, channels: sampling.ChannelSamples, obj, name):
-    """Key values for a solved rotation, continuous with the animator's channel."""
-    quaternion = solution.rotations[name]
-    reference = channels.rotation[name]
-    mode = obj.pose.bones[name].rotation_mode
-    if mode == 'QUATERNION':
-        flip = np.einsum("ij,ij->i", quaternion, reference) < 0
-        return np.where(flip[:, None], -quaternion, quaternion), sampling.rotation_path(mode)
-    euler = rotations.matrix_to_euler(rotations.matrix_from_quat(quaternion), mode)
-    return rotations.euler_make_compatible(euler, reference, mode), sampling.rotation_path(mode)
-
-
 def _channels_to_key(solution: ClipSolution, channels, obj, rig) -> dict[str, tuple[str, reduction.Channel]]:
     """``data path -> (group, channel on every frame)`` of what the bake keys: each solved
     bone's rotation, continuous with the animator's channel, and the pelvis location."""
     out = {}
-    for name in solution.rotations:
-        values, path = _rotation_values(solution, channels, obj, name)
-        out[f'pose.bones["{name}"].{path}'] = (name, reduction.Channel(values, obj.pose.bones[name].rotation_mode))
+    for name, quaternion in solution.rotations.items():
+        mode = obj.pose.bones[name].rotation_mode
+        values = rotations.channel_values(quaternion, mode, channels.rotation[name])
+        out[f'pose.bones["{name}"].{sampling.rotation_path(mode)}'] = (name, reduction.Channel(values, mode))
     location = channels.location[rig.pelvis] + solution.pelvis_location_delta
     out[f'pose.bones["{rig.pelvis}"].location'] = (rig.pelvis, reduction.Channel(location))
     # Feet that are IK targets, moved to where the solved shins end (keyed on every frame).
@@ -438,7 +410,6 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             scene, obj, bones, rotated, [rig.pelvis], frames,
             release_evaluated=long_clip and bpy.app.background and not controlled,
         )
-        _check_finite(samples)
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()
