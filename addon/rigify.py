@@ -23,7 +23,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from . import compat, keys
+from . import compat, keys, sampling
 from .bone_names import LegBones, side_of
 from .core import pose as pose_math, rotations
 from .core.errors import RigError
@@ -148,26 +148,23 @@ def leg_controls(obj: bpy.types.Object, leg) -> LegControls:
 
 def _sample(scene, obj, frames, names) -> dict[str, np.ndarray]:
     """Evaluated armature-space pose matrices of ``names`` (and ``<name>/parent`` for their
-    parents' poses, ``<name>/location`` their location channels), frame by frame."""
-    out = {}
-    current = scene.frame_current, scene.frame_subframe
-    try:
-        for index, frame in enumerate(frames):
-            scene.frame_set(int(frame))
-            for name in names:
-                pose_bone = obj.pose.bones[name]
-                parent = pose_bone.parent
-                for key, value in (
-                    (name, pose_bone.matrix),
-                    (name + "/parent", parent.matrix if parent else Matrix.Identity(4)),
-                    (name + "/location", pose_bone.location),
-                    (name + "/quaternion", pose_bone.rotation_quaternion),
-                    (name + "/euler", pose_bone.rotation_euler),
-                ):
-                    value = np.array(value)
-                    out.setdefault(key, np.empty((len(frames),) + value.shape))[index] = value
-    finally:
-        scene.frame_set(current[0], subframe=current[1])
+    parents' poses, ``<name>/location`` their location channels, ``<name>/quaternion`` and
+    ``<name>/euler`` their rotation channels), frame by frame."""
+    out, reads = {}, []
+    for name in names:
+        pose_bone = obj.pose.bones[name]
+        parent = pose_bone.parent
+        for key, owner, attribute in (
+            (name, pose_bone, "matrix"), (name + "/parent", parent, "matrix"),
+            (name + "/location", pose_bone, "location"), (name + "/quaternion", pose_bone, "rotation_quaternion"),
+            (name + "/euler", pose_bone, "rotation_euler"),
+        ):
+            if owner is None:  # a root bone's parent: the armature's space itself
+                out[key] = np.broadcast_to(np.eye(4), (len(frames), 4, 4))
+                continue
+            out[key] = np.empty((len(frames),) + np.shape(getattr(owner, attribute)))
+            reads.append((out[key], owner, attribute))
+    sampling.read_frames(scene, frames, reads)
     return out
 
 

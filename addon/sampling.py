@@ -26,6 +26,20 @@ class ChannelSamples:
     location: dict[str, np.ndarray]  # (N, 3); read-only, like PoseSamples' arrays
 
 
+def read_frames(scene: bpy.types.Scene, frames: np.ndarray, reads) -> None:
+    """Step ``scene`` through ``frames``, evaluating everything on each (constraints and
+    drivers included), and read each of ``reads``, ``(out, owner, attribute)``: ``out[i]``
+    becomes ``owner.attribute`` on ``frames[i]``. The scene's current frame is restored."""
+    current = scene.frame_current, scene.frame_subframe
+    try:
+        for index, frame in enumerate(frames):
+            scene.frame_set(int(frame))
+            for out, owner, attribute in reads:
+                out[index] = getattr(owner, attribute)
+    finally:
+        scene.frame_set(current[0], subframe=current[1])
+
+
 def sample_pose(
     scene: bpy.types.Scene,
     obj: bpy.types.Object,
@@ -55,15 +69,7 @@ def sample_pose(
     ] + [(out, obj.pose.bones[name], "location") for name, out in location.items()]
     channels += [(out, obj.pose.bones[name], "matrix") for name, out in pose.items()]
     channels += [(out, obj.pose.bones[name], "matrix_basis") for name, out in basis.items()]
-    current = scene.frame_current, scene.frame_subframe
-    try:
-        for index, frame in enumerate(frames):
-            scene.frame_set(int(frame))
-            object_matrix[index] = obj.matrix_world
-            for out, pose_bone, attribute in channels:
-                out[index] = getattr(pose_bone, attribute)
-    finally:
-        scene.frame_set(current[0], subframe=current[1])
+    read_frames(scene, frames, [(object_matrix, obj, "matrix_world"), *channels])
     for name, matrices in basis.items():
         if obj.data.bones[name].use_connect:
             matrices[:, :3, 3] = 0.0  # Blender ignores a connected bone's location
