@@ -3,6 +3,7 @@ annotations per action (``Action.footfall``), so steps travel with the animation
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import bpy
@@ -177,16 +178,6 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         description="Longest leg, as a fraction of thigh + shin, before the pelvis is lowered",
         default=BakeSettings.max_extension, min=0.5, max=1.0, subtype='FACTOR',
     )
-    trace_above: FloatProperty(
-        name="Trace Above",
-        description="How far above the foot the ground is looked for (the highest step up)",
-        default=BakeSettings.trace_above, min=0.01, soft_max=3.0, unit='LENGTH',
-    )
-    trace_below: FloatProperty(
-        name="Trace Below",
-        description="How far below the foot the ground is looked for (the deepest step down)",
-        default=BakeSettings.trace_below, min=0.01, soft_max=5.0, unit='LENGTH',
-    )
     swing_clearance: FloatProperty(
         name="Swing Clearance",
         description="Clearance a swinging foot keeps over terrain it would otherwise touch "
@@ -218,6 +209,16 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
         name="Knee Limit",
         description="Largest knee bend; knees never bend backwards",
         default=ccd.JointLimits.knee_max_bend, min=math.radians(30), max=math.pi, subtype='ANGLE',
+    )
+    trace_above: FloatProperty(
+        name="Trace Above",
+        description="How far above the foot the ground is looked for (the highest step up)",
+        default=BakeSettings.trace_above, min=0.01, soft_max=3.0, unit='LENGTH',
+    )
+    trace_below: FloatProperty(
+        name="Trace Below",
+        description="How far below the foot the ground is looked for (the deepest step down)",
+        default=BakeSettings.trace_below, min=0.01, soft_max=5.0, unit='LENGTH',
     )
     tolerance: FloatProperty(
         name="Tolerance",
@@ -252,27 +253,26 @@ class FOOTFALL_PG_settings(bpy.types.PropertyGroup):
     )
 
     def bake_settings(self) -> BakeSettings:
-        """These settings as the core's :class:`BakeSettings`."""
-        return BakeSettings(
-            tilt_limit=self.tilt_limit,
-            blend_time=self.blend_time,
-            body_smoothing=self.body_smoothing,
-            pelvis_smoothing=self.pelvis_smoothing,
-            max_extension=self.max_extension,
-            trace_above=self.trace_above,
-            trace_below=self.trace_below,
-            swing_clearance=self.swing_clearance,
-            walk_speed=self.walk_speed,
-            run_speed=max(self.run_speed, self.walk_speed),
-            run_ik_weight=self.run_ik_weight,
-            ccd=ccd.CCDSettings(
-                tolerance=self.tolerance,
-                max_iterations=self.max_iterations,
-                limits=ccd.JointLimits(
-                    knee_max_bend=self.knee_limit, hip_max_deviation=self.hip_limit
-                ),
-            ),
+        """These settings as the core's :class:`BakeSettings`: each of its fields this group
+        has, by name (the rest keep the core's defaults), and the IK's."""
+        values = {
+            field.name: getattr(self, field.name)
+            for field in dataclasses.fields(BakeSettings) if field.name in self.bl_rna.properties
+        }
+        values["run_speed"] = max(self.run_speed, self.walk_speed)
+        values["ccd"] = ccd.CCDSettings(
+            tolerance=self.tolerance,
+            max_iterations=self.max_iterations,
+            limits=ccd.JointLimits(knee_max_bend=self.knee_limit, hip_max_deviation=self.hip_limit),
         )
+        return BakeSettings(**values)
+
+
+# What the armature's settings group holds besides its settings: what the panels show and
+# keep elsewhere (the terrain, the legs, the last report, the trajectory overlay).
+_NOT_SETTINGS = frozenset({"terrain", "legs", "last_report", "trajectory_curves", "show_overlay"})
+# The settings, in the order the Settings panel shows them: as declared above.
+SETTINGS = tuple(name for name in FOOTFALL_PG_settings.__annotations__ if name not in _NOT_SETTINGS)
 
 
 classes = (

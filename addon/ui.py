@@ -14,7 +14,7 @@ import json
 
 import bpy
 
-from . import baking, compat, markers, overlay, rigify, step_storage
+from . import baking, compat, markers, overlay, properties, rigify, step_storage
 from .core import marking
 from .core.errors import FootfallError
 
@@ -349,12 +349,7 @@ class _Settings:
         settings = _armature(context).footfall
         layout = self.layout
         layout.use_property_split = True
-        for name in (
-            "sole_height", "sole_width", "heel_length", "tilt_limit", "blend_time",
-            "body_smoothing", "pelvis_smoothing", "max_extension", "swing_clearance", "walk_speed", "run_speed", "run_ik_weight",
-            "hip_limit", "knee_limit", "trace_above", "trace_below", "tolerance", "max_iterations",
-            "key_tolerance",
-        ):
+        for name in properties.SETTINGS:
             layout.prop(settings, name)
 
 

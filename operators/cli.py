@@ -42,7 +42,7 @@ from . import console as console_module
 from ..addon import baking, batch, saving, temporaries
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
-from ..addon.properties import FOOTFALL_PG_settings
+from ..addon.properties import FOOTFALL_PG_settings, SETTINGS
 
 # Under the bpy wheel there is no Blender binary: a batch's children run this script, from the
 # same extension folder as this file (an installed extension, or a checkout linked in).
@@ -120,10 +120,9 @@ _OWN_UNITS = {"key_tolerance": ("MM", 1e-3)}
 
 
 def _setting_properties():
-    """The bake settings of ``Object.footfall`` (FOOTFALL_PG_settings), as RNA properties:
-    its numbers. (The rest is the terrain and legs, which have options of their own, the
-    last report and display toggles such as the overlay.)"""
-    return [p for p in FOOTFALL_PG_settings.bl_rna.properties if p.type in {'FLOAT', 'INT'}]
+    """The bake settings of ``Object.footfall``, the Settings panel's
+    (:data:`.properties.SETTINGS`), as RNA properties."""
+    return [FOOTFALL_PG_settings.bl_rna.properties[name] for name in SETTINGS]
 
 
 def _is_angle(prop) -> bool:

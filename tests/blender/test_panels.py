@@ -306,3 +306,31 @@ def test_the_tab_says_what_to_do_without_an_armature(empty_file, footfall, mode)
     finally:
         if mode == "EDIT":
             bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def test_every_setting_is_on_the_settings_panel_and_reaches_the_bake(stairs, footfall):
+    """Each setting is declared once, as a property: the Settings panel shows each, and the
+    bake's settings take each that the core has a field for."""
+    import dataclasses
+
+    properties = footfall.addon.properties
+    settings = stairs.armature.footfall
+    core = footfall.addon.core.solve.BakeSettings
+    shared = {f.name for f in dataclasses.fields(core)} & set(properties.SETTINGS)
+    assert shared >= {"tilt_limit", "blend_time", "trace_above", "trace_below", "walk_speed", "run_ik_weight"}
+    for name in shared:  # a value of its own for each, inside its range
+        prop = settings.bl_rna.properties[name]
+        setattr(settings, name, min(getattr(core, name) * 0.9 + 0.001, prop.hard_max))
+    baked = settings.bake_settings()
+    for name in shared - {"run_speed"}:  # (the run speed is never below the walk speed)
+        assert getattr(baked, name) == pytest.approx(getattr(settings, name)), name
+    assert baked.run_speed == max(settings.run_speed, settings.walk_speed)
+    assert baked.ccd.tolerance == pytest.approx(settings.tolerance)
+    drawn = []
+    layout = type("Layout", (), {"prop": lambda self, data, name: drawn.append(name), "use_property_split": False})()
+    panel = type("Panel", (), {"layout": layout})()
+    bpy.context.view_layer.objects.active = stairs.armature
+    footfall.addon.ui._Settings.draw(panel, bpy.context)
+    assert tuple(drawn) == properties.SETTINGS
+    declared = [name for name in settings.bl_rna.properties.keys() if name not in ("rna_type", "name")]
+    assert set(properties.SETTINGS) == set(declared) - {"terrain", "legs", "last_report", "trajectory_curves", "show_overlay"}
