@@ -19,7 +19,7 @@ from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling
 from .bone_names import LegBones, side_of
 from .core import quality, reduction, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
-from .core.solve import ClipSolution, solve_clip
+from .core.solve import BakeSettings, ClipSolution, RigRest, solve_clip
 from .core.steps import StepsByFoot, validate
 
 OUTPUT_SUFFIX = ".footfall"
@@ -361,27 +361,43 @@ def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, r
     return output, written, curves
 
 
-def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):
-    """The bake as a generator: yields ``(fraction done, what it is doing)`` between phases
-    and returns the :class:`BakeOutcome`.
+@dataclass(frozen=True)
+class BakeSubject:
+    """What a bake works on, checked and resolved once: the armature object, the action it
+    plays (``assigned`` through ``slot``) and the animator's ``source`` action (through
+    ``source_slot``), its rig and whether it is a generated Rigify rig (``controlled``: baked
+    onto its controls), the frames, the ``terrain`` collection, the steps, the settings, the
+    key tolerance and the bones whose rotations the bake keys (``rotated``)."""
 
-    Closing it early (a cancelled modal bake) or an error on the way leaves the file as it
-    was: nothing is kept until the last step, and every change on the way is undone.
-    Validation runs (and raises FootfallError) before anything changes.
-    """
-    timings = {}
+    obj: bpy.types.Object
+    assigned: bpy.types.Action
+    slot: object
+    source: bpy.types.Action
+    source_slot: object
+    rig: RigRest
+    controlled: bool
+    frames: np.ndarray
+    terrain: bpy.types.Collection
+    steps: StepsByFoot
+    settings: BakeSettings
+    tolerance: float
+    rotated: list[str]
+
+
+def resolve_subject(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeSubject:
+    """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks; raises FootfallError,
+    naming what is wrong, before anything changes."""
     if obj is None:
         raise FootfallError("No active object: select the armature to bake")
     if obj.type != 'ARMATURE':
         raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
     source = source_action(obj)
     rig = describe_rig(obj)
-    legs = rig.legs
     controlled = rigify.is_generated_rigify(obj)
     _check_editable(obj, source)
     frames = frame_range(scene, source, request)
     collection = terrain_collection(obj, request)
-    steps = _steps(source, request, legs)
+    steps = _steps(source, request, rig.legs)
     settings = obj.footfall.bake_settings()
     tolerance = obj.footfall.key_tolerance if request.key_tolerance is None else request.key_tolerance
     rotated = turned_bones(rig, controlled)
@@ -394,7 +410,24 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         )
     source_slot = compat.matching_slot(source, slot)
     _check_unmirrored(obj, source, source_slot, rotated)
+    return BakeSubject(
+        obj, assigned, slot, source, source_slot, rig, controlled, frames, collection, steps, settings,
+        tolerance, rotated,
+    )
 
+
+def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):
+    """The bake as a generator: yields ``(fraction done, what it is doing)`` between phases
+    and returns the :class:`BakeOutcome`.
+
+    Closing it early (a cancelled modal bake) or an error on the way leaves the file as it
+    was: nothing is kept until the last step, and every change on the way is undone.
+    Validation runs (and raises FootfallError) before anything changes.
+    """
+    subject = resolve_subject(scene, obj, request)
+    source, source_slot, rig, frames = subject.source, subject.source_slot, subject.rig, subject.frames
+    controlled, settings, tolerance = subject.controlled, subject.settings, subject.tolerance
+    timings = {}
     yield 0.0, "Sampling the animation"
     clock = time.perf_counter()
     output = None
@@ -407,17 +440,17 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         if long_clip and bpy.app.background:
             memory.map_large_arrays()
         samples, channels, fk_sampling = sampling.sample_fk(
-            scene, obj, bones, rotated, [rig.pelvis], frames,
+            scene, obj, bones, subject.rotated, [rig.pelvis], frames,
             release_evaluated=long_clip and bpy.app.background and not controlled,
         )
         timings["sample_fk"] = time.perf_counter() - clock
         yield 0.3, "Tracing the terrain"
         clock = time.perf_counter()
-        terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
+        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get())
         timings["build_terrain"] = time.perf_counter() - clock
         yield 0.4, "Solving the legs"
         clock = time.perf_counter()
-        solution = solve_clip(samples, rig, steps, terrain, settings)
+        solution = solve_clip(samples, rig, subject.steps, terrain, settings)
         fps = samples.fps
         baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
         reduced = None
@@ -460,31 +493,42 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         # after any change made from Python. Stepping the frame here would evaluate it twice.)
         compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
         if controlled:
-            miss = rigify.verify(obj, solution, frames, scene)
-            numbers["rigify_controls_error_mm"] = round(miss * 1000, 3)
-            if miss > 1e-3:
-                raise RigError(
-                    f"The Rigify controls put the ankles {miss * 1000:.1f} mm from the solved "
-                    "legs (over 1 mm): the rig's IK cannot reproduce this bake"
-                )
-        # Only now, with the new bake in place, the earlier one goes.
-        name = source.name + OUTPUT_SUFFIX
-        previous = bpy.data.actions.get(name)
-        if previous is not None:
-            previous.user_remap(output)
-            bpy.data.actions.remove(previous)
-        output.name = name
-        if source.library is None:  # a linked action is kept by its library
-            source.use_fake_user = True
+            numbers["rigify_controls_error_mm"] = _controls_error_mm(obj, solution, frames, scene)
+        _replace_earlier_bake(source, output)
         done = True
     finally:
         if not done:
             if output is not None:
                 bpy.data.actions.remove(output)
-            compat.assign_action(obj, assigned, slot)
+            compat.assign_action(obj, subject.assigned, subject.slot)
 
-    report = file_report("bake", obj, output, collection, terrain, fps, rig, numbers, fk_sampling, timings)
+    report = file_report("bake", obj, output, subject.terrain, terrain, fps, rig, numbers, fk_sampling, timings)
     return BakeOutcome(output, report)
+
+
+def _controls_error_mm(obj, solution: ClipSolution, frames, scene) -> float:
+    """How far (mm) a generated Rigify rig's keyed controls put its ankles from the solved
+    legs, as Blender evaluates the rig; raises RigError over 1 mm."""
+    miss = rigify.verify(obj, solution, frames, scene)
+    if miss > 1e-3:
+        raise RigError(
+            f"The Rigify controls put the ankles {miss * 1000:.1f} mm from the solved "
+            "legs (over 1 mm): the rig's IK cannot reproduce this bake"
+        )
+    return round(miss * 1000, 3)
+
+
+def _replace_earlier_bake(source: bpy.types.Action, output: bpy.types.Action) -> None:
+    """Name ``output`` as ``source``'s bake, in place of an earlier bake of it (whose users it
+    takes over), and keep ``source`` with a fake user: only once the new bake is in place."""
+    name = source.name + OUTPUT_SUFFIX
+    previous = bpy.data.actions.get(name)
+    if previous is not None:
+        previous.user_remap(output)
+        bpy.data.actions.remove(previous)
+    output.name = name
+    if source.library is None:  # a linked action is kept by its library
+        source.use_fake_user = True
 
 
 def file_report(measured, obj, action, collection, terrain, fps, rig, numbers, fk_sampling, timings) -> dict:
