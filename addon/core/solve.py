@@ -46,6 +46,21 @@ class BakeSettings:
 
 
 @dataclass(frozen=True)
+class _Spans:
+    """The settings' times (given in seconds) as frames of the clip, converted once."""
+
+    blend: float
+    body_smoothing: float
+    pelvis_smoothing: float
+    swing_smoothing: float
+
+    @classmethod
+    def of(cls, settings: BakeSettings, fps: float) -> "_Spans":
+        return cls(settings.blend_time * fps, settings.body_smoothing * fps, settings.pelvis_smoothing * fps,
+                   settings.swing_smoothing * fps)
+
+
+@dataclass(frozen=True)
 class SolePoint:
     """A point of the sole, fixed in a bone's rest frame (homogeneous ``local``, shape (4,))."""
 
@@ -388,7 +403,8 @@ def solve_clip(
     }
 
     # The body follows the ground its feet stand on, smoothed with look-ahead.
-    body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), settings.body_smoothing * fps)
+    spans = _Spans.of(settings, fps)
+    body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), spans.body_smoothing)
 
     # Each swing planned whole over what is in its way; the IK weight by speed.
     pelvis_path = _translation(world[rig.pelvis])
@@ -396,7 +412,7 @@ def solve_clip(
         pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
     ik, plans, pelvis_drop, pelvis_required, contact_weights = _timed_swings(
-        frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, fps, settings
+        frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans, settings
     )
     lift = (body_offset - pelvis_drop)[:, None] * UP
     for leg in rig.legs:
@@ -455,7 +471,7 @@ def solve_clip(
     )
 
 
-def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, fps,
+def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans,
                   settings):
     """The feet's targets through each step's cycle (:func:`placement.foot_targets`) with
     their swings raised and timed, each swing's plan, the pelvis drop (with the least drop each
@@ -467,20 +483,20 @@ def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offs
     targets = {
         leg.foot: placement.foot_targets(
             frames, legs_fk[leg.foot].foot, legs_fk[leg.foot].geometry, anchors[leg.foot],
-            unsupported[leg.foot], settings.blend_time * fps,
+            unsupported[leg.foot], spans.blend,
         )
         for leg in rig.legs
     }
     carried = {
         leg.foot: _carried_foot(frames, legs_fk[leg.foot], targets[leg.foot], offsets[leg.foot],
-                                anchors[leg.foot], terrain, fps, settings)
+                                anchors[leg.foot], terrain, spans, settings)
         for leg in rig.legs
     }
     weights = {leg.foot: targets[leg.foot].weight * speed_weight for leg in rig.legs}
     # The pelvis as the raised swings want it with their animated timing: the knees of the
     # swings' timing are judged with it.
     raised = {foot: path.raised_ik(weights[foot]) for foot, path in carried.items()}
-    pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, fps, knee_rounds=0)
+    pelvis_drop, _ = _pelvis_drop(rig, legs_fk, raised, body_offset, settings, spans, knee_rounds=0)
     # The swings timed for that pelvis, the pelvis lowered for them; then the swings timed again
     # for the pelvis they got, which a climb lowers far more than the first guess (the knee is
     # judged by how bent it really is), and the pelvis once more for those.
@@ -490,7 +506,7 @@ def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offs
             ik[leg.foot], plans[leg.foot] = carried[leg.foot].timed(
                 legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
             )
-        pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps)
+        pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, spans)
     return ik, plans, pelvis_drop, pelvis_required, {foot: target.weight for foot, target in targets.items()}
 
 
@@ -644,7 +660,7 @@ class _CarriedFoot:
         return _FootIK(ankle, turn, toe, weight), plan
 
 
-def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, settings) -> _CarriedFoot:
+def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, spans: _Spans, settings) -> _CarriedFoot:
     """The foot's path carried over the terrain, and how far each swing must rise on
     it."""
     contact = contact_mask(tuple(a.step for a in anchors), frames)
@@ -663,23 +679,23 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, fps, sett
     margin = np.minimum(
         own_clearance,
         trajectory.clearance_margin(
-            trajectory.frames_to_contact(contact), settings.swing_clearance, settings.blend_time * fps
+            trajectory.frames_to_contact(contact), settings.swing_clearance, spans.blend
         ),
     )
     dense = footprint.densify(sole)
     shapes = trajectory.swing_shapes(
         contact, dense, margin, terrain, settings.trace_above, settings.trace_below,
-        settings.swing_substeps, settings.swing_smoothing * fps,
+        settings.swing_substeps, spans.swing_smoothing,
     )
     return _CarriedFoot(ankle, foot, target, dense, margin, terrain, shapes)
 
 
-def _pelvis_drop(rig, legs_fk, ik, body_offset, settings, fps, knee_rounds=None):
+def _pelvis_drop(rig, legs_fk, ik, body_offset, settings, spans: _Spans, knee_rounds=None):
     """The pelvis drop, smooth, and the least drop each frame needs: every leg within
     its reach, no leg closer than its knee can bend for (as far as both can be had), and no
     knee straightening faster than the clip's own fastest knee allows (``knee_rounds`` rounds
     of lowering for that; each next round catches what the previous one's smoothing moved)."""
-    radius = settings.pelvis_smoothing * fps
+    radius = spans.pelvis_smoothing
     required = _required_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
     allowed = _allowed_pelvis_drop(rig, legs_fk, ik, body_offset, settings)
     drop = pelvis.drop_between(required, allowed, radius)
