@@ -19,7 +19,7 @@ _ROLE_WORDS = {
     "toe": ("toe", "toes", "ball", "toebase"),
 }
 # Bones a rig adds around its deform chain; never a leg's own bone.
-HELPER_WORDS = ("ik", "fk", "ctrl", "control", "mch", "pole", "target", "twist", "roll", "heel")
+_HELPER_WORDS = ("ik", "fk", "ctrl", "control", "mch", "pole", "target", "twist", "roll", "heel")
 # A namespace some exporters put before every bone name (Mixamo's "mixamorig:", or
 # "mixamorig_" where the colon did not survive an FBX round trip).
 _PREFIX = re.compile(r"^(.*:|mixamorig\d*_)")
@@ -51,11 +51,17 @@ def name_words(name: str) -> list[str]:
     return [w for w in re.split(r"[^a-zA-Z]+", bare.lower()) if w not in ("", "l", "r")]
 
 
+def is_helper(name: str) -> bool:
+    """Whether a bone's name marks it as one a rig adds around its deform chain (an IK or FK
+    copy, a control, a pole, a twist bone...): never a leg's own bone."""
+    return any(word in _HELPER_WORDS for word in name_words(name))
+
+
 def role_of(name: str) -> str | None:
     """'thigh', 'shin', 'foot', 'toe' or None from a bone name."""
-    words = name_words(name)
-    if any(w in HELPER_WORDS for w in words):
+    if is_helper(name):
         return None
+    words = name_words(name)
     joined = "".join(words)
     for role in ("toe", "foot", "thigh", "shin"):
         if any(w in _ROLE_WORDS[role] for w in words) or joined in _ROLE_WORDS[role]:

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 
 from . import rigify
-from .bone_names import HELPER_WORDS, LegBones, name_words, role_of, side_of
+from .bone_names import LegBones, is_helper, name_words, role_of, side_of
 from .core import pose, rotations
 from .core.errors import RigError
 from .core.solve import LegRig, RigRest, SolePoint
@@ -41,7 +41,7 @@ def _toe_of(foot: bpy.types.Bone) -> bpy.types.Bone | None:
     named = [c for c in foot.children if role_of(c.name) == "toe"]
     if named:
         return named[0]
-    plain = [c for c in foot.children if not set(name_words(c.name)) & set(HELPER_WORDS)]
+    plain = [c for c in foot.children if not is_helper(c.name)]
     return plain[0] if len(plain) == 1 else None
 
 
@@ -69,7 +69,7 @@ def _shin_of(armature: bpy.types.Armature, foot: bpy.types.Bone) -> bpy.types.Bo
     ends = [
         bone for bone in armature.bones
         if bone.parent is not None and bone.name not in around
-        and role_of(bone.name) not in ("foot", "toe") and not set(name_words(bone.name)) & set(HELPER_WORDS)
+        and role_of(bone.name) not in ("foot", "toe") and not is_helper(bone.name)
         and _gap(bone, foot) <= _TARGET_FOOT_GAP
     ]
     if ends:

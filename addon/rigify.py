@@ -189,10 +189,8 @@ def _rotation_channel(obj, name, basis, sampled):
     if mode != 'QUATERNION' and mode not in rotations.EULER_ORDERS:
         raise RigError(f"Control '{name}' uses rotation mode {mode}: set it to Quaternion or Euler")
     rotation = basis[:, :3, :3] / np.linalg.norm(basis[:, :3, :3], axis=1, keepdims=True)
-    quaternion = rotations.quat_from_matrix(rotation)
-    if mode == 'QUATERNION':
-        return "rotation_quaternion", rotations.channel_values(quaternion, mode, sampled[name + "/quaternion"])
-    return "rotation_euler", rotations.channel_values(quaternion, mode, sampled[name + "/euler"])
+    reference = sampled[name + ("/quaternion" if mode == 'QUATERNION' else "/euler")]
+    return sampling.rotation_path(mode), rotations.channel_values(rotations.quat_from_matrix(rotation), mode, reference)
 
 
 def _channels_of(name, path, values):
