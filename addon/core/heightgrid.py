@@ -5,7 +5,9 @@ A BVH answers one ray per Python call; a bake asks tens of thousands. For vertic
 footprint reaches it, and a whole batch of points is answered with array operations — the
 highest triangle point under each query point inside its trace window is its hit. Each cell
 also knows its height range, so a trace whose window misses it (a foot high over a step)
-costs one comparison, not one per triangle.
+costs one comparison, not one per triangle; and where one triangle covers the whole cell above
+all the others (a tread over the box's bottom and the floor, a heightfield's cell inside one of
+its triangles), a trace that reaches it meets only that one.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class VerticalCaster:
             self._origin, self._cell, self._shape = np.zeros(2), 1.0, (1, 1)
             self._start, self._members = np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64)
             self._cell_low, self._cell_high = np.full(1, np.inf), np.full(1, -np.inf)
+            self._cover = np.full(1, -1, dtype=np.int64)
             return
         low = self._corners[:, :, :2].min(axis=1)
         high = self._corners[:, :, :2].max(axis=1)
@@ -83,10 +86,10 @@ class VerticalCaster:
         width = span[triangle, 0]
         x = first[triangle, 0] + local % width
         y = first[triangle, 1] + local // width
-        reached = self._reaches(triangle, x, y)
-        triangle, cells = triangle[reached], (x * self._shape[1] + y)[reached]
+        reached, covered = self._reaches(triangle, x, y)
+        triangle, cells, covered = triangle[reached], (x * self._shape[1] + y)[reached], covered[reached]
         order = np.argsort(cells, kind="stable")
-        self._members = triangle[order]
+        self._members, cells, covered = triangle[order], cells[order], covered[order]
         per_cell = np.bincount(cells, minlength=self._shape[0] * self._shape[1])
         self._start = np.concatenate([[0], np.cumsum(per_cell)])
         # Each cell's height range: a trace whose window misses it meets none of its triangles.
@@ -96,11 +99,43 @@ class VerticalCaster:
         self._cell_high = np.full(self._shape[0] * self._shape[1], -np.inf)
         self._cell_low[occupied] = np.minimum.reduceat(heights.min(axis=1)[self._members], self._start[occupied])
         self._cell_high[occupied] = np.maximum.reduceat(heights.max(axis=1)[self._members], self._start[occupied])
+        self._cover = self._covering_triangles(cells, covered, heights.max(axis=1), occupied)
 
-    def _reaches(self, triangle: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _covering_triangles(self, cells, covered, top, occupied) -> np.ndarray:
+        """Per cell, the triangle that covers the whole cell higher than every other triangle
+        of the cell reaches anywhere (-1 where there is none): the first hit of any trace in the
+        cell that reaches it. ``cells`` and ``covered`` (whether the triangle covers its cell)
+        per pair, sorted by cell; ``top``: each triangle's highest corner."""
+        cover = np.full(self._shape[0] * self._shape[1], -1, dtype=np.int64)
+        pairs = np.flatnonzero(covered)
+        if pairs.size == 0:
+            return cover
+        # A plane's lowest point over the square is its centre's height less half the cell
+        # times its slopes' sizes.
+        a_x, a_y, a_z, z_x, z_y = self._planes[[0, 1, 6, 7, 8]][:, self._members[pairs]]
+        column, row = np.divmod(cells[pairs], self._shape[1])
+        centre_x = self._origin[0] + (column + 0.5) * self._cell
+        centre_y = self._origin[1] + (row + 0.5) * self._cell
+        lowest = np.full(len(cells), -np.inf)
+        lowest[pairs] = (a_z + z_x * (centre_x - a_x) + z_y * (centre_y - a_y)
+                         - 0.5 * self._cell * (np.abs(z_x) + np.abs(z_y)))
+        starts = self._start[occupied]
+        best = np.repeat(np.maximum.reduceat(lowest, starts), np.diff(self._start)[occupied])
+        candidate = np.flatnonzero((lowest == best) & covered)
+        candidate = candidate[np.concatenate([[True], cells[candidate[1:]] != cells[candidate[:-1]]])]
+        others = top[self._members]
+        others[candidate] = -np.inf
+        highest_other = np.maximum.reduceat(others, starts)
+        above_others = lowest[candidate] > highest_other[np.searchsorted(occupied, cells[candidate])]
+        cover[cells[candidate[above_others]]] = self._members[candidate[above_others]]
+        return cover
+
+    def _reaches(self, triangle: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whether each triangle's footprint reaches cell ``(x, y)`` (the closed square), with
-        the traces' own edge slack: no edge of the triangle has the whole square outside it."""
+        the traces' own edge slack: no edge of the triangle has the whole square outside it;
+        and whether it covers the cell: every edge has the whole square inside it."""
         reached = np.ones(len(triangle), dtype=bool)
+        covered = np.ones(len(triangle), dtype=bool)
         half = self._cell / 2.0
         winding = np.sign(self._twice_area)
         slack = _EDGE * np.abs(self._twice_area)
@@ -118,8 +153,10 @@ class VerticalCaster:
             for block in range(0, len(triangle), _BUILD_BATCH):
                 part = slice(block, block + _BUILD_BATCH)
                 t = triangle[part]
-                reached[part] &= base[t] + per_x[t] * x[part] + per_y[t] * y[part] >= 0.0
-        return reached
+                inside = base[t] + per_x[t] * x[part] + per_y[t] * y[part]
+                reached[part] &= inside >= 0.0
+                covered[part] &= inside >= 2.0 * reach[t]
+        return reached, covered
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above`` to ``points - below``, per point
@@ -169,6 +206,7 @@ class VerticalCaster:
         cell = np.where(inside, column * self._shape[1] + row, 0)
         start = self._start[cell]
         inside &= (self._cell_high[cell] >= height - below) & (self._cell_low[cell] <= height + above)
+        covered = self._covered_hits(x, y, height, above, below, inside, cell)
         counts = np.where(inside, self._start[cell + 1] - start, 0)
         query, member = arrays.concatenated_ranges(start, counts)
         triangle = self._members[member]
@@ -186,7 +224,7 @@ class VerticalCaster:
             & (z <= query_height + _part(above, query)) & (z >= query_height - _part(below, query))
         )
         if not valid.any():
-            return None
+            return covered
         query, triangle, z = query[valid], triangle[valid], z[valid]
         # The highest valid point per query. The pairs are grouped by query: each group's
         # maximum, then the first pair that reaches it.
@@ -195,7 +233,24 @@ class VerticalCaster:
         top = np.repeat(np.maximum.reduceat(z, first_of_group), group_size)
         best = np.flatnonzero(z == top)
         best = best[np.concatenate([[True], query[best[1:]] != query[best[:-1]]])]
-        return query[best], triangle[best], z[best]
+        found = query[best], triangle[best], z[best]
+        return found if covered is None else tuple(np.concatenate(pair) for pair in zip(covered, found))
+
+    def _covered_hits(self, x, y, height, above, below, inside, cell):
+        """The hits of the points in covered cells (see :meth:`_covering_triangles`) whose
+        window reaches the covering triangle, as ``(query, triangle, z)`` (None if none);
+        those points are taken out of ``inside``. A window that ends below the covering
+        triangle may still meet the ones under it: those points stay."""
+        query = np.flatnonzero(inside & (self._cover[cell] >= 0))
+        if query.size == 0:
+            return None
+        triangle = self._cover[cell[query]]
+        a_x, a_y, a_z, z_x, z_y = (self._planes[row][triangle] for row in (0, 1, 6, 7, 8))
+        z = a_z + z_x * (x[query] - a_x) + z_y * (y[query] - a_y)
+        reached = z <= height[query] + _part(above, query)
+        inside[query[reached]] = False
+        hit = reached & (z >= height[query] - _part(below, query))
+        return query[hit], triangle[hit], z[hit]
 
 
 def _part(window, index):

@@ -29,10 +29,6 @@ from . import arrays, rotations
 from .pelvis import bend_at_distance, smooth
 from .placement import Terrain, smoothstep
 
-# Bisection steps for a swing's catch-up factor: 2^-40 of its range.
-_BISECTION_STEPS = 40
-
-
 def frames_to_contact(contact: np.ndarray) -> np.ndarray:
     """For each frame, the distance in frames to the nearest contact frame (inf if none)."""
     count = len(contact)
@@ -415,19 +411,13 @@ class _Clock:
         knee_time = np.maximum(knee_time, least[node_vertex[interval_rows + 1]])
         interval_owner = owner[interval_rows]
 
-        def total(speedup):
-            times = np.maximum(1.0 / speedup[interval_owner], knee_time)
-            return up_time + down_time + np.bincount(interval_owner, weights=times, minlength=len(first))
-
         # A swing the clip ends in has no landing to make on time: it keeps its pace.
-        low = np.ones(len(first))
-        high = np.where(shapes.open_end, 1.0, max(max_speedup, 1.0))
-        for _ in range(_BISECTION_STEPS):
-            middle = 0.5 * (low + high)
-            late = total(middle) > intervals
-            low, high = np.where(late, middle, low), np.where(late, high, middle)
+        most = np.where(shapes.open_end, 1.0, max(max_speedup, 1.0))
+        high = _speedup(knee_time, interval_owner, up_time + down_time, intervals, most)
+        times = np.maximum(1.0 / high[interval_owner], knee_time)
+        total = up_time + down_time + np.bincount(interval_owner, weights=times, minlength=len(first))
         # Past the largest speed-up, everything goes faster alike to land on time.
-        squeeze = np.where(shapes.open_end, 1.0, np.minimum(1.0, intervals / np.maximum(total(high), 1e-12)))
+        squeeze = np.where(shapes.open_end, 1.0, np.minimum(1.0, intervals / np.maximum(total, 1e-12)))
         node_dt = np.zeros(len(height))
         node_dt[interval_rows + 1] = np.maximum(1.0 / high[interval_owner], knee_time) * squeeze[interval_owner]
         node_dt[node_start] = up_time * squeeze
@@ -469,6 +459,33 @@ class _Clock:
         t = np.clip(np.divide(at - self.time[segment], span, out=np.ones_like(span), where=span > 1e-12), 0.0, 1.0)
         return (self.u[segment] * (1 - t) + self.u[segment + 1] * t,
                 self.z[segment] * (1 - t) + self.z[segment + 1] * t)
+
+
+def _speedup(piece_least, owner, fixed, available, most) -> np.ndarray:
+    """Per swing, the least speed-up ``s`` in ``1 .. most`` with which its pieces, each taking
+    the longer of ``1 / s`` frames and its least time ``piece_least`` (pieces of swing
+    ``owner``, grouped by swing), and ``fixed`` frames more take at most ``available``;
+    ``most`` where none does.
+
+    The time taken, as a function of ``t = 1 / s``, is ``fixed`` plus ``t`` for each piece
+    shorter than ``t`` plus the longer pieces' own: piecewise linear and rising. Between two
+    of a swing's least times in order it is a line, solved for ``available`` exactly.
+    """
+    swings = len(fixed)
+    order = np.lexsort((piece_least, owner))
+    least, swing = piece_least[order], owner[order]
+    first = np.searchsorted(swing, np.arange(swings))
+    rank = np.arange(1, len(least) + 1) - first[swing]  # pieces no longer than this one
+    running = np.cumsum(least)
+    before = np.concatenate([[0.0], running])[first]
+    longer = np.bincount(swing, weights=least, minlength=swings)[swing] - (running - before[swing])
+    # At each least time t_j the pieces take j t_j and the longer ones theirs: those within the
+    # time available come first in each swing, and the last of them starts the line it is on.
+    fits = fixed[swing] + rank * least + longer <= available[swing]
+    count = np.bincount(swing, weights=fits, minlength=swings).astype(np.int64)
+    last = first + np.maximum(count, 1) - 1
+    pace = np.divide(available - fixed - longer[last], count, out=np.full(swings, -np.inf), where=count > 0)
+    return np.clip(np.divide(1.0, pace, out=np.full(swings, np.inf), where=pace > 0), 1.0, most)
 
 
 def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.ndarray:

@@ -36,6 +36,21 @@ def _stairs_mesh(steps=8, rise=0.16, run=0.3):
     return np.array(vertices, dtype=float), np.array(triangles)
 
 
+def _boxes_on_a_floor(rng, count=12):
+    """A floor under boxes with tops and bottoms (a tread over its box's bottom and the floor:
+    cells one triangle covers above the rest, and windows that end under it)."""
+    vertices = [(-1.5, -3.0, 0.0), (1.5, -3.0, 0.0), (1.5, 1.0, 0.0), (-1.5, 1.0, 0.0)]
+    triangles = [(0, 1, 2), (0, 2, 3)]
+    for _ in range(count):
+        x0, y0 = rng.uniform(-1.2, 0.8), rng.uniform(-2.6, 0.2)
+        x1, y1, top = x0 + rng.uniform(0.1, 0.4), y0 + rng.uniform(0.1, 0.4), rng.uniform(0.05, 0.4)
+        for z in (top, 0.02):
+            base = len(vertices)
+            vertices += [(x0, y0, z), (x1, y0, z), (x1, y1, z), (x0, y1, z)]
+            triangles += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(vertices, dtype=float), np.array(triangles)
+
+
 def test_matches_brute_force_on_stairs_and_a_random_heightfield():
     rng = np.random.default_rng(11)
     stairs = _stairs_mesh()
@@ -45,11 +60,14 @@ def test_matches_brute_force_on_stairs_and_a_random_heightfield():
     index = np.arange(60 * 30).reshape(60, 30)
     quads = np.stack([index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]], axis=-1).reshape(-1, 4)
     field_triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    for vertices, triangles in (stairs, (field_vertices, field_triangles)):
+    for (vertices, triangles), (above, below) in zip(
+        (stairs, (field_vertices, field_triangles), _boxes_on_a_floor(rng), _boxes_on_a_floor(rng)),
+        ((0.6, 1.0), (0.6, 1.0), (0.6, 1.0), (0.05, 0.3)),
+    ):
         points = np.column_stack([rng.uniform(-1.2, 1.2, 3000), rng.uniform(-2.6, 0.6, 3000), rng.uniform(-0.3, 1.5, 3000)])
         caster = VerticalCaster(vertices, triangles)
-        hits = caster.cast_down(points, 0.6, 1.0)
-        expected = _brute_force(vertices, triangles, points, 0.6, 1.0)
+        hits = caster.cast_down(points, above, below)
+        expected = _brute_force(vertices, triangles, points, above, below)
         found = np.isfinite(expected)
         # Points within a hair of an edge may land on either side: compare away from edges.
         assert (hits.hit == found).mean() > 0.999

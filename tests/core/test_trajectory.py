@@ -169,3 +169,32 @@ def test_speed_weight_blends_runs_towards_fk():
     assert np.allclose(trajectory.speed_weight(run, fps, 2.0, 4.0, 0.5), 0.5)
     jog = walk * 2.5  # 3 m/s: in between
     assert np.all((trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) > 0.5) & (trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) < 1.0))
+
+
+def test_a_swings_speedup_is_the_least_that_lands_it_on_time():
+    # Against bisection on the time the pieces take: swings that keep their pace, swings sped
+    # up between their pieces' own least times, swings no speed-up can land on time.
+    rng = np.random.default_rng(4)
+    pieces = rng.integers(1, 12, 300)
+    owner = np.repeat(np.arange(len(pieces)), pieces)
+    least = np.where(rng.random(len(owner)) < 0.6, 0.0, rng.uniform(0.0, 1.6, len(owner)))
+    fixed = np.where(rng.random(len(pieces)) < 0.5, 0.0, rng.uniform(0.0, 3.0, len(pieces)))
+    available = pieces.astype(float)
+    most = np.where(rng.random(len(pieces)) < 0.2, 1.0, 2.5)
+
+    def taken(speedup):
+        times = np.maximum(1.0 / speedup[owner], least)
+        return fixed + np.bincount(owner, weights=times, minlength=len(pieces))
+
+    low, high = np.ones(len(pieces)), most.copy()
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        late = taken(middle) > available
+        low, high = np.where(late, middle, low), np.where(late, high, middle)
+    shuffled = rng.permutation(len(owner))  # pieces come grouped by swing, in any order within it
+    order = np.lexsort((shuffled, owner))
+    found = trajectory._speedup(least[order], owner[order], fixed, available, most)
+    np.testing.assert_allclose(found, high, rtol=0, atol=1e-9)
+    sped, squeezed = (found > 1.0 + 1e-9) & (found < most - 1e-9), found >= most - 1e-9
+    assert sped.sum() > 30 and (squeezed & (taken(most) > available + 1e-9)).sum() > 10
+    assert np.all(taken(found)[~squeezed] <= available[~squeezed] + 1e-9)
