@@ -11,6 +11,7 @@ that the foot joins its own animated path without a jump.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -275,6 +276,17 @@ class FootPath:
     toe: np.ndarray | None
     toe_solved: bool = True
 
+    @functools.cached_property
+    def unit_foot(self) -> np.ndarray:
+        """The foot's rotation without the scale, ``(N, 3, 3)`` (the targets and each timing of
+        the swings turn from it)."""
+        return pose.orthonormalize(self.foot)
+
+    @functools.cached_property
+    def unit_toe(self) -> np.ndarray | None:
+        """The toe's rotation without the scale, ``(N, 3, 3)``; None without a toe."""
+        return None if self.toe is None else pose.orthonormalize(self.toe)
+
 
 @dataclass(frozen=True)
 class FootTargets:
@@ -358,8 +370,8 @@ def foot_targets(
     count = len(frames)
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
-    unit_foot = _unit(fk.foot)
-    fk_toe = None if fk.toe is None else np.swapaxes(unit_foot, -1, -2) @ _unit(fk.toe)
+    unit_foot = fk.unit_foot
+    fk_toe = None if fk.toe is None else np.swapaxes(unit_foot, -1, -2) @ fk.unit_toe
     toe = None if fk_toe is None else fk_toe.copy()
     if anchors:
         contact = _events(anchors, "contact")
@@ -488,7 +500,7 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     held_foot = tilt @ fk.foot[reference]  # (K, 3, 3), the anchor's foot, with scale
     # The footprint as held: flat toes, or the animated toes where the bake leaves them.
     held_toe = None if fk.toe_solved or fk.toe is None else (
-        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ _unit(fk.toe[reference])
+        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ fk.unit_toe[reference]
     )
     held_sole = geometry.sole(held_ankle, held_foot, held_toe)
     # The FK foot's turn since its first flat frame (strike) or its last (roll), in the
@@ -529,13 +541,14 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     turn = second @ first
     foot = turn @ held_foot[owner]
     lifted = fk.ankle[at] + np.array([a.lift for a in anchors])[owner, None] * UP
-    relation = _unit(foot) @ np.swapaxes(unit_foot[at], -1, -2)
+    unit_target = _unit(foot)
+    relation = unit_target @ np.swapaxes(unit_foot[at], -1, -2)
     toe_change = np.broadcast_to(np.eye(3), (len(frame), 3, 3)).copy()
     if geometry.has_toe and fk.toe_solved:
         # The toes lie flat where the anchor put them, from the plant to the lift: through the
         # roll the foot turns about them.
         flat_toe = _unit(held_foot @ geometry.toe_turn)[owner]
-        toe = np.swapaxes(_unit(foot), -1, -2) @ flat_toe
-        fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ _unit(fk.toe[at])
+        toe = np.swapaxes(unit_target, -1, -2) @ flat_toe
+        fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ fk.unit_toe[at]
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
     return _Stance(ankle - lifted, relation, toe_change, starts, contact)
