@@ -22,11 +22,12 @@ from .placement import TraceHits
 _MAX_PAIRS = 20_000_000
 _CELLS_PER_TRIANGLE = 12
 _MIN_PAIRS = 250_000  # below this a grid builds in milliseconds: no reason to coarsen it
-# ... and one of few pairs refined, up to this many pairs (built in a few milliseconds): a
-# cell far smaller than its triangles lies inside one of them, so a trace there meets one or
-# two triangles where a triangle-wide cell, straddling their edges, holds four (two per
-# rectangle face). (Finer still builds longer and traces no faster.)
-_REFINED_PAIRS = 100_000
+# ... and one of few pairs refined, up to this many pairs (built in a millisecond or two): a
+# cell far smaller than its triangles lies inside one of them, so a trace there meets that one
+# alone (see VerticalCaster._covering_triangles) where a triangle-wide cell, straddling their
+# edges, holds four (two per rectangle face). (Finer still builds longer, 10 ms at 100,000
+# pairs, and traces no faster.)
+_REFINED_PAIRS = 40_000
 _REFINEMENTS = 3
 # No more cells than this in all, however the triangles lie (the empty ones cost memory too).
 _MAX_CELLS = 4_000_000
