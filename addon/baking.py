@@ -19,7 +19,8 @@ from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling
 from .bone_names import LegBones, side_of
 from .core import quality, reduction, report as report_schema, rotations
 from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
-from .core.solve import BakeSettings, ClipSolution, RigRest, solve_clip
+from .core.clip import BakeSettings, ClipSolution, RigRest
+from .core.solve import solve_clip
 from .core.steps import StepsByFoot, validate
 
 OUTPUT_SUFFIX = ".footfall"
@@ -450,7 +451,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
         timings["build_terrain"] = time.perf_counter() - clock
         yield 0.4, "Solving the legs"
         clock = time.perf_counter()
-        solution = solve_clip(samples, rig, subject.steps, terrain, settings)
+        solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)
         fps = samples.fps
         baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
         reduced = None

@@ -19,7 +19,8 @@ import numpy as np
 from . import baking, compat, rig as rig_module, rigify, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
-from .core.solve import LegPaths, LegRig, hinge_axis_local, sole_points
+from .core.clip import LegPaths, LegRig
+from .core.solve import hinge_axis_local, sole_points
 from .core.steps import contact_mask, contact_phases
 
 def baked_action(obj: bpy.types.Object) -> bpy.types.Action:

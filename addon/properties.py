@@ -19,7 +19,7 @@ from bpy.props import (
 
 from .core import ccd
 from .core.reduction import PLANTED_TOLERANCE
-from .core.solve import BakeSettings
+from .core.clip import BakeSettings
 
 
 class FOOTFALL_PG_step(bpy.types.PropertyGroup):

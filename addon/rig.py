@@ -16,7 +16,7 @@ from . import rigify
 from .bone_names import LegBones, is_helper, name_words, role_of, side_of
 from .core import pose, rotations
 from .core.errors import RigError
-from .core.solve import LegRig, RigRest, SolePoint
+from .core.clip import LegRig, RigRest, SolePoint
 
 # Constraints that set a bone's rotation or location themselves: keys on the bone would not
 # show, so a bake of such a leg would do nothing.

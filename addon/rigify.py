@@ -27,7 +27,6 @@ from . import compat, keys, sampling
 from .bone_names import LegBones, side_of
 from .core import pose as pose_math, rotations
 from .core.errors import RigError
-from .core.solve import evaluate_legs, legs_lift
 
 # The leg chain's roles and the ORG bone names Rigify gives them (4.2 to 5.3 alike).
 _ORG_ROLES = ("thigh", "shin", "foot", "toe")
@@ -205,6 +204,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
     foot), the knee pole's location (in the solved knee's bend plane), the IK/FK switch at IK
     and the pole switch on; and the torso control's location, carrying the body's lift.
 
+    The legs as solved are the solution's own poses (solved with ``keep_poses``).
     Evaluates the rig (the assigned action: the source the samples came from) twice: as it
     is, and with the torso keys in a scratch copy of the action, so that controls whose
     parents follow the torso are placed under the lifted torso. The file is left as it was.
@@ -214,12 +214,7 @@ def control_channels(obj, solution, samples, rig, scene=None):
     count = len(frames)
     legs = [leg for leg in rig.legs if leg.foot in solution.legs]
     controls = [leg_controls(obj, leg) for leg in legs]
-    lift = legs_lift(solution, samples.object_matrix)
-    to_armature = pose_math.invert(samples.object_matrix)
-    solved = {
-        name: to_armature @ world
-        for name, world in evaluate_legs(rig, samples, solution.rotations, lift).items()
-    }
+    lift, solved = solution.armature_lift, solution.poses
 
     before = _sample(scene, obj, frames, [_TORSO] + [n for c in controls for n in (c.foot_ik, c.ik_target)])
     # The torso: its evaluated pose moved by the lift.

@@ -11,7 +11,7 @@ import numpy as np
 from . import compat
 from .core import arrays, curves, pose as pose_math, rotations
 from .core.errors import FootfallError
-from .core.solve import PoseSamples
+from .core.clip import PoseSamples
 
 
 @dataclass(frozen=True)

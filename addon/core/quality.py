@@ -11,7 +11,7 @@ from .arrays import reduce_last_axis
 from .ccd import signed_bend
 from .placement import UP, Terrain
 from .rotations import length
-from .solve import ClipSolution, LegPaths, LegResult
+from .clip import ClipSolution, LegPaths, LegResult
 from .steps import FLAT, ROLL, STRIKE
 
 # Penetration shallower than this is numerical noise, not a foot in the ground; deeper counts.
@@ -130,7 +130,7 @@ SOLVE_NUMBERS = (
 
 
 def leg_report(leg: LegPaths, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
-    """One leg's numbers, as plain JSON-ready data. A :class:`.solve.LegResult` (the bake's)
+    """One leg's numbers, as plain JSON-ready data. A :class:`.clip.LegResult` (the bake's)
     also gives what only the solve knows (unreachable frames, swing lift and delay, landing
     error, unsupported steps); the paths alone (a saved file's) leave those None."""
     planted = leg.planted

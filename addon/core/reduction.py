@@ -43,7 +43,8 @@ import numpy as np
 
 from . import arrays, curves, footprint, pose, quality, rotations
 from .placement import Terrain
-from .solve import ClipSolution, LegRig, PoseSamples, RigRest, evaluate_legs, legs_lift, sole_points
+from .clip import ClipSolution, LegRig, PoseSamples, RigRest
+from .solve import evaluate_legs, sole_points
 
 # On planted frames the foot stays this close to the per-frame bake (world units): the
 # planted error then changes by at most this, the slide from one frame to the next by twice.
@@ -129,7 +130,7 @@ class ReducedKeys:
     deviation : the largest distance (world units) of any leg point on any frame from the
         per-frame bake, as the reduced keys evaluate
     legs : foot -> ``hip``, ``knee``, ``ankle`` (N, 3), ``sole`` (N, P, 3) and ``hinge``
-        (N, 3): the fields of the leg's :class:`.solve.LegResult` as the reduced keys put them
+        (N, 3): the fields of the leg's :class:`.clip.LegResult` as the reduced keys put them
     """
 
     rotations: dict[str, ChannelKeys]
@@ -597,7 +598,7 @@ class _Clip:
 
     def __init__(self, rig: RigRest, samples: PoseSamples, solution: ClipSolution, names: list[str]):
         self.rig, self.samples, self.solution, self.names = rig, samples, solution, names
-        self.lift = legs_lift(solution, samples.object_matrix)
+        self.lift = solution.armature_lift
         parent = rig.parent[rig.pelvis]
         # A change d of the pelvis location moves the legs by location_frame @ d (armature).
         self.location_frame = np.broadcast_to(pose.location_frame(
@@ -636,7 +637,7 @@ class _Clip:
     def measure(self, legs: list[_Leg], rotations_now: dict[str, np.ndarray], moved: np.ndarray):
         """The legs with bone rotations ``rotations_now`` (unit quaternions (N, 4)) and the
         pelvis location ``moved`` (N, 3) from the per-frame bake's: each leg's fields of its
-        :class:`.solve.LegResult`, and how far (N, P) each point is from the per-frame bake."""
+        :class:`.clip.LegResult`, and how far (N, P) each point is from the per-frame bake."""
         lift = self.lift + np.einsum("nij,nj->ni", self.location_frame, moved)
         paths, off = {}, []
         for leg in legs:

@@ -1,49 +1,24 @@
 """The bake, as the method reads: carry the body, place the feet, lower the pelvis, solve the
 legs, blend IK with FK — over all frames at once, on plain arrays.
 
-The Blender side samples the FK pose into :class:`PoseSamples`, describes the rig with
-:class:`RigRest`, passes a :class:`~.placement.Terrain` and gets back a
-:class:`ClipSolution`: the local channels to key and what they do.
+The Blender side samples the FK pose into :class:`~.clip.PoseSamples`, describes the rig
+with :class:`~.clip.RigRest`, passes a :class:`~.placement.Terrain` and gets back a
+:class:`~.clip.ClipSolution`: the local channels to key and what they do.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import arrays, ccd, footprint, pelvis, placement, pose, rotations, trajectory
 from .errors import RigError, StepsError
 from .placement import UP
+from .clip import BakeSettings, ClipSolution, LegResult, LegRig, PoseSamples, RigRest, SolePoint
 from .steps import Step, StepsByFoot, contact_mask, contact_phases
-
-
-@dataclass(frozen=True)
-class BakeSettings:
-    """How the bake adapts the animation. Times in seconds, lengths in metres, angles in
-    radians."""
-
-    tilt_limit: float = np.radians(30.0)
-    blend_time: float = 0.12
-    body_smoothing: float = 0.25
-    pelvis_smoothing: float = 0.25
-    max_extension: float = 0.98
-    trace_above: float = 0.6
-    trace_below: float = 1.0
-    swing_clearance: float = 0.01
-    swing_substeps: int = 4
-    swing_smoothing: float = 0.2
-    # How a swing is reshaped in time where it must rise or come down in place: its knee may
-    # turn this much faster than the clip's own fastest knee, and its forward progress may go
-    # this much faster to make the held-back time good again.
-    swing_knee_speed: float = 1.25
-    swing_speedup: float = 2.0
-    walk_speed: float = 2.8
-    run_speed: float = 3.5
-    run_ik_weight: float = 0.5
-    ccd: ccd.CCDSettings = field(default_factory=ccd.CCDSettings)
 
 
 @dataclass(frozen=True)
@@ -59,141 +34,6 @@ class _Spans:
     def of(cls, settings: BakeSettings, fps: float) -> "_Spans":
         return cls(settings.blend_time * fps, settings.body_smoothing * fps, settings.pelvis_smoothing * fps,
                    settings.swing_smoothing * fps)
-
-
-@dataclass(frozen=True)
-class SolePoint:
-    """A point of the sole, fixed in a bone's rest frame (homogeneous ``local``, shape (4,))."""
-
-    bone: str
-    local: np.ndarray
-
-
-@dataclass(frozen=True)
-class LegRig:
-    """One leg: the bone chain and its footprint (nine sole points, :mod:`.footprint`).
-    ``foot`` names the leg in step annotations."""
-
-    thigh: str
-    shin: str
-    foot: str
-    toe: str | None
-    sole: tuple[SolePoint, ...]
-
-    @property
-    def bones(self) -> tuple[str, ...]:
-        return tuple(b for b in (self.thigh, self.shin, self.foot, self.toe) if b)
-
-
-@dataclass(frozen=True)
-class RigRest:
-    """What the bake needs of the armature at rest.
-
-    rest : bone name -> ``Bone.matrix_local``, shape (4, 4), for the pelvis, its parent and
-        every leg bone
-    parent : bone name -> parent bone name or None
-    pelvis : the bone whose location carries the body (an ancestor of every thigh)
-    """
-
-    pelvis: str
-    legs: tuple[LegRig, ...]
-    rest: dict[str, np.ndarray]
-    parent: dict[str, str | None]
-
-    def foot_is_target(self, leg: LegRig) -> bool:
-        """Whether ``leg``'s foot hangs from another bone than its shin (an IK-target foot,
-        as many game rigs key it): the bake moves it to the solved shin's end."""
-        return self.parent[leg.foot] != leg.shin
-
-
-@dataclass(frozen=True)
-class PoseSamples:
-    """The FK animation, sampled.
-
-    frames : array, shape (N,), consecutive integer frames
-    object_matrix : array, shape (N, 4, 4), the armature object's world matrix
-    pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
-    basis : bone name -> the local transform its channels give, as Blender applies it
-        (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4), for
-        the bones below those the bake turns (a toe: the bake moves it, not its channels)
-    basis_rotation, basis_location, basis_scale : bone name -> that transform of a bone the
-        bake turns, in parts (a long clip's (N, 4, 4) stacks are large): its rotation as unit
-        quaternions (w, x, y, z), shape (N, 4); its translation, (N, 3); the length of each
-        of its columns, (N, 1, 3)
-
-    constrained : bones whose constraints place them, so that their channels do not give their
-        pose (a generated Rigify rig's ORG chain): the bake turns them on every frame
-
-    Read only: a value that never changes may be one row broadcast over the frames.
-    """
-
-    frames: np.ndarray
-    fps: float
-    object_matrix: np.ndarray
-    pose: dict[str, np.ndarray]
-    basis: dict[str, np.ndarray]
-    basis_rotation: dict[str, np.ndarray]
-    basis_location: dict[str, np.ndarray]
-    basis_scale: dict[str, np.ndarray]
-    constrained: frozenset[str] = frozenset()
-
-
-@dataclass(frozen=True)
-class LegPaths:
-    """One leg over the clip as its poses show it, baked and FK: what a bake and a saved file
-    (``footfall report``) both tell, and what :func:`.quality.leg_report` measures. Positions
-    in world space, shape (N, ...)."""
-
-    planted: np.ndarray  # (N,) on the ground (strike to lift, annotated and traced)
-    phases: np.ndarray  # (N,) the contact phase of each frame (steps.SWING, STRIKE, FLAT, ROLL)
-    hip: np.ndarray  # (N, 3) final hip joint
-    knee: np.ndarray  # (N, 3)
-    ankle: np.ndarray  # (N, 3)
-    sole: np.ndarray  # (N, 9, 3) final footprint
-    fk_knee: np.ndarray  # (N, 3) FK joint positions, for comparisons
-    fk_hip: np.ndarray
-    fk_ankle: np.ndarray
-    fk_sole: np.ndarray  # (N, 9, 3)
-    fk_hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the FK pose
-    hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the baked pose
-
-
-@dataclass(frozen=True)
-class LegResult(LegPaths):
-    """What the bake did to one leg: its paths, and what only the solve knows."""
-
-    unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
-    target: np.ndarray  # (N, 3) IK ankle target
-    weight: np.ndarray  # (N,) IK weight
-    reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
-    swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
-    swing_delay: np.ndarray  # (N,) frames the swing's progress was held back (negative: ahead)
-    landing_frames: np.ndarray  # (K,) frame index of each supported plant
-    landing_points: np.ndarray  # (K, 3) predicted landing ankle: the FK ankle traced there
-
-
-@dataclass(frozen=True)
-class ClipSolution:
-    """Local channels to key, and what they do.
-
-    rotations : bone name -> basis quaternions, shape (N, 4), (w, x, y, z)
-    locations : bone name -> location channels, shape (N, 3), of the bones the bake moves
-        (IK-target feet, :meth:`RigRest.foot_is_target`)
-    pelvis_location_delta : (N, 3) change of the pelvis bone's location channels
-    body_offset : (N,) world-vertical carry of the body over the terrain
-    pelvis_drop : (N,) how far the pelvis was lowered below the carried body for reach
-    pelvis_required : (N,) the least drop each frame needed (``pelvis_drop`` is a smooth
-        curve never below it)
-    """
-
-    frames: np.ndarray
-    rotations: dict[str, np.ndarray]
-    pelvis_location_delta: np.ndarray
-    body_offset: np.ndarray
-    pelvis_drop: np.ndarray
-    pelvis_required: np.ndarray
-    legs: dict[str, LegResult]
-    locations: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _translation(matrices: np.ndarray) -> np.ndarray:
@@ -369,31 +209,24 @@ def solve_clip(
     steps: StepsByFoot,
     terrain: placement.Terrain,
     settings: BakeSettings = BakeSettings(),
+    keep_poses: bool = False,
 ) -> ClipSolution:
-    """Adapt the sampled FK animation to the terrain.
+    """Adapt the sampled FK animation to the terrain. With ``keep_poses`` the solution also
+    holds every leg bone's solved pose (:attr:`~.clip.ClipSolution.poses`, for a Rigify rig's
+    controls).
 
     Raises
     ------
     StepsError
         If a leg has no step inside the frames.
     """
-    frames = samples.frames
-    fps = samples.fps
+    frames, fps = samples.frames, samples.fps
     _check_uniform_scale(samples.object_matrix)
-    world = {
-        name: pose.to_world(samples.object_matrix, matrices)
-        for name, matrices in samples.pose.items()
-    }
+    world = {name: pose.to_world(samples.object_matrix, matrices) for name, matrices in samples.pose.items()}
     legs_fk = {
         leg.foot: LegFK.of(world, rig, leg, toe_solved=leg.toe in samples.basis_rotation) for leg in rig.legs
     }
-    for leg in rig.legs:
-        foot_steps = steps.get(leg.foot, ())
-        if not any(s.in_clip(frames[0], frames[-1]) for s in foot_steps):
-            raise StepsError(
-                f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
-                "it plants and lifts"
-            )
+    _require_steps(rig, steps, frames)
 
     # One anchor per step on the terrain (the feet's targets on every frame of its cycle come
     # with the swings).
@@ -407,10 +240,9 @@ def solve_clip(
     spans = _Spans.of(settings, fps)
     body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), spans.body_smoothing)
 
-    # Each swing planned whole over what is in its way; the IK weight by speed.
-    pelvis_path = _translation(world[rig.pelvis])
+    # Each swing planned whole over what is in its way, with the pelvis; the IK weight by speed.
     speed_weight = trajectory.speed_weight(
-        pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
+        _translation(world[rig.pelvis]), fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
     ik, plans, pelvis_drop, pelvis_required, contact_weights = _timed_swings(
         frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans, settings
@@ -435,40 +267,76 @@ def solve_clip(
         for leg in rig.legs if rig.foot_is_target(leg)
     }
 
-    results = {}
-    for leg in rig.legs:
-        fk = legs_fk[leg.foot]
-        reached, hinge_local, fk_hinge = solved[leg.foot]
-        supported = tuple(a.step for a in anchors[leg.foot])
-        results[leg.foot] = LegResult(
-            planted=contact_mask(supported, frames),
-            phases=contact_phases(supported, frames),
-            unsupported=tuple(unsupported[leg.foot]),
-            target=ik[leg.foot].ankle,
-            **_solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local),
-            fk_knee=fk.knee,
-            fk_hip=fk.hip,
-            fk_ankle=fk.ankle,
-            fk_sole=fk.sole,
-            fk_hinge=fk_hinge,
-            weight=ik[leg.foot].weight,
-            reached=reached,
-            swing_lift=plans[leg.foot].lift,
-            swing_delay=np.arange(len(frames)) - plans[leg.foot].progress,
-            landing_frames=np.array([a.reference for a in anchors[leg.foot]], dtype=int),
-            landing_points=np.array([a.ankle for a in anchors[leg.foot]]).reshape(-1, 3),
+    poses = {} if keep_poses else None
+    results = {
+        leg.foot: _leg_result(
+            leg, rig, samples, legs_fk[leg.foot], anchors[leg.foot], unsupported[leg.foot], ik[leg.foot],
+            plans[leg.foot], solved[leg.foot], _Composed(new_rotations, new_locations, armature_lift), poses,
         )
+        for leg in rig.legs
+    }
+    return ClipSolution(
+        frames, new_rotations, _pelvis_delta(rig, samples, armature_lift), body_offset, pelvis_drop,
+        pelvis_required, results, armature_lift, new_locations, poses or {},
+    )
 
+
+def _require_steps(rig: RigRest, steps: StepsByFoot, frames: np.ndarray) -> None:
+    """Raise :class:`StepsError` for a leg with no step inside the frames."""
+    for leg in rig.legs:
+        if not any(s.in_clip(frames[0], frames[-1]) for s in steps.get(leg.foot, ())):
+            raise StepsError(
+                f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
+                "it plants and lifts"
+            )
+
+
+@dataclass(frozen=True)
+class _Composed:
+    """The new channels of the legs, as :func:`_posed_bones` composes them: rotations and
+    locations by bone, and the armature-space lift ``(N, 3)`` the pelvis carries."""
+
+    rotations: dict[str, np.ndarray]
+    locations: dict[str, np.ndarray]
+    armature_lift: np.ndarray
+
+
+def _leg_result(leg, rig, samples, fk: LegFK, anchors, unsupported, ik: "_FootIK", plan, solved, composed: _Composed,
+                poses: dict | None) -> LegResult:
+    """One leg's :class:`LegResult`: its baked paths and what the solve did to it (``solved``:
+    :func:`_solve_leg`'s reach, hinge and FK hinge). ``poses``, where given, takes its bones'
+    solved poses."""
+    frames = samples.frames
+    reached, hinge_local, fk_hinge = solved
+    supported = tuple(a.step for a in anchors)
+    return LegResult(
+        planted=contact_mask(supported, frames),
+        phases=contact_phases(supported, frames),
+        unsupported=tuple(unsupported),
+        target=ik.ankle,
+        **_solved_paths(rig, samples, composed, leg, hinge_local, poses),
+        fk_knee=fk.knee,
+        fk_hip=fk.hip,
+        fk_ankle=fk.ankle,
+        fk_sole=fk.sole,
+        fk_hinge=fk_hinge,
+        weight=ik.weight,
+        reached=reached,
+        swing_lift=plan.lift,
+        swing_delay=np.arange(len(frames)) - plan.progress,
+        landing_frames=np.array([a.reference for a in anchors], dtype=int),
+        landing_points=np.array([a.ankle for a in anchors]).reshape(-1, 3),
+    )
+
+
+def _pelvis_delta(rig: RigRest, samples: PoseSamples, armature_lift: np.ndarray) -> np.ndarray:
+    """The change of the pelvis bone's location channels that carries it by ``armature_lift``."""
     pelvis_parent = rig.parent[rig.pelvis]
-    pelvis_delta = pose.local_translation_delta(
+    return pose.local_translation_delta(
         armature_lift,
         samples.pose[pelvis_parent][:, :3, :3] if pelvis_parent else None,
         rig.rest[rig.pelvis],
         rig.rest[pelvis_parent] if pelvis_parent else None,
-    )
-    return ClipSolution(
-        frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results,
-        new_locations,
     )
 
 
@@ -511,18 +379,21 @@ def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offs
     return ik, plans, pelvis_drop, pelvis_required, {foot: target.weight for foot, target in targets.items()}
 
 
-def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local) -> dict:
+def _solved_paths(rig, samples, composed: _Composed, leg, hinge_local, poses: dict | None) -> dict:
     """The joints, sole and knee hinge of one leg as baked, for its :class:`LegResult`.
 
-    One leg at a time, and only these paths kept: for a long clip the (N, 4, 4) stacks of
-    every leg bone would be the largest thing the solve holds.
+    One leg at a time, and only these paths kept (unless ``poses`` takes the bones'
+    armature-space poses): for a long clip the (N, 4, 4) stacks of every leg bone would be the
+    largest thing the solve holds.
     """
     sole = np.full((len(samples.frames), len(leg.sole), 3), np.nan)
     paths = {"sole": sole}
     # Bone by bone, each bone's stack let go once the next is posed: what the paths need is
     # taken from each as it comes. (Copies: views would keep the stacks.)
     joints = {leg.thigh: "hip", leg.shin: "knee", leg.foot: "ankle"}
-    for name, posed in _posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg):
+    for name, posed in _posed_bones(rig, samples, composed.rotations, composed.locations, composed.armature_lift, leg):
+        if poses is not None:
+            poses[name] = posed
         world = pose.to_world(samples.object_matrix, posed)
         if name in joints:
             paths[joints[name]] = _translation(world).copy()
@@ -877,17 +748,11 @@ def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) 
     return (to_armature @ world_offset[..., None])[..., 0]
 
 
-def legs_lift(solution: ClipSolution, object_matrix: np.ndarray) -> np.ndarray:
-    """The body's carry less the pelvis drop as an armature-space offset, ``(N, 3)``: what
-    :func:`evaluate_legs` takes as ``armature_lift``."""
-    lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
-    return to_armature_space(lift, world_to_armature(object_matrix))
-
-
 def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None, new_locations=None):
     """World matrices of every bone of ``legs`` (by default all the rig's) as Blender will
     evaluate the keys: the same composition, ``parent_pose @ rest_relative @ basis``, with
-    the new rotations (and the new locations of the bones the bake moves)."""
+    the new rotations (and the new locations of the bones the bake moves), the pelvis carried
+    by ``armature_lift`` ``(N, 3)`` (:attr:`~.clip.ClipSolution.armature_lift`)."""
     solved_world = {}
     for leg in rig.legs if legs is None else legs:
         for name, posed in _posed_leg(rig, samples, new_rotations, new_locations or {}, armature_lift, leg).items():

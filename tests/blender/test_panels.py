@@ -315,7 +315,7 @@ def test_every_setting_is_on_the_settings_panel_and_reaches_the_bake(stairs, foo
 
     properties = footfall.addon.properties
     settings = stairs.armature.footfall
-    core = footfall.addon.core.solve.BakeSettings
+    core = footfall.addon.core.clip.BakeSettings
     shared = {f.name for f in dataclasses.fields(core)} & set(properties.SETTINGS)
     assert shared >= {"tilt_limit", "blend_time", "trace_above", "trace_below", "walk_speed", "run_ik_weight"}
     for name in shared:  # a value of its own for each, inside its range

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from footfall.addon.core import footprint, placement, rotations, solve
-from footfall.addon.core.solve import BakeSettings
+from footfall.addon.core.clip import BakeSettings
 from footfall.addon.core.steps import Step
 from terrains import HeightField
 

@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from footfall.addon.core import reduction, rotations, solve
+from footfall.addon.core import clip, reduction, rotations, solve
 from terrains import HeightField
 
 FPS = 60
@@ -51,12 +51,12 @@ def _rig():
             rest[name], parent[name] = _rest(head, turn), up
         # The footprint: heel, ball and toe tip rows, three points across each (footprint.py).
         sole = tuple(
-            solve.SolePoint(bone, np.linalg.inv(rest[bone]) @ np.array([x + across, y, 0.0, 1.0]))
+            clip.SolePoint(bone, np.linalg.inv(rest[bone]) @ np.array([x + across, y, 0.0, 1.0]))
             for bone, y in ((names[2], 0.03), (names[2], -0.12), (names[3], -0.2))
             for across in (-0.04, 0.0, 0.04)
         )
-        legs.append(solve.LegRig(*names, sole))
-    return solve.RigRest("hips", tuple(legs), rest, parent)
+        legs.append(clip.LegRig(*names, sole))
+    return clip.RigRest("hips", tuple(legs), rest, parent)
 
 
 def _turn_about_x(angle):
@@ -84,7 +84,7 @@ def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None, toes=False):
             quaternions[f"{part}.{side}"] = _turn_about_x(angle)
         planted[f"foot.{side}"] = swing < 0
     unit = np.tile(np.eye(4), (count, 1, 1))
-    samples = solve.PoseSamples(
+    samples = clip.PoseSamples(
         frames, FPS, np.tile(np.eye(4), (count, 1, 1)) if object_matrix is None else object_matrix,
         {"hips": hips}, {} if toes else {"toe.L": unit, "toe.R": unit},
         quaternions, {name: np.zeros((count, 3)) for name in quaternions},
@@ -94,8 +94,8 @@ def _walk(count=3 * CYCLE, pop_at=None, object_matrix=None, toes=False):
 
 
 def _leg_result(planted, hinge):
-    fields = {f.name: None for f in dataclasses.fields(solve.LegResult)}
-    return solve.LegResult(**dict(fields, planted=planted, hinge=hinge))
+    fields = {f.name: None for f in dataclasses.fields(clip.LegResult)}
+    return clip.LegResult(**dict(fields, planted=planted, hinge=hinge))
 
 
 def _solution(samples, rig, planted):
@@ -106,7 +106,8 @@ def _solution(samples, rig, planted):
         for leg in rig.legs
     }
     zeros = np.zeros(count)
-    return solve.ClipSolution(samples.frames, samples.basis_rotation, np.zeros((count, 3)), zeros, zeros, zeros, legs)
+    return clip.ClipSolution(samples.frames, samples.basis_rotation, np.zeros((count, 3)), zeros, zeros, zeros, legs,
+                             np.zeros((count, 3)))
 
 
 class _Sky:
