@@ -23,17 +23,19 @@ from .steps import Step, StepsByFoot, contact_mask, contact_phases
 
 @dataclass(frozen=True)
 class _Spans:
-    """The settings' times (given in seconds) as frames of the clip, converted once."""
+    """The settings' times (given in seconds) as frames of the clip, converted once; and the
+    clip's ``fps``, for the method's own times."""
 
     blend: float
     body_smoothing: float
     pelvis_smoothing: float
     swing_smoothing: float
+    fps: float
 
     @classmethod
     def of(cls, settings: BakeSettings, fps: float) -> "_Spans":
         return cls(settings.blend_time * fps, settings.body_smoothing * fps, settings.pelvis_smoothing * fps,
-                   settings.swing_smoothing * fps)
+                   settings.swing_smoothing * fps, fps)
 
 
 def _translation(matrices: np.ndarray) -> np.ndarray:
@@ -147,39 +149,18 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     unsupported = {foot: [] for foot in steps}
     if not plants:
         return anchors, unsupported
-    references = np.empty(len(plants), dtype=np.int64)
-    ankles = np.empty((len(plants), 3))
-    outlines = np.empty((len(plants), footprint.POINTS, 3))
-    # Toes that lie flat through the roll go down over an edge as their joint does (see
-    # placement.edge_pivots); toes as animated, as the ball's sole point does.
-    toe_joints = np.empty((len(plants), 3))
-    for foot in {foot for _, foot, _ in plants}:
-        mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
-        references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
-        ankles[mine] = legs_fk[foot].ankle[references[mine]]
-        outlines[mine] = legs_fk[foot].flat_sole(references[mine])
-        toe_joints[mine] = (
-            legs_fk[foot].geometry.toe_joint(ankles[mine], legs_fk[foot].foot.foot[references[mine]])
-            if legs_fk[foot].foot.toe_solved else outlines[mine][:, footprint.BALL]
-        )
+    references, ankles, outlines, toe_joints = _plant_poses(plants, legs_fk, frames)
     # The whole footprint flat, with the points between its rows: a stone under the arch is
     # found too.
     soles = footprint.densify(outlines)
-
-    def origins_after(placed, lifts):
-        # Each plant starts from the last placed plant before it (the floor before any).
-        latest = np.maximum.accumulate(np.where(placed, np.arange(len(plants)), -1))
-        before = np.concatenate([[-1], latest[:-1]])
-        return np.where(before >= 0, lifts[np.maximum(before, 0)], 0.0)
-
     # A first guess from the topmost surface under each plant; the rounds then settle on what
     # plant-by-plant tracing finds (its rule has one solution: the first plant starts from
     # the floor, each next one from where its predecessor was found).
     sky = dataclasses.replace(settings, trace_above=1e4, trace_below=1e4)
-    origins = origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), sky)[:2])
+    origins = _origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), sky)[:2])
     for _ in range(len(plants) + 1):
         placed, lifts, tilts = placement.place_plants(ankles, soles, terrain, origins, settings)
-        following = origins_after(placed, lifts)
+        following = _origins_after(placed, lifts)
         if np.array_equal(following, origins):
             break
         origins = following
@@ -195,6 +176,36 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
         else:
             unsupported[foot].append(step)
     return anchors, unsupported
+
+
+def _plant_poses(plants, legs_fk: dict[str, LegFK], frames):
+    """Per plant ``(plant, foot, step)``, in order: the frame its anchor is taken from
+    (:func:`flattest_frames`) ``(K,)``, and there the FK ankle ``(K, 3)``, the footprint with
+    the toes flat ``(K, 9, 3)`` and the point the toes turn about over an edge ``(K, 3)``."""
+    references = np.empty(len(plants), dtype=np.int64)
+    ankles = np.empty((len(plants), 3))
+    outlines = np.empty((len(plants), footprint.POINTS, 3))
+    # Toes that lie flat through the roll go down over an edge as their joint does (see
+    # placement.edge_pivots); toes as animated, as the ball's sole point does.
+    toe_joints = np.empty((len(plants), 3))
+    for foot in {foot for _, foot, _ in plants}:
+        mine = [i for i, (_, f, _) in enumerate(plants) if f == foot]
+        references[mine] = flattest_frames(legs_fk[foot], frames, [plants[i][2] for i in mine])
+        ankles[mine] = legs_fk[foot].ankle[references[mine]]
+        outlines[mine] = legs_fk[foot].flat_sole(references[mine])
+        toe_joints[mine] = (
+            legs_fk[foot].geometry.toe_joint(ankles[mine], legs_fk[foot].foot.foot[references[mine]])
+            if legs_fk[foot].foot.toe_solved else outlines[mine][:, footprint.BALL]
+        )
+    return references, ankles, outlines, toe_joints
+
+
+def _origins_after(placed: np.ndarray, lifts: np.ndarray) -> np.ndarray:
+    """Where each plant's trace starts, ``(K,)``: from the last placed plant before it (the
+    floor before any), given which plants were placed and at what lift."""
+    latest = np.maximum.accumulate(np.where(placed, np.arange(len(placed)), -1))
+    before = np.concatenate([[-1], latest[:-1]])
+    return np.where(before >= 0, lifts[np.maximum(before, 0)], 0.0)
 
 
 # Rounds of swing timing and pelvis: the second times the swings on the pelvis the first gave.
@@ -244,18 +255,33 @@ def solve_clip(
     speed_weight = trajectory.speed_weight(
         _translation(world[rig.pelvis]), fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
-    ik, plans, pelvis_drop, pelvis_required, contact_weights = _timed_swings(
+    ik, plans, pelvis_drop, pelvis_required = _timed_swings(
         frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans, settings
     )
-    lift = (body_offset - pelvis_drop)[:, None] * UP
-    for leg in rig.legs:
-        ik[leg.foot] = _blend_within_hidden_error(
-            ik[leg.foot], legs_fk[leg.foot].ankle + lift, contact_weights[leg.foot], speed_weight, fps
-        )
-    to_armature = world_to_armature(samples.object_matrix)
-    armature_lift = to_armature_space(lift, to_armature)
 
     # CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    composed, solved = _solve_legs(rig, samples, world, legs_fk, ik, (body_offset - pelvis_drop)[:, None] * UP,
+                                   settings)
+    poses = {} if keep_poses else None
+    results = {
+        leg.foot: _leg_result(
+            leg, rig, samples, legs_fk[leg.foot], anchors[leg.foot], unsupported[leg.foot], ik[leg.foot],
+            plans[leg.foot], solved[leg.foot], composed, poses,
+        )
+        for leg in rig.legs
+    }
+    return ClipSolution(
+        frames, composed.rotations, _pelvis_delta(rig, samples, composed.armature_lift), body_offset, pelvis_drop,
+        pelvis_required, results, composed.armature_lift, composed.locations, poses or {},
+    )
+
+
+def _solve_legs(rig, samples, world, legs_fk, ik, lift, settings):
+    """Every leg solved (:func:`_solve_leg`) with the pelvis carried by ``lift`` ``(N, 3)``
+    (world): the new channels as :class:`_Composed`, and per foot what the solve found
+    (reach, hinge and FK hinge). An IK-target foot is moved onto its solved shin's end."""
+    to_armature = world_to_armature(samples.object_matrix)
+    armature_lift = to_armature_space(lift, to_armature)
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
@@ -266,19 +292,7 @@ def solve_clip(
         leg.foot: _target_foot_location(rig, samples, new_rotations, armature_lift, leg)
         for leg in rig.legs if rig.foot_is_target(leg)
     }
-
-    poses = {} if keep_poses else None
-    results = {
-        leg.foot: _leg_result(
-            leg, rig, samples, legs_fk[leg.foot], anchors[leg.foot], unsupported[leg.foot], ik[leg.foot],
-            plans[leg.foot], solved[leg.foot], _Composed(new_rotations, new_locations, armature_lift), poses,
-        )
-        for leg in rig.legs
-    }
-    return ClipSolution(
-        frames, new_rotations, _pelvis_delta(rig, samples, armature_lift), body_offset, pelvis_drop,
-        pelvis_required, results, armature_lift, new_locations, poses or {},
-    )
+    return _Composed(new_rotations, new_locations, armature_lift), solved
 
 
 def _require_steps(rig: RigRest, steps: StepsByFoot, frames: np.ndarray) -> None:
@@ -343,9 +357,9 @@ def _pelvis_delta(rig: RigRest, samples: PoseSamples, armature_lift: np.ndarray)
 def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans,
                   settings):
     """The feet's targets through each step's cycle (:func:`placement.foot_targets`) with
-    their swings raised and timed, each swing's plan, the pelvis drop (with the least drop each
-    frame needs) that goes with them, and each foot's weight from its steps (0 where it has no
-    ground to stand on).
+    their swings raised and timed, weighted by their steps (0 where the foot has no ground to
+    stand on) and the speed (:func:`_blend_within_hidden_error`); each swing's plan; and the
+    pelvis drop (with the least drop each frame needs) that goes with them.
 
     (The targets and the carried paths, a long clip's largest arrays, live only in here.)
     """
@@ -376,7 +390,12 @@ def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offs
                 legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
             )
         pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, spans)
-    return ik, plans, pelvis_drop, pelvis_required, {foot: target.weight for foot, target in targets.items()}
+    lift = (body_offset - pelvis_drop)[:, None] * UP
+    for leg in rig.legs:
+        ik[leg.foot] = _blend_within_hidden_error(
+            ik[leg.foot], legs_fk[leg.foot].ankle + lift, targets[leg.foot].weight, speed_weight, spans.fps
+        )
+    return ik, plans, pelvis_drop, pelvis_required
 
 
 def _solved_paths(rig, samples, composed: _Composed, leg, hinge_local, poses: dict | None) -> dict:
