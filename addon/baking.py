@@ -8,6 +8,7 @@ is kept untouched.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -384,6 +385,11 @@ class BakeSubject:
     tolerance: float
     rotated: list[str]
 
+    @property
+    def long_clip(self) -> bool:
+        """Whether the clip is long enough to bake in a memory-frugal way (:mod:`.memory`)."""
+        return len(self.frames) >= memory.LONG_CLIP_FRAMES
+
 
 def resolve_subject(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeSubject:
     """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks; raises FootfallError,
@@ -426,85 +432,97 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     Validation runs (and raises FootfallError) before anything changes.
     """
     subject = resolve_subject(scene, obj, request)
-    source, source_slot, rig, frames = subject.source, subject.source_slot, subject.rig, subject.frames
-    controlled, settings, tolerance = subject.controlled, subject.settings, subject.tolerance
     timings = {}
-    yield 0.0, "Sampling the animation"
-    clock = time.perf_counter()
-    output = None
-    done = False
-    compat.assign_action(obj, source, source_slot)
+    output, done = None, False
+    compat.assign_action(obj, subject.source, subject.source_slot)
     try:
-        bones = rig_module.bones_to_sample(rig)
-        # (Rigify's controls are found by stepping the rig as the source action plays it.)
-        long_clip = len(frames) >= memory.LONG_CLIP_FRAMES
-        if long_clip and bpy.app.background:
-            memory.map_large_arrays()
-        samples, channels, fk_sampling = sampling.sample_fk(
-            scene, obj, bones, subject.rotated, [rig.pelvis], frames,
-            release_evaluated=long_clip and bpy.app.background and not controlled,
-        )
-        timings["sample_fk"] = time.perf_counter() - clock
-        yield 0.3, "Tracing the terrain"
-        clock = time.perf_counter()
-        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get())
-        timings["build_terrain"] = time.perf_counter() - clock
-        yield 0.4, "Solving the legs"
-        clock = time.perf_counter()
-        solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)
-        fps = samples.fps
-        baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
-        reduced = None
-        if tolerance > 0 and not controlled:
-            yield 0.6, "Reducing the keys"
-            started, traced = time.perf_counter(), terrain.seconds
-            reduced = _reduce(solution, samples, rig, baked, tolerance, terrain, settings)
-            timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)
-            # The report measures the legs as the written keys put them.
-            solution = dataclasses.replace(solution, legs={
-                foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
-            })
-        if not controlled:
-            # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
-            # of megabytes; the FK joint paths the legs' results hold stay) go before the
-            # report measures the legs.
-            samples = None
-        numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
-        timings["trace"] = terrain.seconds
-        timings["solve_blend_measure"] = (
-            time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
-        )
-        if not controlled:
-            # ... and the legs' measured paths before Blender copies the action.
-            solution = dataclasses.replace(solution, legs={})
-        if long_clip:
-            memory.release_freed_memory()
+        solved = yield from _solve(scene, subject, timings)
+        solution, baked, reduced, samples, numbers, terrain, fps, fk_sampling = solved
+        solved = None
         yield 0.8, "Writing keys"
-        clock = time.perf_counter()
-        output, written, curves = _write_output(
-            obj, source, source_slot, solution, baked, rig, request.steps, samples, reduced
-        )
-        numbers["keys"] = _keys_report(tolerance, written, curves, frames, reduced, controlled)
-        baked = reduced = None
-        timings["write_keys"] = time.perf_counter() - clock
-        if long_clip:
+        with _phase(timings, "write_keys"):
+            output, written, curves = _write_output(
+                obj, subject.source, subject.source_slot, solution, baked, subject.rig, request.steps, samples, reduced
+            )
+            numbers["keys"] = _keys_report(subject.tolerance, written, curves, subject.frames, reduced, subject.controlled)
+            baked = reduced = None
+        if subject.long_clip:
             memory.release_freed_memory()
 
         # (Assigning tags the armature: the next depsgraph update shows the baked pose, as
         # after any change made from Python. Stepping the frame here would evaluate it twice.)
-        compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
-        if controlled:
-            numbers["rigify_controls_error_mm"] = _controls_error_mm(obj, solution, frames, scene)
-        _replace_earlier_bake(source, output)
+        compat.assign_action(obj, output, compat.matching_slot(output, subject.source_slot))
+        if subject.controlled:
+            numbers["rigify_controls_error_mm"] = _controls_error_mm(obj, solution, subject.frames, scene)
+        _replace_earlier_bake(subject.source, output)
         done = True
     finally:
         if not done:
             if output is not None:
                 bpy.data.actions.remove(output)
             compat.assign_action(obj, subject.assigned, subject.slot)
-
-    report = file_report("bake", obj, output, subject.terrain, terrain, fps, rig, numbers, fk_sampling, timings)
+    report = file_report("bake", obj, output, subject.terrain, terrain, fps, subject.rig, numbers, fk_sampling, timings)
     return BakeOutcome(output, report)
+
+
+@contextlib.contextmanager
+def _phase(timings: dict, name: str):
+    """Time the block as the bake's phase ``name`` (seconds, into ``timings``)."""
+    clock = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - clock
+
+
+def _solve(scene, subject: BakeSubject, timings: dict):
+    """Sample, trace, solve, reduce the keys and measure, as a part of :func:`bake_steps`'
+    generator (it yields its progress). Returns the solution, the channels to key and their
+    reduced keys (None for a generated Rigify rig), the samples (only a Rigify rig's controls
+    need them again), the report's measures, the terrain, the fps and how FK was sampled.
+
+    The memory a long clip needs is let go as soon as it can be: each thing lives only in
+    here until it is not needed.
+    """
+    obj, rig, settings, controlled = subject.obj, subject.rig, subject.settings, subject.controlled
+    yield 0.0, "Sampling the animation"
+    with _phase(timings, "sample_fk"):
+        # (Rigify's controls are found by stepping the rig as the source action plays it.)
+        if subject.long_clip and bpy.app.background:
+            memory.map_large_arrays()
+        samples, channels, fk_sampling = sampling.sample_fk(
+            scene, obj, rig_module.bones_to_sample(rig), subject.rotated, [rig.pelvis], subject.frames,
+            release_evaluated=subject.long_clip and bpy.app.background and not controlled,
+        )
+    yield 0.3, "Tracing the terrain"
+    with _phase(timings, "build_terrain"):
+        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get())
+    yield 0.4, "Solving the legs"
+    clock, fps = time.perf_counter(), samples.fps
+    solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)
+    baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
+    reduced = None
+    if subject.tolerance > 0 and not controlled:
+        yield 0.6, "Reducing the keys"
+        started, traced = time.perf_counter(), terrain.seconds
+        reduced = _reduce(solution, samples, rig, baked, subject.tolerance, terrain, settings)
+        timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)
+        # The report measures the legs as the written keys put them.
+        solution = dataclasses.replace(solution, legs={
+            foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
+        })
+    if not controlled:
+        # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
+        # of megabytes; the FK joint paths the legs' results hold stay) go before the
+        # report measures the legs.
+        samples = None
+    numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
+    timings["trace"] = terrain.seconds
+    timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
+    if not controlled:
+        # ... and the legs' measured paths before Blender copies the action.
+        solution = dataclasses.replace(solution, legs={})
+    if subject.long_clip:
+        memory.release_freed_memory()
+    return solution, baked, reduced, samples, numbers, terrain, fps, fk_sampling
 
 
 def _controls_error_mm(obj, solution: ClipSolution, frames, scene) -> float:
