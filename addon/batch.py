@@ -151,6 +151,104 @@ def _reason(lines: list[str], code: int) -> str:
     return f"exit code {code}: {last}"
 
 
+class _Batch:
+    """The state of one :func:`run`: the files still to start, the children baking and every
+    file's result, in the jobs' order."""
+
+    def __init__(self, jobs, command, child_env, log, verbose, timeout_s):
+        self.command, self.child_env, self.log = command, child_env, log
+        self.verbose, self.timeout_s = verbose, timeout_s
+        self.results = [FileResult(job.input, job.output) for job in jobs]
+        self.count = len(jobs)
+        self.width = len(str(self.count))
+        self.pending = list(enumerate(jobs))
+        self.running: dict[int, _Running] = {}
+        self.events: queue.SimpleQueue = queue.SimpleQueue()
+        self.workdir = temporaries.temporary_folder(pathlib.Path(tempfile.gettempdir()), "batch")
+
+    def tag(self, index):
+        return f"footfall: [{index + 1:>{self.width}}/{self.count}]"
+
+    def start(self, index, job):
+        private = self.workdir / f"child-{index}"
+        private.mkdir()
+        env = self.child_env(private) if self.child_env else None
+        self.log(f"{self.tag(index)} start {job.input}")
+        try:
+            self.running[index] = _Running(
+                index, job, self.results[index], self.command, self.workdir, self.events, env
+            )
+        except OSError as error:
+            result = self.results[index]
+            result.status, result.reason = "failed", f"cannot start {self.command[0]}: {error}"
+            self.log(f"{self.tag(index)} FAILED {job.input}: {result.reason}")
+
+    def receive(self, index, line):
+        """A line child ``index`` printed, or None where its output ended."""
+        child = self.running.get(index)  # None: nothing came, or a child already finished
+        if child is None:
+            return
+        if line is None:
+            self.finish(child)
+            return
+        child.lines.append(line)
+        if line.startswith(PROGRESS_PREFIX):
+            self.log(f"{self.tag(index)} {child.job.input.name}: {line[len(PROGRESS_PREFIX):]}")
+        elif self.verbose:
+            self.log(f"{self.tag(index)} {child.job.input.name}: {line}")
+
+    def kill_overdue(self):
+        now = time.perf_counter()
+        for child in [c for c in self.running.values() if now - c.started > self.timeout_s]:
+            child.process.kill()
+            self.finish(child, timed_out=True)
+
+    def finish(self, child: _Running, timed_out: bool = False):
+        code = child.process.wait()
+        child.reader.join()
+        result = child.result
+        result.exit_code, result.wall_s = code, time.perf_counter() - child.started
+        if code == 0 and not timed_out and child.partial.is_file():
+            os.replace(child.partial, child.job.output)
+            result.status = "ok"
+            try:
+                result.report = json.loads(child.report_path.read_text())
+            except (OSError, ValueError):
+                result.report = None
+            summaries = [
+                line[len(SUMMARY_PREFIX):] for line in child.lines
+                if line.startswith(SUMMARY_PREFIX) and not line.startswith(PROGRESS_PREFIX)
+            ]
+            # The child names the partial file it wrote: name the output instead.
+            summary = summaries[-1].rsplit(" -> ", 1)[0] if summaries else "baked"
+            result.summary = f"{summary} -> {child.job.output}"
+            took = f"in {result.wall_s:.1f} s"
+            self.log(f"{self.tag(child.index)} ok {child.job.input} {took}: {result.summary}")
+        else:
+            child.remove_partials()
+            result.status = "failed"
+            if timed_out:
+                result.reason = f"timed out after {self.timeout_s:g} s"
+            elif code == 0:
+                result.reason = "the bake wrote no output file"
+            else:
+                result.reason = _reason(child.lines, code)
+            result.output_tail = child.lines[-OUTPUT_TAIL_LINES:]
+            took = f"in {result.wall_s:.1f} s"
+            self.log(f"{self.tag(child.index)} FAILED {child.job.input} {took}: {result.reason}")
+        child.report_path.unlink(missing_ok=True)
+        del self.running[child.index]
+
+    def interrupt(self):
+        """Stop the children still baking; their files are interrupted, not failed."""
+        _stop(list(self.running.values()))
+        for child in self.running.values():
+            child.result.status = "interrupted"
+            child.result.reason = "the batch was interrupted"
+            child.result.wall_s = time.perf_counter() - child.started
+        self.running.clear()
+
+
 def run(
     jobs: list[FileJob],
     command: list[str],
@@ -173,104 +271,29 @@ def run(
     verbose : pass on every line a child prints, not only its progress
     """
     started = time.perf_counter()
-    results = [FileResult(job.input, job.output) for job in jobs]
-    count = len(jobs)
-    width = len(str(count))
-    pending = list(enumerate(jobs))
-    running: dict[int, _Running] = {}
-    events: queue.SimpleQueue = queue.SimpleQueue()
-    workdir = temporaries.temporary_folder(pathlib.Path(tempfile.gettempdir()), "batch")
-
-    def tag(index):
-        return f"footfall: [{index + 1:>{width}}/{count}]"
-
-    def start(index, job):
-        private = workdir / f"child-{index}"
-        private.mkdir()
-        env = child_env(private) if child_env else None
-        log(f"{tag(index)} start {job.input}")
-        try:
-            running[index] = _Running(index, job, results[index], command, workdir, events, env)
-        except OSError as error:
-            result = results[index]
-            result.status, result.reason = "failed", f"cannot start {command[0]}: {error}"
-            log(f"{tag(index)} FAILED {job.input}: {result.reason}")
-
-    def finish(child: _Running, timed_out: bool = False):
-        code = child.process.wait()
-        child.reader.join()
-        result = child.result
-        result.exit_code, result.wall_s = code, time.perf_counter() - child.started
-        if code == 0 and not timed_out and child.partial.is_file():
-            os.replace(child.partial, child.job.output)
-            result.status = "ok"
-            try:
-                result.report = json.loads(child.report_path.read_text())
-            except (OSError, ValueError):
-                result.report = None
-            summaries = [
-                line[len(SUMMARY_PREFIX):] for line in child.lines
-                if line.startswith(SUMMARY_PREFIX) and not line.startswith(PROGRESS_PREFIX)
-            ]
-            # The child names the partial file it wrote: name the output instead.
-            summary = summaries[-1].rsplit(" -> ", 1)[0] if summaries else "baked"
-            result.summary = f"{summary} -> {child.job.output}"
-            took = f"in {result.wall_s:.1f} s"
-            log(f"{tag(child.index)} ok {child.job.input} {took}: {result.summary}")
-        else:
-            child.remove_partials()
-            result.status = "failed"
-            if timed_out:
-                result.reason = f"timed out after {timeout_s:g} s"
-            elif code == 0:
-                result.reason = "the bake wrote no output file"
-            else:
-                result.reason = _reason(child.lines, code)
-            result.output_tail = child.lines[-OUTPUT_TAIL_LINES:]
-            took = f"in {result.wall_s:.1f} s"
-            log(f"{tag(child.index)} FAILED {child.job.input} {took}: {result.reason}")
-        child.report_path.unlink(missing_ok=True)
-        del running[child.index]
-
+    work = _Batch(jobs, command, child_env, log, verbose, timeout_s)
     interrupted = False
     try:
-        while pending or running:
-            while pending and len(running) < parallel:
-                start(*pending.pop(0))
-            if not running:
+        while work.pending or work.running:
+            while work.pending and len(work.running) < parallel:
+                work.start(*work.pending.pop(0))
+            if not work.running:
                 continue
             try:
-                index, line = events.get(timeout=0.2)
+                index, line = work.events.get(timeout=0.2)
             except queue.Empty:
                 index, line = None, None
-            child = running.get(index)  # None: nothing came, or a child already finished
-            if child is not None:
-                if line is None:
-                    finish(child)
-                else:
-                    child.lines.append(line)
-                    if line.startswith(PROGRESS_PREFIX):
-                        log(f"{tag(index)} {child.job.input.name}: {line[len(PROGRESS_PREFIX):]}")
-                    elif verbose:
-                        log(f"{tag(index)} {child.job.input.name}: {line}")
+            work.receive(index, line)
             if timeout_s is not None:
-                now = time.perf_counter()
-                for child in [c for c in running.values() if now - c.started > timeout_s]:
-                    child.process.kill()
-                    finish(child, timed_out=True)
+                work.kill_overdue()
     except KeyboardInterrupt:
         interrupted = True
-        _stop(list(running.values()))
-        for child in running.values():
-            child.result.status = "interrupted"
-            child.result.reason = "the batch was interrupted"
-            child.result.wall_s = time.perf_counter() - child.started
-        running.clear()
+        work.interrupt()
     finally:
-        for child in list(running.values()):  # only after an unexpected error
+        for child in list(work.running.values()):  # only after an unexpected error
             _stop([child])
-        shutil.rmtree(workdir, ignore_errors=True)
-    return BatchOutcome(results, interrupted, time.perf_counter() - started)
+        shutil.rmtree(work.workdir, ignore_errors=True)
+    return BatchOutcome(work.results, interrupted, time.perf_counter() - started)
 
 
 def _stop(children: list[_Running]) -> None:
