@@ -248,7 +248,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
+    _add_bake_command(commands)
+    _add_batch_command(commands)
+    _add_validate_command(commands)
+    _add_detect_steps_command(commands)
+    _add_report_command(commands)
+    return parser
 
+
+def _add_bake_command(commands) -> None:
     bake = commands.add_parser(
         "bake", help="bake one .blend file",
         description="Bake the armature in INPUT onto its terrain and save the result as OUTPUT. "
@@ -262,6 +270,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compress_option(bake)
     _add_bake_options(bake, "footfall.steps JSON to use instead of the steps stored in the file")
 
+
+def _add_batch_command(commands) -> None:
     run = commands.add_parser(
         "batch", help="bake many .blend files, in parallel processes",
         description="Bake each INPUT in its own process, JOBS at a time. A file that fails "
@@ -289,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bake_options(run, "steps JSON for every file; {stem} is replaced by the input's name "
                       "without .blend (steps/{stem}.json)")
 
+
+def _add_validate_command(commands) -> None:
     validate = commands.add_parser(
         "validate", help="check that .blend files can be baked (saves nothing)",
         description="Check that each INPUT can be baked: armature, legs, steps, terrain, frame "
@@ -299,6 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="write each file's status, reason and quality numbers as JSON")
     _add_bake_options(validate, "footfall.steps JSON to check instead of the steps in the file")
 
+
+def _add_detect_steps_command(commands) -> None:
     detect = commands.add_parser(
         "detect-steps", help="suggest the steps of a .blend file, as steps JSON",
         description="Find when each foot plants and lifts in the armature's animation and write "
@@ -309,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="where to write the suggested steps")
     _add_scene_options(detect, terrain=False)
 
+
+def _add_report_command(commands) -> None:
     report = commands.add_parser(
         "report", help="measure a baked .blend file",
         description="Measure the Footfall bake the armature in INPUT plays against its source "
@@ -318,7 +334,6 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--report", metavar="REPORT.json", type=pathlib.Path,
                         help="write the numbers as JSON (a summary is printed either way)")
     _add_scene_options(report)
-    return parser
 
 
 # --- Shared steps ---------------------------------------------------------------------------
