@@ -244,31 +244,15 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
     ValueError
         If the inputs are not all of shape (N, 3).
     """
-    arrays = [np.asarray(a, dtype=float) for a in (hip, knee, ankle, target, hinge_axis)]
-    shape = arrays[0].shape
-    if len(shape) != 2 or shape[1] != 3 or any(a.shape != shape for a in arrays):
-        raise ValueError(
-            "solve_leg needs hip, knee, ankle, target and hinge_axis all of shape (N, 3), got "
-            + ", ".join(str(a.shape) for a in arrays)
-        )
-    hip, knee, ankle, target, hinge_axis = arrays
+    hip, knee, ankle, target, hinge_axis = _leg_arrays(hip, knee, ankle, target, hinge_axis)
     limits = settings.limits
-    frames = shape[0]
-
     thigh_fk = knee - hip
     shin_fk = ankle - knee
     hinge_fk = rotations.normalize(hinge_axis)
-    thigh_dir_fk = rotations.normalize(thigh_fk)
     to_target = target - hip
-    reach = rotations.length(to_target)
-
-    thigh_rotation = np.broadcast_to(np.eye(3), (frames, 3, 3)).copy()
-    shin_rotation = thigh_rotation.copy()
-    thigh, shin, hinge = thigh_fk, shin_fk, hinge_fk
 
     bend_fk = signed_bend(thigh_fk, shin_fk, hinge_fk)
-    side = np.where(bend_fk < 0.0, -1.0, 1.0)
-    error = rotations.length(thigh + shin - to_target)
+    error = rotations.length(thigh_fk + shin_fk - to_target)
     # An FK pose outside the knee limits is solved even where it reaches its target.
     active = (
         (error > settings.tolerance)
@@ -278,24 +262,74 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
     if active.any() and not active.all():
         # Frames are independent: solve only those that need it (on a walk carried over the
         # terrain, most already reach their targets) and keep the others as they are.
-        moving = np.flatnonzero(active)
-        part = solve_leg(hip[moving], knee[moving], ankle[moving], target[moving], hinge_axis[moving], settings)
-        thigh_rotation[moving], shin_rotation[moving] = part.thigh_rotation, part.shin_rotation
-        solved_knee, solved_ankle = hip + thigh, hip + thigh + shin
-        solved_knee[moving], solved_ankle[moving] = part.knee, part.ankle
-        error[moving] = part.error
-        knee_bend = bend_fk.copy()
-        knee_bend[moving] = part.knee_bend
-        return LegSolution(
-            thigh_rotation=thigh_rotation,
-            shin_rotation=shin_rotation,
-            knee=solved_knee,
-            ankle=solved_ankle,
-            error=error,
-            reached=error <= settings.tolerance,
-            knee_bend=knee_bend,
-            iterations=part.iterations,
+        inputs = (hip, knee, ankle, target, hinge_axis)
+        return _solve_frames(np.flatnonzero(active), inputs, thigh_fk, shin_fk, error, bend_fk, settings)
+    side = np.where(bend_fk < 0.0, -1.0, 1.0)
+    return _sweep(hip, thigh_fk, shin_fk, hinge_fk, to_target, side, error, active, settings)
+
+
+def _leg_arrays(hip, knee, ankle, target, hinge_axis):
+    """:func:`solve_leg`'s inputs as float arrays, checked to be all of shape (N, 3)."""
+    arrays = [np.asarray(a, dtype=float) for a in (hip, knee, ankle, target, hinge_axis)]
+    shape = arrays[0].shape
+    if len(shape) != 2 or shape[1] != 3 or any(a.shape != shape for a in arrays):
+        raise ValueError(
+            "solve_leg needs hip, knee, ankle, target and hinge_axis all of shape (N, 3), got "
+            + ", ".join(str(a.shape) for a in arrays)
         )
+    return arrays
+
+
+def _unturned(frames):
+    """Identity rotations, shape (N, 3, 3), to accumulate turns in."""
+    return np.broadcast_to(np.eye(3), (frames, 3, 3)).copy()
+
+
+def _solve_frames(moving, inputs, thigh_fk, shin_fk, error, bend_fk, settings):
+    """The leg solved on the frames ``moving`` (M,) alone, left in its FK pose on the others.
+
+    ``inputs`` holds :func:`solve_leg`'s hip, knee, ankle, target and hinge axis, each (N, 3);
+    ``thigh_fk``, ``shin_fk`` (N, 3) are the FK bones, ``error`` (N,) the FK ankle's distance
+    to the target and ``bend_fk`` (N,) the FK knee's signed bend.
+    """
+    hip = inputs[0]
+    part = solve_leg(*(a[moving] for a in inputs), settings)
+    thigh_rotation, shin_rotation = _unturned(len(hip)), _unturned(len(hip))
+    thigh_rotation[moving], shin_rotation[moving] = part.thigh_rotation, part.shin_rotation
+    solved_knee, solved_ankle = hip + thigh_fk, hip + thigh_fk + shin_fk
+    solved_knee[moving], solved_ankle[moving] = part.knee, part.ankle
+    error, knee_bend = error.copy(), bend_fk.copy()
+    error[moving], knee_bend[moving] = part.error, part.knee_bend
+    return LegSolution(
+        thigh_rotation=thigh_rotation,
+        shin_rotation=shin_rotation,
+        knee=solved_knee,
+        ankle=solved_ankle,
+        error=error,
+        reached=error <= settings.tolerance,
+        knee_bend=knee_bend,
+        iterations=part.iterations,
+    )
+
+
+def _turned(thigh_rotation, shin_rotation, thigh_fk, shin_fk, hinge_fk):
+    """The thigh, shin and hinge, each (N, 3), the accumulated rotations (N, 3, 3) turn the
+    FK ones to."""
+    return _apply(thigh_rotation, thigh_fk), _apply(shin_rotation, shin_fk), _apply(thigh_rotation, hinge_fk)
+
+
+def _sweep(hip, thigh_fk, shin_fk, hinge_fk, to_target, side, error, active, settings):
+    """Sweep the ``active`` frames (bool (N,)) until each is reached or stops closing in.
+
+    ``thigh_fk``, ``shin_fk`` (N, 3) are the FK bones from ``hip`` (N, 3), ``hinge_fk`` (N, 3)
+    the unit FK hinge axes, ``to_target`` (N, 3) the target from the hip, ``side`` (N,) the
+    FK bend's sign and ``error`` (N,) the FK ankle's distance to the target.
+    """
+    limits = settings.limits
+    thigh_dir_fk = rotations.normalize(thigh_fk)
+    reach = rotations.length(to_target)
+    thigh_rotation, shin_rotation = _unturned(len(hip)), _unturned(len(hip))
+    thigh, shin, hinge = thigh_fk, shin_fk, hinge_fk
     sweeps = 0
     while sweeps < settings.max_iterations and active.any():
         sweeps += 1
@@ -311,9 +345,7 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         shin_rotation = swing @ shin_rotation
         # Bones are always the accumulated rotations applied to the FK bones, so the returned
         # rotations and positions agree exactly.
-        thigh = _apply(thigh_rotation, thigh_fk)
-        shin = _apply(shin_rotation, shin_fk)
-        hinge = _apply(thigh_rotation, hinge_fk)
+        thigh, shin, hinge = _turned(thigh_rotation, shin_rotation, thigh_fk, shin_fk, hinge_fk)
 
         previous, error = error, rotations.length(thigh + shin - to_target)
         # A sweep that took a frame further away (a limit pushing back) is undone there; not
@@ -322,13 +354,11 @@ def solve_leg(hip, knee, ankle, target, hinge_axis, settings=CCDSettings()):
         if worse.any():
             thigh_rotation = np.where(worse[:, None, None], kept_thigh, thigh_rotation)
             shin_rotation = np.where(worse[:, None, None], kept_shin, shin_rotation)
-            thigh = _apply(thigh_rotation, thigh_fk)
-            shin = _apply(shin_rotation, shin_fk)
-            hinge = _apply(thigh_rotation, hinge_fk)
+            thigh, shin, hinge = _turned(thigh_rotation, shin_rotation, thigh_fk, shin_fk, hinge_fk)
             error = np.where(worse, previous, error)
         # A frame stops when it is reached or a sweep no longer brings it closer: the limits
         # or the leg's length hold it where it is.
-        active &= (error > settings.tolerance) & (error < previous - 0.01 * settings.tolerance)
+        active = active & (error > settings.tolerance) & (error < previous - 0.01 * settings.tolerance)
 
     return LegSolution(
         thigh_rotation=thigh_rotation,
