@@ -518,6 +518,39 @@ def _settle(timeline: _Timeline, misses: _Misses, legs: list[_Leg], changed: np.
         changed = timeline.split(need.reshape(-1), shares.reshape(-1)).reshape(changed.shape)
 
 
+def _channels(names: list[str], bone_rotations: dict[str, Channel], pelvis_location: np.ndarray, count: int):
+    """The channels of the bones ``names`` and then of the pelvis location, C of them: their
+    ``values`` (C, N, 4) padded with zeros, their ``widths`` and ``modes`` (C,), and a
+    rotation's per-frame unit quaternions ``references`` (C, N, 4)."""
+    pelvis = len(names)  # the last channel
+    # The channels as the per-frame bake writes them, in single precision: at a key the
+    # reduced curve is exactly the per-frame one.
+    values = np.zeros((pelvis + 1, count, 4))
+    widths = [bone_rotations[name].values.shape[1] for name in names] + [3]
+    for channel, name in enumerate(names):
+        values[channel, :, :widths[channel]] = _single(bone_rotations[name].values)
+    values[pelvis, :, :3] = _single(pelvis_location)
+    modes = [bone_rotations[name].rotation_mode for name in names] + [_LOCATION]
+    references = np.zeros((pelvis + 1, count, 4))
+    for channel, name in enumerate(names):
+        references[channel] = unit_quaternions(values[channel, :, :widths[channel]], modes[channel])
+    return values, widths, modes, references
+
+
+def _measure_curves(clip: _Clip, legs: list[_Leg], timeline: _Timeline, widths: list[int], modes: list[str]):
+    """The exact measure of the timeline's curves (see :meth:`_Clip.measure`): the curves as
+    written, the legs as the solve composes them."""
+    pelvis = len(clip.names)
+    curve = timeline.values.copy()  # on a key, its value
+    between = np.flatnonzero(~timeline.keyed)
+    curve.reshape(-1, 4)[between] = timeline.evaluate(between)
+    rotations_now = {
+        name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
+        for channel, name in enumerate(clip.names)
+    }
+    return clip.measure(legs, rotations_now, curve[pelvis, :, :3] - timeline.values[pelvis, :, :3])
+
+
 def reduce_keys(
     rig: RigRest,
     samples: PoseSamples,
@@ -543,17 +576,7 @@ def reduce_keys(
     count = len(samples.frames)
     names = [name for leg in rig.legs for name in leg.bones if name in bone_rotations]
     pelvis = len(names)  # the last channel
-    # The channels as the per-frame bake writes them, in single precision: at a key the
-    # reduced curve is exactly the per-frame one.
-    values = np.zeros((pelvis + 1, count, 4))
-    widths = [bone_rotations[name].values.shape[1] for name in names] + [3]
-    for channel, name in enumerate(names):
-        values[channel, :, :widths[channel]] = _single(bone_rotations[name].values)
-    values[pelvis, :, :3] = _single(pelvis_location)
-    modes = [bone_rotations[name].rotation_mode for name in names] + [_LOCATION]
-    references = np.zeros((pelvis + 1, count, 4))
-    for channel, name in enumerate(names):
-        references[channel] = unit_quaternions(values[channel, :, :widths[channel]], modes[channel])
+    values, widths, modes, references = _channels(names, bone_rotations, pelvis_location, count)
     clip = _Clip(rig, samples, solution, names)
     legs, to_world = clip.legs(references, tolerance, terrain, trace_above)
 
@@ -565,15 +588,7 @@ def reduce_keys(
     changed = np.ones((pelvis + 1, count), dtype=bool)
     while True:
         _settle(timeline, misses, legs, changed)
-        # The exact measure: the curves as written, the legs as the solve composes them.
-        curve = timeline.values.copy()  # on a key, its value
-        between = np.flatnonzero(~timeline.keyed)
-        curve.reshape(-1, 4)[between] = timeline.evaluate(between)
-        rotations_now = {
-            name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
-            for channel, name in enumerate(names)
-        }
-        paths, off = clip.measure(legs, rotations_now, curve[pelvis, :, :3] - values[pelvis, :, :3])
+        paths, off = _measure_curves(clip, legs, timeline, widths, modes)
         missed = [
             channel * count + np.flatnonzero((leg_off > leg.tolerance).any(axis=1))
             for leg, leg_off in zip(legs, off) for channel in leg.channels
