@@ -383,7 +383,6 @@ class _Clock:
         height, first, last = shapes.height, shapes.first, shapes.last
         owner, offset = shapes.owner, shapes.offset
         intervals = last - first
-        swings = np.arange(len(first))
         node_start = np.concatenate([[0], np.cumsum(intervals + 1)[:-1]]).astype(np.int64)
         end_rows = node_start + intervals
         interval_rows = np.flatnonzero(offset < intervals[owner])
@@ -392,11 +391,7 @@ class _Clock:
         down = ~shapes.open_end & (height[end_rows] > 0)
         # Vertices: the take-off on the ground, the nodes, the landing on the ground (a swing
         # cut by the clip starts or ends at its height there instead).
-        vertex_owner = np.concatenate([swings, owner, swings])
-        order = np.lexsort((np.concatenate([np.zeros(len(first)), 1.0 + offset, intervals + 2.0]), vertex_owner))
-        vertex_owner = vertex_owner[order]
-        start = np.searchsorted(vertex_owner, swings)
-        stop = np.append(start[1:], len(vertex_owner))
+        order, vertex_owner, start, stop = _vertex_order(owner, offset, intervals)
         node_vertex = start[owner] + 1 + offset
         least = np.zeros(len(vertex_owner)) if least is None else least
 
@@ -459,6 +454,20 @@ class _Clock:
         t = np.clip(np.divide(at - self.time[segment], span, out=np.ones_like(span), where=span > 1e-12), 0.0, 1.0)
         return (self.u[segment] * (1 - t) + self.u[segment + 1] * t,
                 self.z[segment] * (1 - t) + self.z[segment + 1] * t)
+
+
+def _vertex_order(owner, offset, intervals):
+    """Every swing's vertices in order. Laid out as the take-offs (S,), the nodes (M,), each of
+    swing ``owner`` at ``offset`` in it, and the landings (S,) of swings ``intervals`` (S,)
+    nodes long past the first: the ``order`` (S + M + S,) that sorts them, each sorted
+    vertex's swing, and each swing's first vertex and the one after its last (S,)."""
+    swings = np.arange(len(intervals))
+    vertex_owner = np.concatenate([swings, owner, swings])
+    order = np.lexsort((np.concatenate([np.zeros(len(intervals)), 1.0 + offset, intervals + 2.0]), vertex_owner))
+    vertex_owner = vertex_owner[order]
+    start = np.searchsorted(vertex_owner, swings)
+    stop = np.append(start[1:], len(vertex_owner))
+    return order, vertex_owner, start, stop
 
 
 def _speedup(piece_least, owner, fixed, available, most) -> np.ndarray:
