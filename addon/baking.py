@@ -316,7 +316,7 @@ def _keys_report(tolerance, written, curves, frames, reduced, controlled) -> dic
     }
 
 
-def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, reduced):
+def _write_output(obj, source, slot, solution, baked, rig, new_steps, reduced):
     """Copy the source into the output action and key the solved channels into it; returns
     the action, the keys written and the F-curves they are in.
 
@@ -338,7 +338,7 @@ def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, r
         frames = solution.frames
         written, curves = 0, 0
         if baked is None:  # a generated Rigify rig: the controls an animator edits, not the ORG chain
-            for path, index, group, values in rigify.control_channels(obj, solution, samples, rig):
+            for path, index, group, values in rigify.control_channels(obj, solution, rig):
                 keys.write_channel(output, output_slot, path, index, group, frames, values)
                 written, curves = written + len(frames), curves + 1
             return output, written, curves
@@ -437,12 +437,12 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     compat.assign_action(obj, subject.source, subject.source_slot)
     try:
         solved = yield from _solve(scene, subject, timings)
-        solution, baked, reduced, samples, numbers, terrain, fps, fk_sampling = solved
+        solution, baked, reduced, numbers, terrain, fps, fk_sampling = solved
         solved = None
         yield 0.8, "Writing keys"
         with _phase(timings, "write_keys"):
             output, written, curves = _write_output(
-                obj, subject.source, subject.source_slot, solution, baked, subject.rig, request.steps, samples, reduced
+                obj, subject.source, subject.source_slot, solution, baked, subject.rig, request.steps, reduced
             )
             numbers["keys"] = _keys_report(subject.tolerance, written, curves, subject.frames, reduced, subject.controlled)
             baked = reduced = None
@@ -476,8 +476,8 @@ def _phase(timings: dict, name: str):
 def _solve(scene, subject: BakeSubject, timings: dict):
     """Sample, trace, solve, reduce the keys and measure, as a part of :func:`bake_steps`'
     generator (it yields its progress). Returns the solution, the channels to key and their
-    reduced keys (None for a generated Rigify rig), the samples (only a Rigify rig's controls
-    need them again), the report's measures, the terrain, the fps and how FK was sampled.
+    reduced keys (None for a generated Rigify rig), the report's measures, the terrain, the
+    fps and how FK was sampled.
 
     The memory a long clip needs is let go as soon as it can be: each thing lives only in
     here until it is not needed.
@@ -509,11 +509,10 @@ def _solve(scene, subject: BakeSubject, timings: dict):
         solution = dataclasses.replace(solution, legs={
             foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
         })
-    if not controlled:
-        # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
-        # of megabytes; the FK joint paths the legs' results hold stay) go before the
-        # report measures the legs.
-        samples = None
+    # Nothing needs the FK pose again (a Rigify rig's controls are placed from the solved
+    # poses): a long clip's samples (hundreds of megabytes; the FK joint paths the legs'
+    # results hold stay) go before the report measures the legs.
+    samples = None
     numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
     timings["trace"] = terrain.seconds
     timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
@@ -522,7 +521,7 @@ def _solve(scene, subject: BakeSubject, timings: dict):
         solution = dataclasses.replace(solution, legs={})
     if subject.long_clip:
         memory.release_freed_memory()
-    return solution, baked, reduced, samples, numbers, terrain, fps, fk_sampling
+    return solution, baked, reduced, numbers, terrain, fps, fk_sampling
 
 
 def _controls_error_mm(obj, solution: ClipSolution, frames, scene) -> float:

@@ -196,7 +196,7 @@ def _channels_of(name, path, values):
     return [(f'pose.bones["{name}"].{path}', i, name, values[:, i]) for i in range(values.shape[1])]
 
 
-def control_channels(obj, solution, samples, rig, scene=None):
+def control_channels(obj, solution, rig, scene=None):
     """The keys that make the generated rig reproduce the solved ORG chain:
     ``[(data_path, index, group, values (N,))]`` on ``solution.frames``.
 
@@ -205,17 +205,26 @@ def control_channels(obj, solution, samples, rig, scene=None):
     and the pole switch on; and the torso control's location, carrying the body's lift.
 
     The legs as solved are the solution's own poses (solved with ``keep_poses``).
-    Evaluates the rig (the assigned action: the source the samples came from) twice: as it
-    is, and with the torso keys in a scratch copy of the action, so that controls whose
-    parents follow the torso are placed under the lifted torso. The file is left as it was.
     """
     scene = scene or bpy.context.scene
     frames = np.asarray(solution.frames)
-    count = len(frames)
     legs = [leg for leg in rig.legs if leg.foot in solution.legs]
     controls = [leg_controls(obj, leg) for leg in legs]
-    lift, solved = solution.armature_lift, solution.poses
+    channels, before, after = _torso_channels(obj, scene, frames, solution.armature_lift, controls)
+    for leg, control in zip(legs, controls):
+        channels += _leg_control_channels(obj, leg, control, solution.poses, before, after, len(frames))
+    return channels
 
+
+def _torso_channels(obj, scene, frames, lift, controls):
+    """The torso control's location channels, carrying the body by ``lift`` ``(N, 3)``
+    (armature space), and the controls sampled twice: ``before`` (the torso control and each
+    leg's IK foot control and ORG target, as the source plays them) and ``after`` (each leg's
+    IK foot control and pole, with the torso lifted: their parents may follow it).
+
+    Evaluates the rig (the assigned action: the source the samples came from) twice: as it
+    is, and with the torso keys in a scratch copy of the action. The file is left as it was.
+    """
     before = _sample(scene, obj, frames, [_TORSO] + [n for c in controls for n in (c.foot_ik, c.ik_target)])
     # The torso: its evaluated pose moved by the lift.
     torso_pose = before[_TORSO].copy()
@@ -237,41 +246,47 @@ def control_channels(obj, solution, samples, rig, scene=None):
         compat.assign_action(obj, action, slot)
         bpy.data.actions.remove(scratch)
         scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)
+    return channels, before, after
 
-    for leg, control in zip(legs, controls):
-        # The foot's offset from its IK control through the foot roll, as animated.
-        offset = pose_math.invert(before[control.foot_ik]) @ before[control.ik_target]
-        foot_ik_pose = solved[leg.foot] @ pose_math.invert(offset)
-        basis = _basis(obj, control.foot_ik, foot_ik_pose, after[control.foot_ik + "/parent"])
-        channels += _channels_of(control.foot_ik, "location", basis[:, :3, 3])
-        path, values = _rotation_channel(obj, control.foot_ik, basis, before)
-        channels += _channels_of(control.foot_ik, path, values)
 
-        # The pole: in front of the solved knee, in the plane of hip, knee and ankle, as far
-        # from the knee as it is at rest.
-        hip = solved[leg.thigh][:, :3, 3]
-        knee = solved[leg.shin][:, :3, 3]
-        ankle = solved[leg.foot][:, :3, 3]
-        along = rotations.normalize(ankle - hip)
-        out = knee - hip
-        out = out - np.einsum("ij,ij->i", out, along)[:, None] * along
-        bones = obj.data.bones
-        reach = np.linalg.norm(np.array(bones[control.pole].head_local) - np.array(bones[leg.shin].head_local))
-        bend = np.linalg.norm(out, axis=1, keepdims=True)
-        # A straight leg has no bend plane: keep the rest pole's side, carried with the thigh.
-        rest_out = np.array(bones[control.pole].head_local) - np.array(bones[leg.shin].head_local)
-        fallback = (solved[leg.thigh][:, :3, :3] @ pose_math.invert(np.array(bones[leg.thigh].matrix_local)[:3, :3]) @ rest_out)
-        direction = np.where(bend > 1e-4 * reach, out / np.maximum(bend, 1e-12), rotations.normalize(fallback))
-        pole_pose = after[control.pole].copy()
-        pole_pose[:, :3, 3] = knee + reach * direction
-        basis = _basis(obj, control.pole, pole_pose, after[control.pole + "/parent"])
-        channels += _channels_of(control.pole, "location", basis[:, :3, 3])
+def _leg_control_channels(obj, leg, control: LegControls, solved, before, after, count: int) -> list:
+    """One leg's control channels (see :func:`control_channels`), from its bones' solved
+    armature-space poses ``solved`` and the controls sampled by :func:`_torso_channels`."""
+    # The foot's offset from its IK control through the foot roll, as animated.
+    offset = pose_math.invert(before[control.foot_ik]) @ before[control.ik_target]
+    foot_ik_pose = solved[leg.foot] @ pose_math.invert(offset)
+    basis = _basis(obj, control.foot_ik, foot_ik_pose, after[control.foot_ik + "/parent"])
+    channels = _channels_of(control.foot_ik, "location", basis[:, :3, 3])
+    path, values = _rotation_channel(obj, control.foot_ik, basis, before)
+    channels += _channels_of(control.foot_ik, path, values)
 
-        for prop, value in ((_IK_FK, 0.0), (_POLE_VECTOR, 1.0)):
-            channels.append(
-                (f'pose.bones["{control.switches}"]["{prop}"]', 0, control.switches, np.full(count, value))
-            )
+    pole_pose = after[control.pole].copy()
+    pole_pose[:, :3, 3] = _pole_location(obj, leg, control, solved)
+    basis = _basis(obj, control.pole, pole_pose, after[control.pole + "/parent"])
+    channels += _channels_of(control.pole, "location", basis[:, :3, 3])
+
+    for prop, value in ((_IK_FK, 0.0), (_POLE_VECTOR, 1.0)):
+        channels.append((f'pose.bones["{control.switches}"]["{prop}"]', 0, control.switches, np.full(count, value)))
     return channels
+
+
+def _pole_location(obj, leg, control: LegControls, solved) -> np.ndarray:
+    """Where the knee pole goes, ``(N, 3)`` (armature space): in front of the solved knee, in
+    the plane of hip, knee and ankle, as far from the knee as it is at rest."""
+    hip = solved[leg.thigh][:, :3, 3]
+    knee = solved[leg.shin][:, :3, 3]
+    ankle = solved[leg.foot][:, :3, 3]
+    along = rotations.normalize(ankle - hip)
+    out = knee - hip
+    out = out - np.einsum("ij,ij->i", out, along)[:, None] * along
+    bones = obj.data.bones
+    reach = np.linalg.norm(np.array(bones[control.pole].head_local) - np.array(bones[leg.shin].head_local))
+    bend = np.linalg.norm(out, axis=1, keepdims=True)
+    # A straight leg has no bend plane: keep the rest pole's side, carried with the thigh.
+    rest_out = np.array(bones[control.pole].head_local) - np.array(bones[leg.shin].head_local)
+    fallback = (solved[leg.thigh][:, :3, :3] @ pose_math.invert(np.array(bones[leg.thigh].matrix_local)[:3, :3]) @ rest_out)
+    direction = np.where(bend > 1e-4 * reach, out / np.maximum(bend, 1e-12), rotations.normalize(fallback))
+    return knee + reach * direction
 
 
 def verify(obj, solution, frames, scene=None) -> float:

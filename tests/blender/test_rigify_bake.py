@@ -90,7 +90,7 @@ def test_generated_rigify_rig_bakes_onto_its_controls(footfall, rigify_file):
     steps = addon.core.steps.from_pairs(STEPS)
     solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, obj.footfall.bake_settings(), keep_poses=True)
     # ... key the controls into a copy of the action, and check what the rig does with them.
-    channels = rigify.control_channels(obj, solution, samples, rest)
+    channels = rigify.control_channels(obj, solution, rest)
     source = obj.animation_data.action
     slot = addon.compat.assigned_slot(obj)
     output = source.copy()
