@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -17,28 +18,14 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
-from .bone_names import LegBones, side_of
+from .subject import BakeRequest, Subject
 from .core import quality, reduction, report as report_schema, rotations
-from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
-from .core.clip import BakeSettings, ClipSolution, RigRest
+from .core.errors import FootfallError, RigError
+from .core.clip import BakeSettings, ClipSolution
 from .core.solve import solve_clip
-from .core.steps import StepsByFoot, validate
 
 OUTPUT_SUFFIX = ".footfall"
 SUPPORTED_ROTATION_MODES = {'QUATERNION', *rotations.EULER_ORDERS}
-
-
-@dataclass(frozen=True)
-class BakeRequest:
-    """What to bake; None means "as the file says": the frames the source action's *Frames*
-    setting chooses (:func:`chosen_range`: the action's own range unless set otherwise), the
-    armature's Terrain setting, the action's steps."""
-
-    frame_start: int | None = None
-    frame_end: int | None = None
-    terrain: str | None = None
-    steps: StepsByFoot | None = None
-    key_tolerance: float | None = None  # world units (0: a key on every frame)
 
 
 @dataclass(frozen=True)
@@ -61,148 +48,6 @@ class BakeOutcome:
             f"planted error max {worst:.1f} mm, {unreachable} unreachable frames, "
             f"pelvis drop max {self.report['pelvis']['drop_max_m'] * 100:.1f} cm{reduced}"
         )
-
-
-def source_action(obj: bpy.types.Object) -> bpy.types.Action:
-    """The animator's action: the assigned one, or the one a Footfall output was baked from
-    (re-baking a bake would compound its changes)."""
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        raise FootfallError(f"Armature '{obj.name}' has no action to bake: animate it first")
-    if action.footfall.baked:
-        if action.footfall.source is None:
-            raise FootfallError(
-                f"'{action.name}' is a Footfall bake whose source action is gone: assign the "
-                "original action to bake again"
-            )
-        return action.footfall.source
-    return action
-
-
-def leg_bones(obj: bpy.types.Object) -> list[LegBones]:
-    """The legs set in the armature's Footfall settings, or found from the bone names."""
-    stored = obj.footfall.legs
-    if not stored:
-        return rig_module.find_legs(obj.data, obj)
-    return [
-        LegBones(
-            side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
-        )
-        for index, leg in enumerate(stored)
-    ]
-
-
-def action_range(action) -> tuple[int, int]:
-    """The action's own frames, first and last as whole frames: its manual range where set
-    (``Action.use_frame_range``, *Manual Frame Range* in the Action properties), else its
-    first and last key. (Blender's ``Action.frame_range`` is exactly that.)"""
-    first, last = action.frame_range
-    return int(round(first)), int(round(last))
-
-
-# The frames of each *Frames* choice (``Action.footfall.bake_frames``), as messages name them.
-_FRAMES_CHOSEN = {'ACTION': "the action's range", 'SCENE': "the scene's range", 'CUSTOM': "a custom range"}
-
-
-def chosen_range(scene, action) -> tuple[int, int]:
-    """First and last frame that ``action``'s *Frames* setting chooses: its own range
-    (:func:`action_range`, the default), the scene's, or its custom Start and End."""
-    settings = action.footfall
-    if settings.bake_frames == 'SCENE':
-        return scene.frame_start, scene.frame_end
-    if settings.bake_frames == 'CUSTOM':
-        return settings.custom_start, settings.custom_end
-    return action_range(action)
-
-
-def requested_range(scene, request: BakeRequest, action=None) -> tuple[int, int]:
-    """First and last frame asked for: the request's, else those ``action`` chooses
-    (:func:`chosen_range`). Without an action to ask, the scene's."""
-    if action is None:
-        default = scene.frame_start, scene.frame_end
-    else:
-        default = chosen_range(scene, action)
-    start = default[0] if request.frame_start is None else request.frame_start
-    end = default[1] if request.frame_end is None else request.frame_end
-    return start, end
-
-
-def describe_rig(obj: bpy.types.Object):
-    """The core's description of ``obj``'s legs (a generated Rigify rig: its ORG chains,
-    which its controls place through constraints)."""
-    return rig_module.rig_rest(
-        obj, leg_bones(obj), obj.footfall.sole_height,
-        allow_constraints=rigify.is_generated_rigify(obj), sole_width=obj.footfall.sole_width,
-        heel_length=obj.footfall.heel_length,
-    )
-
-
-def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
-    """The frames to bake, shape (N,): the request's, else those ``action``'s *Frames* setting
-    chooses. The one rule for the bake, step detection, the trajectories and ``footfall
-    report``. Raises FrameRangeError for a reversed range or one the action does not cover."""
-    start, end = requested_range(scene, request, action)
-    given = request.frame_start is not None or request.frame_end is not None
-    origin = "" if given else f" ({_FRAMES_CHOSEN[action.footfall.bake_frames]})"
-    if end < start:
-        raise FrameRangeError(
-            f"Frame range {start} to {end}{origin} is reversed: the end comes before the start"
-        )
-    first, last = action_range(action)
-    if start < first or end > last:
-        fix = "bake a range the action covers" if given else (
-            "choose Action under Frames, or press Fit to Action in Problems"
-        )
-        raise FrameRangeError(
-            f"Frames {start} to {end}{origin} are outside action '{action.name}' (frames "
-            f"{first} to {last}): {fix}"
-        )
-    return np.arange(start, end + 1)
-
-
-def range_refusal(scene, action) -> str | None:
-    """Why the bake would refuse the frames ``action`` chooses (what the Problems panel
-    shows), or None where they can be baked."""
-    try:
-        frame_range(scene, action, BakeRequest())
-    except FrameRangeError as error:
-        return str(error)
-    return None
-
-
-def terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
-    if request.terrain is not None:
-        collection = bpy.data.collections.get(request.terrain)
-        if collection is None:
-            raise TerrainError(f"No collection named '{request.terrain}' to use as terrain")
-        return collection
-    if obj.footfall.terrain is None:
-        raise TerrainError(
-            f"No terrain set for '{obj.name}': pick the collection of ground meshes in the "
-            "Footfall panel"
-        )
-    return obj.footfall.terrain
-
-
-def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
-    if request.steps is None:
-        step_storage.require_confirmed(action)  # suggestions wait for the animator's word
-    steps = request.steps if request.steps is not None else step_storage.read_steps(action)
-    if not any(steps.values()):
-        raise StepsError(
-            f"Action '{action.name}' has no steps: mark when each foot plants and lifts, or "
-            "import a steps JSON file"
-        )
-    feet = {leg.foot for leg in legs}
-    unknown = sorted(set(steps) - feet)
-    if unknown:
-        raise StepsError(
-            f"Steps name {', '.join(unknown)}, which are not feet of this armature's legs "
-            f"({', '.join(sorted(feet))})"
-        )
-    # Steps may reach past the baked frames (a part of the clip), not past the animation.
-    validate(steps, action_range(action))
-    return steps
 
 
 def _check_rotation_modes(obj, names) -> None:
@@ -363,27 +208,37 @@ def _write_output(obj, source, slot, solution, baked, rig, new_steps, reduced):
     return output, written, curves
 
 
-@dataclass(frozen=True)
-class BakeSubject:
-    """What a bake works on, checked and resolved once: the armature object, the action it
-    plays (``assigned`` through ``slot``) and the animator's ``source`` action (through
-    ``source_slot``), its rig and whether it is a generated Rigify rig (``controlled``: baked
-    onto its controls), the frames, the ``terrain`` collection, the steps, the settings, the
-    key tolerance and the bones whose rotations the bake keys (``rotated``)."""
+class BakeSubject(Subject):
+    """A :class:`.subject.Subject` as a bake takes it, with what only a bake needs: the action
+    the armature plays (``assigned`` through ``slot``) and the source's matching slot
+    (``source_slot``), the settings, the key tolerance and the bones whose rotations the bake
+    keys (``rotated``)."""
 
-    obj: bpy.types.Object
-    assigned: bpy.types.Action
-    slot: object
-    source: bpy.types.Action
-    source_slot: object
-    rig: RigRest
-    controlled: bool
-    frames: np.ndarray
-    terrain: bpy.types.Collection
-    steps: StepsByFoot
-    settings: BakeSettings
-    tolerance: float
-    rotated: list[str]
+    @functools.cached_property
+    def assigned(self) -> bpy.types.Action:
+        return self.obj.animation_data.action
+
+    @functools.cached_property
+    def slot(self):
+        return compat.assigned_slot(self.obj)
+
+    @functools.cached_property
+    def source_slot(self):
+        return compat.matching_slot(self.source, self.slot)
+
+    @functools.cached_property
+    def settings(self) -> BakeSettings:
+        return self.obj.footfall.bake_settings()
+
+    @functools.cached_property
+    def tolerance(self) -> float:
+        """The key tolerance (world units): the request's, else the armature's setting."""
+        request = self.request.key_tolerance
+        return self.obj.footfall.key_tolerance if request is None else request
+
+    @functools.cached_property
+    def rotated(self) -> list[str]:
+        return turned_bones(self.rig, self.controlled)
 
     @property
     def long_clip(self) -> bool:
@@ -392,35 +247,21 @@ class BakeSubject:
 
 
 def resolve_subject(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeSubject:
-    """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks; raises FootfallError,
-    naming what is wrong, before anything changes."""
-    if obj is None:
-        raise FootfallError("No active object: select the armature to bake")
-    if obj.type != 'ARMATURE':
-        raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
-    source = source_action(obj)
-    rig = describe_rig(obj)
-    controlled = rigify.is_generated_rigify(obj)
-    _check_editable(obj, source)
-    frames = frame_range(scene, source, request)
-    collection = terrain_collection(obj, request)
-    steps = _steps(source, request, rig.legs)
-    settings = obj.footfall.bake_settings()
-    tolerance = obj.footfall.key_tolerance if request.key_tolerance is None else request.key_tolerance
-    rotated = turned_bones(rig, controlled)
-    _check_rotation_modes(obj, rotated)
-    assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
-    if compat.SLOTTED_ACTIONS and slot is None:
+    """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks, every part found and
+    checked in the order an animator would put them right; raises FootfallError, naming what
+    is wrong, before anything changes."""
+    subject = BakeSubject(scene, obj, request)
+    subject.find("source", "rig")
+    _check_editable(obj, subject.source)
+    subject.find("frames", "terrain", "steps")
+    _check_rotation_modes(obj, subject.rotated)
+    if compat.SLOTTED_ACTIONS and subject.slot is None:
         raise FootfallError(
-            f"Action '{assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "
+            f"Action '{subject.assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "
             "in the Action editor"
         )
-    source_slot = compat.matching_slot(source, slot)
-    _check_unmirrored(obj, source, source_slot, rotated)
-    return BakeSubject(
-        obj, assigned, slot, source, source_slot, rig, controlled, frames, collection, steps, settings,
-        tolerance, rotated,
-    )
+    _check_unmirrored(obj, subject.source, subject.source_slot, subject.rotated)
+    return subject
 
 
 def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):

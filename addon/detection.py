@@ -13,12 +13,13 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import baking, compat, sampling
+from . import compat, sampling
 from . import rig as rig_module
 from .core import contacts, footprint, pose
 from .core.errors import FrameRangeError
 from .core.solve import LegFK
 from .core.steps import StepsByFoot
+from .subject import Subject
 
 
 @dataclass(frozen=True)
@@ -45,22 +46,18 @@ class FootPaths:
         return {foot: leg.sole for foot, leg in self.legs.items()}
 
 
-def sample_feet(
-    scene: bpy.types.Scene,
-    obj: bpy.types.Object,
-    frames: np.ndarray,
-    action: bpy.types.Action | None = None,
-) -> FootPaths:
-    """The feet of ``obj`` on ``frames``, evaluated with ``action`` playing (default: the one
-    assigned). The assigned action and the current frame are restored afterwards."""
-    rig = baking.describe_rig(obj)
+def sample_feet(subject: Subject, action: bpy.types.Action | None = None) -> FootPaths:
+    """The feet of the subject's armature on its frames, evaluated with ``action`` playing
+    (default: the one assigned). The assigned action and the current frame are restored
+    afterwards."""
+    obj, rig = subject.obj, subject.rig
     assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
     swap = action is not None and action != assigned
     if swap:
         compat.assign_action(obj, action, compat.matching_slot(action, slot))
     try:
         samples, _ = sampling.sample_pose(
-            scene, obj, rig_module.bones_to_sample(rig), [], [], np.asarray(frames)
+            subject.scene, obj, rig_module.bones_to_sample(rig), [], [], np.asarray(subject.frames)
         )
     finally:
         if swap:
@@ -72,31 +69,19 @@ def sample_feet(
     return FootPaths(samples.frames, samples.fps, {leg.foot: LegFK.of(world, rig, leg) for leg in rig.legs})
 
 
-def suggest_steps(
-    scene: bpy.types.Scene,
-    obj: bpy.types.Object,
-    frames=None,
-    settings: contacts.ContactSettings = contacts.ContactSettings(),
-) -> StepsByFoot:
-    """Suggested steps of every foot of ``obj``, each with its heel strike, plant, roll and
-    toe-off, from its FK animation (the source action, also when a Footfall bake is assigned).
-
-    Parameters
-    ----------
-    frames : consecutive integer frames, optional
-        Default: the frames a bake covers (:func:`.baking.frame_range`: the source action's
-        own range unless its *Frames* setting chooses others). The scene's frame rate sets
-        the time scale (a 120 fps capture must be played at 120 fps).
+def suggest_steps(subject: Subject, settings: contacts.ContactSettings = contacts.ContactSettings()) -> StepsByFoot:
+    """Suggested steps of every foot of the subject, each with its heel strike, plant, roll and
+    toe-off, from its FK animation (the source action, also when a Footfall bake is assigned),
+    over the frames a bake of it covers (:attr:`.subject.Subject.frames`: the source action's own
+    range unless its *Frames* setting, or the subject's request, chooses others). The scene's
+    frame rate sets the time scale (a 120 fps capture must be played at 120 fps).
 
     Raises FootfallError (no action, no legs) and FrameRangeError.
     """
-    source = baking.source_action(obj)
-    if frames is None:
-        frames = baking.frame_range(scene, source, baking.BakeRequest())
-    frames = np.asarray(frames, dtype=int)
-    if frames.size < 2 or np.any(np.diff(frames) != 1):
+    frames = np.asarray(subject.frames, dtype=int)
+    if frames.size < 2:
         raise FrameRangeError("Detect steps over at least two consecutive frames")
-    paths = sample_feet(scene, obj, frames, action=source)
+    paths = sample_feet(subject, action=subject.source)
     # Heel, ball and toe tip along the foot's middle: how the foot moves, whatever its width.
     centre = [footprint.HEEL, footprint.BALL, footprint.TIP]
     soles = {foot: sole[:, centre] for foot, sole in paths.sole.items()}

@@ -22,6 +22,7 @@ from .core.errors import FootfallError
 from .core.clip import LegPaths, LegRig
 from .core.solve import hinge_axis_local, sole_points
 from .core.steps import contact_mask, contact_phases
+from .subject import BakeRequest, Subject
 
 def baked_action(obj: bpy.types.Object) -> bpy.types.Action:
     """The Footfall output ``obj`` plays; raises FootfallError if it plays none."""
@@ -94,15 +95,13 @@ def _keys(obj, action, slot, rig, frames) -> dict:
     return keys
 
 
-def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeRequest) -> dict:
+def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: BakeRequest) -> dict:
     """The quality numbers of the bake ``obj`` plays, over the request's frames (default: those
-    a bake covers, :func:`.baking.frame_range`) on the request's terrain (default: the
+    a bake covers, :func:`.subject.frame_range`) on the request's terrain (default: the
     armature's). The file is left as it was."""
     action = baked_action(obj)
-    source = action.footfall.source
-    rig = baking.describe_rig(obj)
-    frames = baking.frame_range(scene, source, request)
-    collection = baking.terrain_collection(obj, request)
+    subject = Subject(scene, obj, request)
+    source, rig, frames, collection = subject.source, subject.rig, subject.frames, subject.terrain
     steps = step_storage.read_steps(action)
     bones = rig_module.bones_to_sample(rig)
     slot = compat.assigned_slot(obj)

@@ -17,9 +17,10 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from . import baking, detection, step_storage, tracing
+from . import detection, step_storage, tracing
 from .core import solve
 from .core.errors import FootfallError
+from .subject import Subject, chosen_range, source_action
 
 FK_COLOUR = (0.55, 0.75, 1.0, 0.9)
 IK_COLOUR = (1.0, 0.55, 0.15, 1.0)
@@ -62,17 +63,16 @@ def trajectory_geometry(context, obj: bpy.types.Object) -> dict:
             ``landings`` (K, 3) the predicted landing ankle (the plant placed on the terrain,
             NaN where nothing is under it), or None without terrain.
 
-    The frames are those a bake covers (:func:`.baking.frame_range`).
+    The frames are those a bake covers (:func:`.subject.frame_range`).
 
     Raises FootfallError when the armature has no action or no legs, or its frames are
     outside the action.
     """
-    scene = context.scene
-    source = baking.source_action(obj)
+    subject = Subject(context.scene, obj)
+    source, frames = subject.source, subject.frames
     baked = baked_action(obj)
-    frames = baking.frame_range(scene, source, baking.BakeRequest())
-    fk = detection.sample_feet(scene, obj, frames, action=source)
-    ik = detection.sample_feet(scene, obj, frames, action=baked) if baked is not None else None
+    fk = detection.sample_feet(subject, action=source)
+    ik = detection.sample_feet(subject, action=baked) if baked is not None else None
     steps = _steps(baked if baked is not None else source, fk.ankle)
     landings = _landings(context, obj, fk, steps)
     feet = {}
@@ -131,7 +131,7 @@ def _key(obj: bpy.types.Object) -> tuple:
     action = obj.animation_data.action if obj.animation_data else None
     steps = tuple((s.foot, s.plant, s.lift) for s in action.footfall.steps) if action else ()
     try:
-        frames = baking.chosen_range(bpy.context.scene, baking.source_action(obj))
+        frames = chosen_range(bpy.context.scene, source_action(obj))
     except FootfallError:
         frames = None
     return (action.name if action else None, steps, frames)

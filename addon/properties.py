@@ -69,7 +69,7 @@ def _custom_end_changed(settings, _context):
 
 def _bake_frames_changed(settings, _context):
     """Custom chosen for the first time starts from the action's own frames, not 0 to 0."""
-    from .baking import action_range
+    from .subject import action_range
 
     unset = not (settings.is_property_set("custom_start") or settings.is_property_set("custom_end"))
     if settings.bake_frames == 'CUSTOM' and unset:

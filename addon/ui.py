@@ -14,9 +14,10 @@ import json
 
 import bpy
 
-from . import baking, compat, markers, overlay, properties, rigify, step_storage
+from . import compat, markers, overlay, properties, rigify, step_storage
 from .core import marking
 from .core.errors import FootfallError
+from .subject import Subject, action_range, chosen_range, range_refusal
 
 
 def _armature(context):
@@ -24,16 +25,23 @@ def _armature(context):
     return obj if obj is not None and obj.type == 'ARMATURE' else None
 
 
-def _source(obj):
+def _subject(context) -> Subject | None:
+    """The active armature as a bake would take it (each part found as a panel asks for it),
+    or None without one."""
+    obj = _armature(context)
+    return None if obj is None else Subject(context.scene, obj)
+
+
+def _source(subject: Subject):
     try:
-        return baking.source_action(obj)
+        return subject.source
     except FootfallError:
         return None
 
 
-def _legs(obj):
+def _legs(subject: Subject):
     try:
-        return baking.leg_bones(obj)
+        return subject.legs
     except FootfallError:
         return []
 
@@ -90,9 +98,9 @@ class _DopeSheet(_Panel):
     bl_space_type = 'DOPESHEET_EDITOR'
 
 
-def _ready(scene, obj, action) -> bool:
+def _ready(subject: Subject, action) -> bool:
     """Whether Problems has nothing to show: the steps and the frames can be baked."""
-    return not _problems(obj, action) and baking.range_refusal(scene, action) is None
+    return not _problems(subject, action) and range_refusal(subject.scene, action) is None
 
 
 class _Main:
@@ -103,19 +111,19 @@ class _Main:
         return True  # the tab shows before an armature is selected, to say what to do
 
     def draw(self, context):
-        obj = _armature(context)
+        subject = _subject(context)
         layout = self.layout
-        if obj is None:
+        if subject is None:
             layout.label(text="Select the character's armature", icon='INFO')
             return
-        settings = obj.footfall
+        settings = subject.obj.footfall
         layout.use_property_split = True
         layout.prop(settings, "terrain")
-        action = _source(obj)
+        action = _source(subject)
         if action is not None:
             _draw_frames(layout, context.scene, action)
         layout.operator("footfall.bake", icon='ANIM')
-        if action is not None and not _ready(context.scene, obj, action):
+        if action is not None and not _ready(subject, action):
             layout.label(text="Fix what Problems lists first", icon='ERROR')
         if settings.last_report:
             _draw_report(layout.box(), json.loads(settings.last_report))
@@ -128,7 +136,7 @@ def _draw_frames(layout, scene, action) -> None:
     if action.footfall.bake_frames == 'CUSTOM':
         column.prop(action.footfall, "custom_start")
         column.prop(action.footfall, "custom_end")
-    first, last = baking.chosen_range(scene, action)
+    first, last = chosen_range(scene, action)
     column.label(text=f"Bakes frames {first}-{last} ({last - first + 1} frames)", icon='TIME')
 
 
@@ -180,13 +188,13 @@ class _Legs:
     bl_label = "Legs"
 
     def draw(self, context):
-        obj = _armature(context)
+        subject = _subject(context)
+        obj = subject.obj
         layout = self.layout
-        controlled = rigify.is_generated_rigify(obj)
-        if controlled:
+        if subject.controlled:
             layout.label(text="Generated Rigify rig: baked onto its controls", icon='ARMATURE_DATA')
         try:
-            legs = baking.leg_bones(obj)  # as the bake finds them
+            legs = subject.legs  # as the bake finds them
         except FootfallError as error:
             layout.label(text=str(error), icon='ERROR')
             legs = []
@@ -240,18 +248,18 @@ class _Steps:
     bl_label = "Steps"
 
     def draw(self, context):
-        obj = _armature(context)
+        subject = _subject(context)
         layout = self.layout
-        action = _source(obj)
+        action = _source(subject)
         if action is None:
-            layout.label(text=f"'{obj.name}' has no action: animate it first", icon='ERROR')
+            layout.label(text=f"'{subject.obj.name}' has no action: animate it first", icon='ERROR')
             return
         row = layout.row(align=True)
         row.operator("footfall.detect_steps", icon='VIEWZOOM')
         if step_storage.unaccepted_steps(action):
             row.operator("footfall.accept_steps", icon='CHECKMARK').index = -1
         layout.label(text=f"{action.name}, frame {context.scene.frame_current}", icon='ACTION')
-        for leg in _legs(obj):
+        for leg in _legs(subject):
             _draw_foot_steps(layout, action, leg)
         row = layout.row(align=True)
         for direction, icon in (('PREVIOUS', 'PREV_KEYFRAME'), ('NEXT', 'NEXT_KEYFRAME')):
@@ -263,10 +271,10 @@ class _Steps:
         row.operator("footfall.export_steps", icon='EXPORT')
 
 
-def _problems(obj, action) -> list[marking.StepProblem]:
-    feet = [leg.foot for leg in _legs(obj)]
+def _problems(subject: Subject, action) -> list[marking.StepProblem]:
+    feet = [leg.foot for leg in _legs(subject)]
     return marking.step_problems(
-        step_storage.stored_steps(action), feet, baking.action_range(action)
+        step_storage.stored_steps(action), feet, action_range(action)
     )
 
 
@@ -281,24 +289,24 @@ class _Problems:
     bl_label = "Problems"
 
     def draw(self, context):
-        obj = _armature(context)
+        subject = _subject(context)
         layout = self.layout
-        action = _source(obj)
+        action = _source(subject)
         if action is None:
             layout.label(text="No action", icon='ERROR')
             return
-        if not _legs(obj):
+        if not _legs(subject):
             layout.label(text="No legs found: set them under Legs", icon='ERROR')
             return
         scene = context.scene
-        outside = baking.range_refusal(scene, action) is not None
-        problems = _problems(obj, action)
+        outside = range_refusal(scene, action) is not None
+        problems = _problems(subject, action)
         if not outside and not problems:
             layout.label(text="Steps are ready to bake", icon='CHECKMARK')
             return
         if outside:
-            first, last = baking.chosen_range(scene, action)
-            start, end = baking.action_range(action)
+            first, last = chosen_range(scene, action)
+            start, end = action_range(action)
             row = layout.row(align=True)
             row.label(text=f"Frames {first}-{last} are outside the action ({start}-{end})", icon='ERROR')
             row.operator("footfall.fit_frames", icon='FULLSCREEN_EXIT')

@@ -18,11 +18,12 @@ from dataclasses import replace
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..addon import baking, detection, markers, overlay, step_storage
+from ..addon import detection, markers, overlay, step_storage
 from ..addon.core.errors import FootfallError, StepsError
 from ..addon.core.marking import (
     fixed, jump_target, plan_lift, plan_plant, plan_roll, plan_strike, replaced, step_at,
 )
+from ..addon.subject import Subject, action_range, leg_bones, source_action
 from .polls import ArmatureOperator
 
 SIDES = (
@@ -38,7 +39,7 @@ SIDES = (
 def resolve_foot(context, obj: bpy.types.Object, side: str, foot: str = "") -> str:
     """The foot bone an edit applies to: ``foot`` if given, the leg of ``side``, or (AUTO)
     the leg of the armature's active bone, or the only leg."""
-    legs = baking.leg_bones(obj)
+    legs = leg_bones(obj)
     feet = [leg.foot for leg in legs]
     if foot:
         if foot not in feet:
@@ -77,7 +78,7 @@ class _Mark(_FootChoice, ArmatureOperator):
     plan = None  # plan_plant, plan_lift, ...: (steps, foot, frame) -> (steps, active, message)
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         foot = resolve_foot(context, obj, self.side, self.foot)
         steps, active, message = type(self).plan(
             step_storage.stored_steps(action), foot, context.scene.frame_current
@@ -132,7 +133,7 @@ class FOOTFALL_OT_delete_step(_FootChoice, ArmatureOperator, bpy.types.Operator)
     index: IntProperty(name="Index", description="Stored step to delete (-1: at the current frame)", default=-1)
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         steps = step_storage.stored_steps(action)
         if self.index >= 0:
             step = next((s for s in steps if s.index == self.index), None)
@@ -166,7 +167,7 @@ class FOOTFALL_OT_clear_steps(ArmatureOperator, bpy.types.Operator):
     suggested_only: BoolProperty(name="Suggestions Only", description="Keep the accepted steps")
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         foot = None if self.side == 'ALL' and not self.foot else resolve_foot(context, obj, self.side, self.foot)
         steps = step_storage.stored_steps(action)
         kept = [
@@ -200,7 +201,7 @@ class FOOTFALL_OT_jump_step(ArmatureOperator, bpy.types.Operator):
     side: EnumProperty(name="Feet", items=(('ALL', "All Feet", "Every foot"),) + SIDES, default='ALL')
 
     def run(self, context, obj):
-        steps = step_storage.stored_steps(baking.source_action(obj))
+        steps = step_storage.stored_steps(source_action(obj))
         if self.side != 'ALL':
             foot = resolve_foot(context, obj, self.side)
             steps = [s for s in steps if s.foot == foot]
@@ -224,8 +225,8 @@ class FOOTFALL_OT_detect_steps(ArmatureOperator, bpy.types.Operator):
     )
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
-        suggested = detection.suggest_steps(context.scene, obj)
+        action = source_action(obj)
+        suggested = detection.suggest_steps(Subject(context.scene, obj))
         if self.replace_all:
             step_storage.write_stored(action, [])
         added = step_storage.add_suggestions(action, suggested)
@@ -247,7 +248,7 @@ class FOOTFALL_OT_accept_steps(ArmatureOperator, bpy.types.Operator):
     index: IntProperty(name="Index", description="Stored step to accept (-1: every suggestion)", default=-1)
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         steps = step_storage.stored_steps(action)
         chosen = [s for s in steps if s.suggested and (self.index < 0 or s.index == self.index)]
         if not chosen:
@@ -287,10 +288,10 @@ class FOOTFALL_OT_fix_step(ArmatureOperator, bpy.types.Operator):
         return cls.bl_rna.properties["fix"].enum_items[properties.fix].description
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         _commit(
             action,
-            fixed(step_storage.stored_steps(action), self.index, self.fix, baking.action_range(action)),
+            fixed(step_storage.stored_steps(action), self.index, self.fix, action_range(action)),
         )
 
 
@@ -302,7 +303,7 @@ class FOOTFALL_OT_sync_markers(ArmatureOperator, bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         changed = markers.sync(action)
         return {
             "steps": f"Steps of '{action.name}' updated from its markers",

@@ -13,6 +13,7 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from ..addon import baking
 from ..addon.core.errors import FootfallError
+from ..addon.subject import BakeRequest, action_range, chosen_range, range_refusal, source_action
 from .polls import ArmatureOperator, posing_mode
 
 
@@ -46,7 +47,7 @@ class FOOTFALL_OT_bake(bpy.types.Operator):
         return posing_mode(cls, context)
 
     def _request(self):
-        return baking.BakeRequest(
+        return BakeRequest(
             frame_start=self.frame_start if self.properties.is_property_set("frame_start") else None,
             frame_end=self.frame_end if self.properties.is_property_set("frame_end") else None,
             terrain=self.terrain or None,
@@ -136,18 +137,18 @@ class FOOTFALL_OT_fit_frames(ArmatureOperator, bpy.types.Operator):
     @classmethod
     def refusal(cls, context, obj):
         try:
-            action = baking.source_action(obj)
+            action = source_action(obj)
         except FootfallError as error:
             return str(error)
-        if baking.range_refusal(context.scene, action) is None:
+        if range_refusal(context.scene, action) is None:
             return "The frames chosen lie inside the action"
         return None
 
     def run(self, context, obj):
-        action = baking.source_action(obj)
+        action = source_action(obj)
         settings = action.footfall
         choice, frames = fitted_frames(
-            baking.chosen_range(context.scene, action), baking.action_range(action)
+            chosen_range(context.scene, action), action_range(action)
         )
         if frames is not None:
             first, last = frames
@@ -157,7 +158,7 @@ class FOOTFALL_OT_fit_frames(ArmatureOperator, bpy.types.Operator):
             else:
                 settings.custom_start, settings.custom_end = first, last
         settings.bake_frames = choice
-        first, last = baking.chosen_range(context.scene, action)
+        first, last = chosen_range(context.scene, action)
         return f"Frames {first} to {last} of '{action.name}'"
 
 

@@ -43,6 +43,7 @@ from ..addon import baking, batch, saving, temporaries
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
 from ..addon.properties import FOOTFALL_PG_settings, SETTINGS
+from ..addon.subject import BakeRequest, Subject, requested_range, source_action
 
 # Under the bpy wheel there is no Blender binary: a batch's children run this script, from the
 # same extension folder as this file (an installed extension, or a checkout linked in).
@@ -469,9 +470,9 @@ def _read_steps(path: str | None) -> core_steps.StepsByFoot | None:
     return core_steps.from_json_text(text, source=f"Steps file '{path}'")
 
 
-def _request(args, steps=None) -> baking.BakeRequest:
+def _request(args, steps=None) -> BakeRequest:
     start, end = args.frames if args.frames else (None, None)
-    return baking.BakeRequest(
+    return BakeRequest(
         frame_start=start, frame_end=end, terrain=getattr(args, "terrain", None), steps=steps
     )
 
@@ -506,7 +507,7 @@ def _bake_open_file(args, steps, console) -> baking.BakeOutcome:
     _apply_settings(obj, _settings(args))
     request = _request(args, steps)
     scene = bpy.context.scene
-    start, end = baking.requested_range(scene, request, baking.source_action(obj))
+    start, end = requested_range(scene, request, source_action(obj))
     frames = end - start + 1
     loud = frames >= PROGRESS_MIN_FRAMES  # short clips bake in a blink: no progress lines
     phases = baking.bake_steps(scene, obj, request)
@@ -729,12 +730,8 @@ def _detect_steps(args, console) -> int:
     _check_written([args.input], {"--output": args.output})
     _open(args.input, console)
     obj = _find_armature(args.armature)
-    scene = bpy.context.scene
-    # Default: the detector's own, the frames a bake would cover.
-    frames = None
-    if args.frames is not None:
-        frames = baking.frame_range(scene, baking.source_action(obj), _request(args))
-    steps = detection.suggest_steps(scene, obj, frames)
+    # The frames a bake would cover, unless --frames says otherwise.
+    steps = detection.suggest_steps(Subject(bpy.context.scene, obj, _request(args)))
     if not any(steps.values()):
         raise FootfallError(f"No steps found in the animation of '{obj.name}'")
     _write_json(args.output, core_steps.to_json_dict(steps))

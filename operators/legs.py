@@ -2,7 +2,7 @@
 bone can be picked by hand; ``footfall.clear_legs`` (*Find Legs Automatically*): forget them,
 so the legs are found from the bone names again.
 
-The legs found are those the bake finds (:func:`.baking.leg_bones`): on a generated Rigify
+The legs found are those the bake finds (:func:`.subject.leg_bones`): on a generated Rigify
 rig, its ORG chains, which the bake keys through the rig's controls.
 """
 

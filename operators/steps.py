@@ -7,10 +7,11 @@ import bpy
 from bpy.props import IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from ..addon import baking, markers, step_storage
+from ..addon import markers, step_storage
 from ..addon.core import steps as core_steps
 from ..addon.core.marking import StoredStep
 from ..addon.core.errors import FootfallError
+from ..addon.subject import leg_bones, source_action
 from .polls import ArmaturePoll
 
 
@@ -18,7 +19,7 @@ def _active_action(context):
     obj = context.active_object
     if obj is None or obj.type != 'ARMATURE':
         raise FootfallError("Select an armature first")
-    return baking.source_action(obj)
+    return source_action(obj)
 
 
 class FOOTFALL_OT_import_steps(ArmaturePoll, bpy.types.Operator, ImportHelper):
@@ -96,7 +97,7 @@ class FOOTFALL_OT_add_step(ArmaturePoll, bpy.types.Operator):
     def execute(self, context):
         try:
             action = _active_action(context)
-            feet = [leg.foot for leg in baking.leg_bones(context.active_object)]
+            feet = [leg.foot for leg in leg_bones(context.active_object)]
             if self.foot not in feet:
                 raise FootfallError(
                     f"'{self.foot}' is not a foot of this armature's legs ({', '.join(feet)})"

@@ -239,7 +239,7 @@ def _quality(obj, action, source) -> dict:
         footfall.addon.step_storage.write_steps(action, footfall.addon.step_storage.read_steps(source))
     compat = footfall.addon.compat
     compat.assign_action(obj, action, compat.matching_slot(action, compat.assigned_slot(obj)))
-    legs = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["legs"].values()
+    legs = measure.measure(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())["legs"].values()
     return {
         "planted_error_mm": max(leg["plant_error_mm"]["max"] or 0.0 for leg in legs),
         "slide_mm_per_frame": max(leg["slide_mm_per_frame_max"] for leg in legs),

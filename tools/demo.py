@@ -28,7 +28,7 @@ def _soles(obj, action, frames):
 
     bpy = blender_env.import_bpy()
     footfall = sys.modules[blender_env.MODULE]
-    legs = footfall.addon.baking.leg_bones(obj)
+    legs = footfall.addon.subject.leg_bones(obj)
     rig = footfall.addon.rig.rig_rest(obj, legs, obj.footfall.sole_height)
     compat = footfall.addon.compat
     compat.assign_action(obj, action, compat.matching_slot(action, compat.assigned_slot(obj)))

@@ -179,7 +179,7 @@ def test_cancelling_at_any_phase_leaves_the_file_as_it_was(walk, footfall, phase
     """What Esc does to the modal bake: close its steps part-way."""
     bpy.context.scene.frame_set(11)
     before = file_state()
-    steps = footfall.addon.baking.bake_steps(bpy.context.scene, walk.armature, footfall.addon.baking.BakeRequest())
+    steps = footfall.addon.baking.bake_steps(bpy.context.scene, walk.armature, footfall.addon.subject.BakeRequest())
     for _ in range(phase):
         next(steps)
     steps.close()

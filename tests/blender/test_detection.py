@@ -367,8 +367,8 @@ def test_detection_reads_the_source_action_when_a_bake_is_assigned(empty_file, f
     footfall.addon.step_storage.write_steps(source, footfall.addon.core.steps.from_pairs(scene.steps))
     assert bpy.ops.footfall.bake() == {'FINISHED'}
     assert obj.animation_data.action.footfall.baked
-    frames = np.arange(1, 50)
-    steps = footfall.addon.detection.suggest_steps(bpy.context.scene, obj, frames)
+    subject = footfall.addon.subject.Subject(bpy.context.scene, obj, footfall.addon.subject.BakeRequest(1, 49))
+    steps = footfall.addon.detection.suggest_steps(subject)
     assert obj.animation_data.action.footfall.baked  # the bake is assigned again
     Step = footfall.addon.core.steps.Step
     for foot, pairs in scene.steps.items():

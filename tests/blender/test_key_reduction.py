@@ -29,7 +29,7 @@ def _leg_points(footfall, obj, frames):
     """Per foot, world (N, P, 3): the heads of the leg's bones (hip, knee, ankle, ball), then
     its footprint (the sole points Footfall stands it on), as Blender evaluates the assigned
     action."""
-    rest = footfall.addon.baking.describe_rig(obj)
+    rest = footfall.addon.subject.Subject(bpy.context.scene, obj).rig
     bones = sorted({name for leg in rest.legs for name in leg.bones})
     matrices = world_matrices(obj, bones, frames)
     out = {}

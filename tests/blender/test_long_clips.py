@@ -50,12 +50,12 @@ def test_a_long_headless_bake_plays_no_action_while_it_works_and_bakes_the_same_
     baking = footfall.addon.baking
     obj, source = _annotated_stairs(footfall, walk_scene_module)
     digest = action_digest(source)
-    short = baking.bake(bpy.context.scene, obj, baking.BakeRequest())
+    short = baking.bake(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())
     assert short.report["fk_sampling"] == "f-curves"
     expected = _keys(footfall, short.action)
 
     monkeypatch.setattr(footfall.addon.memory, "LONG_CLIP_FRAMES", 1)
-    phases = baking.bake_steps(bpy.context.scene, obj, baking.BakeRequest())
+    phases = baking.bake_steps(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())
     assert next(phases)[1] == "Sampling the animation"
     assert next(phases)[1] == "Tracing the terrain"
     assert _playing(obj) == (None, None)  # the evaluated copy of the action is gone
@@ -81,7 +81,7 @@ def test_a_cancelled_long_headless_bake_puts_the_source_action_back(
     obj, source = _annotated_stairs(footfall, walk_scene_module)
     slot = obj.animation_data.action_slot if footfall.addon.compat.SLOTTED_ACTIONS else None
     actions = set(bpy.data.actions)
-    phases = baking.bake_steps(bpy.context.scene, obj, baking.BakeRequest())
+    phases = baking.bake_steps(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())
     next(phases), next(phases), next(phases)  # sampled, traced, and now solving
     assert obj.animation_data.action is None
     phases.close()
@@ -100,7 +100,7 @@ def test_a_rig_sampled_through_the_depsgraph_keeps_its_action(
     baking = footfall.addon.baking
     obj, source = _annotated_stairs(footfall, walk_scene_module)
     obj.pose.bones["hips"].constraints.new('LIMIT_ROTATION')  # limits nothing: same pose
-    phases = baking.bake_steps(bpy.context.scene, obj, baking.BakeRequest())
+    phases = baking.bake_steps(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())
     next(phases), next(phases)
     assert obj.animation_data.action == source
     with pytest.raises(StopIteration) as finished:

@@ -137,7 +137,7 @@ def test_the_actions_manual_range_is_its_range(stairs, footfall):
     source = stairs.armature.animation_data.action
     source.use_frame_range = True
     source.frame_start, source.frame_end = 5, 142  # around every step
-    assert footfall.addon.baking.action_range(source) == (5, 142)
+    assert footfall.addon.subject.action_range(source) == (5, 142)
     assert bpy.ops.footfall.bake() == {'FINISHED'}
     assert json.loads(stairs.armature.footfall.last_report)["frames"] == [5, 142]
 
@@ -152,16 +152,16 @@ def test_detection_report_and_trajectories_follow_the_same_frames(stairs, footfa
     scene = bpy.context.scene
     source.footfall.bake_frames = 'CUSTOM'
     source.footfall.custom_start, source.footfall.custom_end = 20, 110
-    suggested = addon.detection.suggest_steps(scene, obj)
+    suggested = addon.detection.suggest_steps(addon.subject.Subject(scene, obj))
     assert all(20 <= s.plant and s.lift <= 111 for steps in suggested.values() for s in steps)
     assert bpy.ops.footfall.bake() == {'FINISHED'}
-    assert measure.measure(scene, obj, addon.baking.BakeRequest())["frames"] == [20, 110]
+    assert measure.measure(scene, obj, addon.subject.BakeRequest())["frames"] == [20, 110]
     frames = addon.overlay.trajectory_geometry(bpy.context, obj)["frames"]
     assert (frames[0], frames[-1]) == (20, 110)
 
     source.footfall.bake_frames = 'SCENE'  # 1-250: refused alike, with the bake's words
-    for call in (lambda: addon.detection.suggest_steps(scene, obj),
-                 lambda: measure.measure(scene, obj, addon.baking.BakeRequest()),
+    for call in (lambda: addon.detection.suggest_steps(addon.subject.Subject(scene, obj)),
+                 lambda: measure.measure(scene, obj, addon.subject.BakeRequest()),
                  lambda: addon.overlay.trajectory_geometry(bpy.context, obj)):
         with pytest.raises(addon.core.errors.FrameRangeError, match=r"\(the scene's range\) are outside"):
             call()

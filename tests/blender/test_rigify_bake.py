@@ -199,7 +199,7 @@ def test_legs_panel_and_its_operators_treat_the_rig_as_the_bake_does(footfall, r
     assert [text.split(":")[0] for kind, text in edited.calls if kind == "label" and "keys: " in text] == [
         "Left keys", "Right keys", "Body keys"]
     # The bake takes the stored chains as the legs it found: the same rig, the same controls.
-    assert [leg.foot for leg in footfall.addon.baking.leg_bones(obj)] == ["ORG-foot.L", "ORG-foot.R"]
-    assert footfall.addon.baking.describe_rig(obj).pelvis == "ORG-spine"
+    assert [leg.foot for leg in footfall.addon.subject.leg_bones(obj)] == ["ORG-foot.L", "ORG-foot.R"]
+    assert footfall.addon.subject.Subject(bpy.context.scene, obj).rig.pelvis == "ORG-spine"
     assert bpy.ops.footfall.clear_legs() == {'FINISHED'}
     assert len(obj.footfall.legs) == 0 and not bpy.ops.footfall.clear_legs.poll()

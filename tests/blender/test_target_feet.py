@@ -64,7 +64,7 @@ def test_it_bakes_over_stairs_within_the_skinned_limits(footfall, seed):
     # The saved file counts the keys the bake wrote, the feet's location keys among them.
     bake_keys = json.loads(obj.footfall.last_report)["keys"]
     measure = importlib.import_module(footfall.addon.__name__ + ".measure")  # as `footfall report` does
-    file_keys = measure.measure(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())["keys"]
+    file_keys = measure.measure(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())["keys"]
     assert (file_keys["before"], file_keys["after"]) == (bake_keys["before"], bake_keys["after"])
 
 

@@ -31,7 +31,7 @@ def test_curves_follow_the_evaluated_ankles_and_soles(baked_stairs, footfall):
     assert bpy.ops.footfall.add_trajectory_curves() == {'FINISHED'}
     collection = obj.footfall.trajectory_curves
     assert collection.name == "Walker Trajectories" and collection.name in bpy.context.scene.collection.children
-    rest = footfall.addon.baking.describe_rig(obj)
+    rest = footfall.addon.subject.Subject(bpy.context.scene, obj).rig
     bones = sorted({point.bone for leg in rest.legs for point in leg.sole} | {leg.foot for leg in rest.legs})
     played = {"FK path": _evaluated(footfall, obj, source, bones),
               "baked path": _evaluated(footfall, obj, baked, bones)}

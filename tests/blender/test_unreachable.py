@@ -28,7 +28,7 @@ def test_a_plant_out_of_reach_is_reported_per_frame_with_its_miss(empty_file, fo
     # 0.62 m high under a hip about 0.9 m up (and within the trace window, 0.6 m over the
     # ankle): the knee would have to bend past its limit to stand on it.
     _pillar(obj.footfall.terrain, (ankle.x, ankle.y - 0.08), (0.3, 0.4), 0.62)
-    outcome = footfall.addon.baking.bake(bpy.context.scene, obj, footfall.addon.baking.BakeRequest())
+    outcome = footfall.addon.baking.bake(bpy.context.scene, obj, footfall.addon.subject.BakeRequest())
     legs = outcome.report["legs"]
     left = legs["foot.L"]
     assert left["unreachable_frames"] == len(left["unreachable"]) > 0
