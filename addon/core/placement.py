@@ -169,20 +169,12 @@ def edge_pivots(
     ground or hangs less than ``_OVERHANG`` above it, nothing between stands, the rolling
     foot's toes stand, or (for the roll) the heel row does not stand whole.
     """
-    # The centre line from heel (0) to ball (1) to toe tip (2), finely.
-    along = np.concatenate([np.linspace(0.0, 1.0, _EDGE_SAMPLES + 1),
-                            1.0 + np.linspace(0.0, 1.0, _EDGE_SAMPLES // 2 + 1)[1:]])
-    heel, ball, tip = (soles[:, None, point] for point in (footprint.HEEL, footprint.BALL, footprint.TIP))
-    at = along[None, :, None]
-    line = np.where(at <= 1.0, heel + at * (ball - heel), ball + (at - 1.0) * (tip - ball))
-    dense = footprint.densify(soles)  # (K, D, 3): what may reach the ground as the foot turns
-    traced = np.concatenate([line, dense], axis=1)
-    placed = ankles[:, None] + rotations.rotate_points(tilts, traced - ankles[:, None])
-    shift = (origin_lifts[:, None] * UP)[:, None]
-    ground = terrain.heights((placed + shift).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    placed, lines = _placed_samples(ankles, soles, tilts)
+    shift = origin_lifts[:, None] * UP
+    ground = terrain.heights((placed + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
     gap = placed[..., 2] + lifts[:, None] - ground.reshape(placed.shape[:2])  # inf: no ground
-    lines = len(along)
-    offsets, dense_offsets = placed[:, :lines] - ankles[:, None], placed[:, lines:] - ankles[:, None]
+    line = placed[:, :lines]
+    offsets = line - ankles[:, None]
     gap, dense_gap = gap[:, :lines], gap[:, lines:]
     standing = gap <= _TOUCHING
     ball_at = _EDGE_SAMPLES
@@ -193,55 +185,8 @@ def edge_pivots(
     forward = rotations.normalize(offsets[:, ball_at] - offsets[:, 0])
     normal = tilts @ UP  # the sole's up
     flat_toes = None if toe_joints is None else np.einsum("kij,kj->ki", tilts, toe_joints - ankles)
-    plants = np.arange(len(ankles))
-
-    def edge_from(index, step):
-        """Where the ground ends between the line's point ``index`` (standing) and the next one
-        ``step`` along, found by halving: the foot turns about the edge itself, not about a
-        point up to a sample short of it, which would dip the sole past it into the step."""
-        standing_at = placed[plants, index]
-        beyond = placed[plants, np.clip(index + step, 0, lines - 1)]
-        for _ in range(_EDGE_HALVINGS):
-            middle = 0.5 * (standing_at + beyond)
-            height = terrain.heights(middle + shift[:, 0], settings.trace_above, settings.trace_below)
-            stands = (middle[:, 2] + lifts - height <= _TOUCHING)[:, None]
-            standing_at, beyond = np.where(stands, middle, standing_at), np.where(stands, beyond, middle)
-        return standing_at - ankles
-
-    strike_edges, roll_edges = edge_from(rearmost, -1), edge_from(frontmost, 1)
-
-    def pivot(k, edge, side):
-        """About the line's point ``edge``; ``side`` +1: the roll, over the points ahead of
-        it; -1: the strike, behind it."""
-        # The toes lie flat in the roll: they come down as far as the toe joint does.
-        along_foot = np.minimum(footprint.DENSE_ALONG, 1.0) if side > 0 else footprint.DENSE_ALONG
-        reference = np.where(
-            along_foot[:, None] <= 1.0,
-            offsets[k, 0] + along_foot[:, None] * (offsets[k, ball_at] - offsets[k, 0]),
-            offsets[k, ball_at] + (along_foot[:, None] - 1.0) * (offsets[k, -1] - offsets[k, ball_at]),
-        )
-        at = (roll_edges if side > 0 else strike_edges)[k]
-        lever = side * (reference - at) @ forward[k]
-        turning = lever > 1e-6
-        reach = np.full(len(lever), np.inf)
-        reach[turning] = np.arcsin(np.clip(dense_gap[k, turning] / lever[turning], 0.0, 1.0))
-        if side > 0 and flat_toes is not None:
-            # Flat toes go down as their joint does, which sits above the sole: a turn t about
-            # the edge lowers a point ``along`` ahead of it and ``up`` above it by
-            # along sin t + up (1 - cos t), more than the sole's own points at the edge's height.
-            toes = turning & (footprint.DENSE_ALONG >= 1.0)
-            joint = flat_toes[k] - at  # (both from the ankle)
-            along, up = joint @ forward[k], joint @ normal[k]
-            radius = np.hypot(along, up)
-            reach[toes] = np.arctan2(up, along) + np.arcsin(np.clip((dense_gap[k, toes] - up) / radius, -1.0, 1.0))
-        # Past that turn it goes on about the toe joint where the toes (flat, with the ball
-        # row on them) reach the ground first, about the heel where the heel does; where some
-        # point between reaches it first, no further.
-        contact_row = footprint.DENSE_ALONG >= 1.0 if side > 0 else footprint.DENSE_ALONG == 0.0
-        turn = float(min(reach.min(), np.pi / 2))
-        onwards = bool(reach[contact_row].min() <= reach[~contact_row].min())
-        # Struck about a point on the toes (only they stand), the toes turn with the foot.
-        return EdgePivot(at, turn, onwards, on_toes=bool(edge > ball_at))
+    strike_edges = _edge_from(line, rearmost, -1, terrain, shift, lifts, settings) - ankles
+    roll_edges = _edge_from(line, frontmost, 1, terrain, shift, lifts, settings) - ankles
 
     # An edge across the foot: the whole heel (ball) row over it; for the roll, the whole heel
     # row on the ground behind it. Where only a corner of the heel (ball) row stands, or only a
@@ -251,13 +196,89 @@ def edge_pivots(
         return test(dense_gap[:, footprint.DENSE_ALONG == along]).all(axis=1)
 
     over, down = (lambda g: g > _OVERHANG), (lambda g: g <= _OVERHANG)
-    strike_across = row(0.0, over)
-    roll_across = row(1.0, over) & row(0.0, down) & ~toes_down
+    strike_across = standing.any(axis=1) & row(0.0, over)
+    roll_across = on_foot.any(axis=1) & row(1.0, over) & row(0.0, down) & ~toes_down
     strikes, rolls = [], []
     for k in range(len(ankles)):
-        strikes.append(pivot(k, rearmost[k], -1) if standing[k].any() and strike_across[k] else None)
-        rolls.append(pivot(k, frontmost[k], 1) if on_foot[k].any() and roll_across[k] else None)
+        sole = offsets[k], dense_gap[k], forward[k], normal[k], None if flat_toes is None else flat_toes[k]
+        strikes.append(_pivot(rearmost[k], strike_edges[k], -1, *sole) if strike_across[k] else None)
+        rolls.append(_pivot(frontmost[k], roll_edges[k], 1, *sole) if roll_across[k] else None)
     return strikes, rolls
+
+
+def _placed_samples(ankles: np.ndarray, soles: np.ndarray, tilts: np.ndarray) -> tuple[np.ndarray, int]:
+    """The points :func:`edge_pivots` traces, world ``(K, L + D, 3)``, and ``L``: the sole's
+    centre line, finely, then the densified footprint, each turned by its plant's tilt about
+    its ankle."""
+    # The centre line from heel (0) to ball (1) to toe tip (2), finely.
+    along = np.concatenate([np.linspace(0.0, 1.0, _EDGE_SAMPLES + 1),
+                            1.0 + np.linspace(0.0, 1.0, _EDGE_SAMPLES // 2 + 1)[1:]])
+    heel, ball, tip = (soles[:, None, point] for point in (footprint.HEEL, footprint.BALL, footprint.TIP))
+    at = along[None, :, None]
+    line = np.where(at <= 1.0, heel + at * (ball - heel), ball + (at - 1.0) * (tip - ball))
+    dense = footprint.densify(soles)  # (K, D, 3): what may reach the ground as the foot turns
+    traced = np.concatenate([line, dense], axis=1)
+    return ankles[:, None] + rotations.rotate_points(tilts, traced - ankles[:, None]), len(along)
+
+
+def _edge_from(
+    line: np.ndarray, index: np.ndarray, step: int, terrain: Terrain, shift: np.ndarray, lifts: np.ndarray, settings,
+) -> np.ndarray:
+    """Where the ground ends between each placed centre line's (``line``, ``(K, L, 3)``)
+    point ``index`` ``(K,)`` (standing) and the next one ``step`` along, world ``(K, 3)``,
+    found by halving: the foot turns about the edge itself, not about a point up to a sample
+    short of it, which would dip the sole past it into the step. ``shift`` ``(K, 3)``: the
+    traces' lift (from ``origin_lifts``); ``lifts`` ``(K,)``: the plants' (:func:`place_plants`)."""
+    plants = np.arange(len(line))
+    standing_at = line[plants, index]
+    beyond = line[plants, np.clip(index + step, 0, line.shape[1] - 1)]
+    for _ in range(_EDGE_HALVINGS):
+        middle = 0.5 * (standing_at + beyond)
+        height = terrain.heights(middle + shift, settings.trace_above, settings.trace_below)
+        stands = (middle[:, 2] + lifts - height <= _TOUCHING)[:, None]
+        standing_at, beyond = np.where(stands, middle, standing_at), np.where(stands, beyond, middle)
+    return standing_at
+
+
+def _pivot(
+    edge: int, at: np.ndarray, side: int, offsets: np.ndarray, dense_gap: np.ndarray,
+    forward: np.ndarray, normal: np.ndarray, flat_toe: np.ndarray | None,
+) -> EdgePivot:
+    """One plant's turn about its centre line's point ``edge``, which lies at ``at`` ``(3,)``
+    from the ankle; ``side`` +1: the roll, over the points ahead of it; -1: the strike, behind
+    it. ``offsets`` ``(L, 3)``: the placed centre line from the ankle; ``dense_gap`` ``(D,)``:
+    how far each densified footprint point hangs above the ground; ``forward`` and ``normal``
+    ``(3,)``: the sole's heel-to-ball direction and its up; ``flat_toe`` ``(3,)``: the flat
+    toes' joint from the ankle (None: the toes turn with the foot)."""
+    ball_at = _EDGE_SAMPLES
+    # The toes lie flat in the roll: they come down as far as the toe joint does.
+    along_foot = np.minimum(footprint.DENSE_ALONG, 1.0) if side > 0 else footprint.DENSE_ALONG
+    reference = np.where(
+        along_foot[:, None] <= 1.0,
+        offsets[0] + along_foot[:, None] * (offsets[ball_at] - offsets[0]),
+        offsets[ball_at] + (along_foot[:, None] - 1.0) * (offsets[-1] - offsets[ball_at]),
+    )
+    lever = side * (reference - at) @ forward
+    turning = lever > 1e-6
+    reach = np.full(len(lever), np.inf)
+    reach[turning] = np.arcsin(np.clip(dense_gap[turning] / lever[turning], 0.0, 1.0))
+    if side > 0 and flat_toe is not None:
+        # Flat toes go down as their joint does, which sits above the sole: a turn t about
+        # the edge lowers a point ``along`` ahead of it and ``up`` above it by
+        # along sin t + up (1 - cos t), more than the sole's own points at the edge's height.
+        toes = turning & (footprint.DENSE_ALONG >= 1.0)
+        joint = flat_toe - at  # (both from the ankle)
+        along, up = joint @ forward, joint @ normal
+        radius = np.hypot(along, up)
+        reach[toes] = np.arctan2(up, along) + np.arcsin(np.clip((dense_gap[toes] - up) / radius, -1.0, 1.0))
+    # Past that turn it goes on about the toe joint where the toes (flat, with the ball
+    # row on them) reach the ground first, about the heel where the heel does; where some
+    # point between reaches it first, no further.
+    contact_row = footprint.DENSE_ALONG >= 1.0 if side > 0 else footprint.DENSE_ALONG == 0.0
+    turn = float(min(reach.min(), np.pi / 2))
+    onwards = bool(reach[contact_row].min() <= reach[~contact_row].min())
+    # Struck about a point on the toes (only they stand), the toes turn with the foot.
+    return EdgePivot(at, turn, onwards, on_toes=bool(edge > ball_at))
 
 
 @dataclass(frozen=True)
@@ -391,32 +412,49 @@ def foot_targets(
         eased = rotations.quat_slerp(
             np.array([1.0, 0.0, 0.0, 0.0]), rotations.quat_from_matrix(stance.relation[nearest]), influence
         )
-        # Where the eases of neighbouring steps overlap, they compose in time order.
-        by_frame = np.argsort(index, kind="stable")  # each frame's pairs stay in time order
-        ordered = index[by_frame]
-        rank = np.empty(len(index), dtype=np.int64)
-        rank[by_frame] = np.arange(len(index)) - np.searchsorted(ordered, ordered, side="left")
-        for level in range(int(rank.max(initial=-1)) + 1):
-            at = rank == level
-            quaternion[index[at]] = rotations.quat_multiply(eased[at], quaternion[index[at]])
+        _compose_in_time_order(quaternion, eased, index)
         if toe is not None:
-            # The toes come flat by the plant and leave the ground at the lift: the change from
-            # the FK toe on the nearest frame from plant to lift, eased around them; where two
-            # steps reach a frame, the nearer one.
-            plant = _events(anchors, "plant")
-            toe_weight = _ease_around(span, plant[owner], lift[owner], blend_frames)
-            toe_nearest = stance.row(owner, np.clip(span, plant[owner], lift[owner] - 1))
-            best = np.lexsort((-toe_weight, index))
-            keep = best[np.concatenate([[True], index[best][1:] != index[best][:-1]])]
-            change = rotations.quat_slerp(
-                np.array([1.0, 0.0, 0.0, 0.0]), rotations.quat_from_matrix(stance.toe_change[toe_nearest[keep]]),
-                toe_weight[keep],
-            )
-            toe[index[keep]] = rotations.matrix_from_quat(change) @ fk_toe[index[keep]]
+            _ease_toes(toe, stance, anchors, owner, index, span, blend_frames)
     weight = np.ones(count)
     for step in unsupported:
         weight = np.minimum(weight, 1.0 - _ease_around(frames, step.contact, step.lift, blend_frames))
     return FootTargets(correction, rotations.matrix_from_quat(quaternion), toe, weight)
+
+
+def _compose_in_time_order(quaternion: np.ndarray, eased: np.ndarray, index: np.ndarray) -> None:
+    """Turns the frames' ``quaternion`` ``(N, 4)``, in place, by the eased turns ``eased``
+    ``(M, 4)`` of the steps reaching frames ``index`` ``(M,)``."""
+    # Where the eases of neighbouring steps overlap, they compose in time order.
+    by_frame = np.argsort(index, kind="stable")  # each frame's pairs stay in time order
+    ordered = index[by_frame]
+    rank = np.empty(len(index), dtype=np.int64)
+    rank[by_frame] = np.arange(len(index)) - np.searchsorted(ordered, ordered, side="left")
+    for level in range(int(rank.max(initial=-1)) + 1):
+        at = rank == level
+        quaternion[index[at]] = rotations.quat_multiply(eased[at], quaternion[index[at]])
+
+
+def _ease_toes(
+    toe: np.ndarray, stance: _Stance, anchors: list[Anchor], owner: np.ndarray, index: np.ndarray,
+    span: np.ndarray, blend_frames: float,
+) -> None:
+    """Turns the FK toes ``toe`` ``(N, 3, 3)`` (relative to the foot), in place, to the
+    ``stance``'s toes, eased, on the frames ``span`` (at ``index``, ``(M,)``) that the
+    anchors ``owner`` reach."""
+    # The toes come flat by the plant and leave the ground at the lift: the change from
+    # the FK toe on the nearest frame from plant to lift, eased around them; where two
+    # steps reach a frame, the nearer one.
+    plant = _events(anchors, "plant")
+    lift = _events(anchors, "lift")
+    toe_weight = _ease_around(span, plant[owner], lift[owner], blend_frames)
+    toe_nearest = stance.row(owner, np.clip(span, plant[owner], lift[owner] - 1))
+    best = np.lexsort((-toe_weight, index))
+    keep = best[np.concatenate([[True], index[best][1:] != index[best][:-1]])]
+    change = rotations.quat_slerp(
+        np.array([1.0, 0.0, 0.0, 0.0]), rotations.quat_from_matrix(stance.toe_change[toe_nearest[keep]]),
+        toe_weight[keep],
+    )
+    toe[index[keep]] = rotations.matrix_from_quat(change) @ toe[index[keep]]
 
 
 def _over_edges(anchors: list[Anchor], name: str, held_ankle: np.ndarray, pivot: np.ndarray):
@@ -494,15 +532,7 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     heel_off = _events(anchors, "heel_off")[owner]
     phase = np.where(frame < plant, STRIKE, np.where(frame < heel_off, FLAT, ROLL))
 
-    tilt = np.array([a.rotation for a in anchors])
-    reference = np.array([a.reference for a in anchors])
-    held_ankle = np.array([a.ankle for a in anchors])
-    held_foot = tilt @ fk.foot[reference]  # (K, 3, 3), the anchor's foot, with scale
-    # The footprint as held: flat toes, or the animated toes where the bake leaves them.
-    held_toe = None if fk.toe_solved or fk.toe is None else (
-        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ fk.unit_toe[reference]
-    )
-    held_sole = geometry.sole(held_ankle, held_foot, held_toe)
+    tilt, held_ankle, held_foot, held_sole = _held_feet(fk, unit_foot, geometry, anchors)
     # The FK foot's turn since its first flat frame (strike) or its last (roll), in the
     # anchor's tilted frame: the foot pitches as animated, on the terrain's slope.
     since = np.where(phase == STRIKE, plant, np.where(phase == ROLL, heel_off - 1, frame))
@@ -543,7 +573,29 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     lifted = fk.ankle[at] + np.array([a.lift for a in anchors])[owner, None] * UP
     unit_target = _unit(foot)
     relation = unit_target @ np.swapaxes(unit_foot[at], -1, -2)
-    toe_change = np.broadcast_to(np.eye(3), (len(frame), 3, 3)).copy()
+    toe_change = _toe_changes(fk, geometry, held_foot, unit_target, unit_foot, owner, at)
+    return _Stance(ankle - lifted, relation, toe_change, starts, contact)
+
+
+def _held_feet(fk: FootPath, unit_foot, geometry, anchors: list[Anchor]):
+    """Each anchor's foot as it holds it: its tilt from the FK foot ``(K, 3, 3)``, ankle
+    ``(K, 3)``, foot's rotation ``(K, 3, 3)`` (with scale) and footprint ``(K, P, 3)``."""
+    tilt = np.array([a.rotation for a in anchors])
+    reference = np.array([a.reference for a in anchors])
+    held_ankle = np.array([a.ankle for a in anchors])
+    held_foot = tilt @ fk.foot[reference]  # (K, 3, 3), the anchor's foot, with scale
+    # The footprint as held: flat toes, or the animated toes where the bake leaves them.
+    held_toe = None if fk.toe_solved or fk.toe is None else (
+        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ fk.unit_toe[reference]
+    )
+    return tilt, held_ankle, held_foot, geometry.sole(held_ankle, held_foot, held_toe)
+
+
+def _toe_changes(fk: FootPath, geometry, held_foot, unit_target, unit_foot, owner, at) -> np.ndarray:
+    """The turn from the FK toe to the target toe on each stance row ``(M, 3, 3)``, both
+    relative to the foot, given the held feet ``(K, 3, 3)``, the rows' target feet without
+    scale ``(M, 3, 3)``, and their anchors ``owner`` and clip frames ``at`` ``(M,)``."""
+    toe_change = np.broadcast_to(np.eye(3), (len(at), 3, 3)).copy()
     if geometry.has_toe and fk.toe_solved:
         # The toes lie flat where the anchor put them, from the plant to the lift: through the
         # roll the foot turns about them.
@@ -551,4 +603,4 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
         toe = np.swapaxes(unit_target, -1, -2) @ flat_toe
         fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ fk.unit_toe[at]
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
-    return _Stance(ankle - lifted, relation, toe_change, starts, contact)
+    return toe_change
