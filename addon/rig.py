@@ -356,25 +356,65 @@ def _sole(
     bones = obj.data.bones
     foot = bones[leg.foot]
     toe = bones[leg.toe] if leg.toe else None
+    up, ankle, ball, forward, across = _foot_frame(obj, foot, toe)
+    ball_ahead = float(np.dot(ball - ankle, forward))
+    outline, floor = _bone_outline(foot, toe, up, ankle, ball, forward, across)
+
+    parts = [skin[name] for name in (leg.foot, leg.toe) if name in skin]
+    vertices = np.concatenate(parts) if parts else np.empty((0, 3))
+    if len(vertices):
+        floor = float(np.min(vertices @ up))
+        below_ankle = vertices[vertices @ up < np.dot(ankle, up)]
+        if len(below_ankle):
+            outline = _mesh_outline((below_ankle - ankle) @ forward, (below_ankle - ankle) @ across, ball_ahead)
+    if heel_length > 0:
+        outline[0] = [(-heel_length, side) for _, side in outline[0]]
+    if sole_width > 0:
+        outline = [[(row[1][0], row[1][1] + side * 0.5 * sole_width) for side in (-1, 0, 1)]
+                   for row in outline]
+    if sole_height > 0:
+        floor = np.dot(ankle, up) - sole_height
+    # The ball and tip rows ride on the toe: in the roll the foot turns about the toe joint
+    # while the toes, and the ground under the joint, stay put.
+    front_bone = toe if toe is not None and outline[2][1][0] > ball_ahead else foot
+    return tuple(
+        _on_floor(ankle + along * forward + side * across, up, floor, foot if row == 0 else front_bone)
+        for row, points in enumerate(outline)
+        for along, side in points
+    )
+
+
+def _level(vector: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``vector`` ``(3,)`` less its part along the unit ``up``."""
+    return vector - np.dot(vector, up) * up
+
+
+def _foot_frame(obj: bpy.types.Object, foot: bpy.types.Bone, toe: bpy.types.Bone | None):
+    """The foot's rest in armature space, each ``(3,)``: world up, the ankle, the ball (the
+    toe joint), and the level unit directions forward (ankle to ball) and across
+    (``up x forward``)."""
     up = _up_in_armature(obj)
     ankle = np.array(foot.head_local)
     # The toe's head, not the foot's tail: imported bones (glTF) often point anywhere.
     ball = np.array(toe.head_local) if toe else np.array(foot.tail_local)
-
-    def flat(vector):
-        return vector - np.dot(vector, up) * up
-
-    forward = flat(ball - ankle)
+    forward = _level(ball - ankle, up)
     if np.linalg.norm(forward) < 1e-6 * max(foot.length, 1e-6):
-        forward = flat(np.array(foot.tail_local) - ankle)
+        forward = _level(np.array(foot.tail_local) - ankle, up)
     forward /= np.linalg.norm(forward) or 1.0
-    across = np.cross(up, forward)
+    return up, ankle, ball, forward, np.cross(up, forward)
 
+
+def _bone_outline(
+    foot: bpy.types.Bone, toe: bpy.types.Bone | None, up: np.ndarray, ankle: np.ndarray,
+    ball: np.ndarray, forward: np.ndarray, across: np.ndarray,
+) -> tuple[list, float]:
+    """The footprint from the bones alone (see :func:`_sole`): rows of ``(along, side)``
+    points as :func:`_mesh_outline`'s, and the floor's height along ``up``, armature units."""
     joints = [ankle, ball]
     tip = ball
     if toe is not None:
         toe_tail = np.array(toe.tail_local)
-        toe_direction = flat(toe_tail - ball)
+        toe_direction = _level(toe_tail - ball, up)
         # A toe bone that does not point ahead (a glTF toe joint's made-up tail) says nothing
         # about where the toes end.
         if np.dot(toe_direction, forward) > 0.5 * np.linalg.norm(toe_direction):
@@ -404,36 +444,15 @@ def _sole(
         [(ball_ahead, ball_side + side * half) for side in (-1, 0, 1)],
         [(tip_ahead, tip_side + side * half) for side in (-1, 0, 1)],
     ]
+    return outline, floor
 
-    parts = [skin[name] for name in (leg.foot, leg.toe) if name in skin]
-    vertices = np.concatenate(parts) if parts else np.empty((0, 3))
-    if len(vertices):
-        floor = float(np.min(vertices @ up))
-        below_ankle = vertices[vertices @ up < np.dot(ankle, up)]
-        if len(below_ankle):
-            outline = _mesh_outline((below_ankle - ankle) @ forward, (below_ankle - ankle) @ across, ball_ahead)
-    if heel_length > 0:
-        outline[0] = [(-heel_length, side) for _, side in outline[0]]
-    if sole_width > 0:
-        outline = [[(row[1][0], row[1][1] + side * 0.5 * sole_width) for side in (-1, 0, 1)]
-                   for row in outline]
-    if sole_height > 0:
-        floor = np.dot(ankle, up) - sole_height
 
-    def on_floor(along, side, bone):
-        point = ankle + along * forward + side * across
-        point = point - (np.dot(point, up) - floor) * up
-        local = pose.invert(np.array(bone.matrix_local)) @ np.append(point, 1.0)
-        return SolePoint(bone.name, local)
-
-    # The ball and tip rows ride on the toe: in the roll the foot turns about the toe joint
-    # while the toes, and the ground under the joint, stay put.
-    front_bone = toe if toe is not None and outline[2][1][0] > ball_ahead else foot
-    return tuple(
-        on_floor(along, side, foot if row == 0 else front_bone)
-        for row, points in enumerate(outline)
-        for along, side in points
-    )
+def _on_floor(point: np.ndarray, up: np.ndarray, floor: float, bone: bpy.types.Bone) -> SolePoint:
+    """``point`` ``(3,)``, armature space, taken along ``up`` onto the floor (its height along
+    ``up``), in ``bone``'s rest frame."""
+    point = point - (np.dot(point, up) - floor) * up
+    local = pose.invert(np.array(bone.matrix_local)) @ np.append(point, 1.0)
+    return SolePoint(bone.name, local)
 
 
 def _mesh_outline(along: np.ndarray, side: np.ndarray, ball_ahead: float) -> list:
