@@ -253,8 +253,11 @@ def resolve_subject(scene: bpy.types.Scene, obj: bpy.types.Object | None, reques
     subject = BakeSubject(scene, obj, request)
     subject.find("source", "rig")
     _check_editable(obj, subject.source)
-    subject.find("frames", "terrain", "steps")
+    # (Everything found now: the bake takes the action off a long clip's armature, and puts
+    # back the one found here.)
+    subject.find("frames", "terrain", "steps", "settings", "tolerance", "rotated")
     _check_rotation_modes(obj, subject.rotated)
+    subject.find("assigned", "slot")
     if compat.SLOTTED_ACTIONS and subject.slot is None:
         raise FootfallError(
             f"Action '{subject.assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "

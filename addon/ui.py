@@ -209,7 +209,7 @@ class _Legs:
             if any(leg.guessed for leg in legs):
                 layout.label(text="Sides read from the rest pose, not the names: "
                                   "check them, or Edit Legs")
-        if controlled and legs:
+        if subject.controlled and legs:
             _draw_controls(layout, obj, legs)
         if obj.footfall.legs:
             layout.operator("footfall.clear_legs", icon='FILE_REFRESH')
