@@ -124,7 +124,7 @@ def _reduce(solution, samples, rig, baked, tolerance, terrain, settings) -> redu
     rotations_to_key = {group: channel for group, channel in baked.values() if channel.rotation_mode}
     (location,) = [channel.values for group, channel in baked.values() if group == rig.pelvis]
     return reduction.reduce_keys(
-        rig, samples, solution, rotations_to_key, location, tolerance, terrain, settings.trace_above
+        rig, samples, solution, rotations_to_key, location, tolerance, terrain
     )
 
 
@@ -338,7 +338,7 @@ def _solve(scene, subject: BakeSubject, timings: dict):
         )
     yield 0.3, "Tracing the terrain"
     with _phase(timings, "build_terrain"):
-        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get())
+        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get(), settings)
     yield 0.4, "Solving the legs"
     clock, fps = time.perf_counter(), samples.fps
     solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)
@@ -357,7 +357,7 @@ def _solve(scene, subject: BakeSubject, timings: dict):
     # poses): a long clip's samples (hundreds of megabytes; the FK joint paths the legs'
     # results hold stay) go before the report measures the legs.
     samples = None
-    numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
+    numbers = quality.clip_report(solution, terrain)
     timings["trace"] = terrain.seconds
     timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
     if not controlled:

@@ -115,16 +115,13 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: BakeRequest)
         scene.frame_set(scene.frame_current)
     timings["sample_fk"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
+    terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get(), obj.footfall)
     timings["build_terrain"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:
         paths = _leg_paths(leg, fk, baked, steps.get(leg.foot, ()), frames)
-        legs_report[leg.foot] = quality.leg_report(
-            paths, terrain, settings.trace_above, settings.trace_below, frames
-        )
+        legs_report[leg.foot] = quality.leg_report(paths, terrain, frames)
     timings["trace"] = terrain.seconds
     timings["measure"] = time.perf_counter() - clock - terrain.seconds
     numbers = dict(

@@ -102,14 +102,15 @@ def _landings(context, obj, fk: detection.FootPaths, steps) -> dict | None:
     collection = obj.footfall.terrain
     if collection is None or not steps:
         return None
+    settings = obj.footfall.bake_settings()
     try:
-        terrain = tracing.TerrainTracer(collection, obj, context.evaluated_depsgraph_get())
+        terrain = tracing.TerrainTracer(
+            collection, obj, context.evaluated_depsgraph_get(), settings
+        )
     except FootfallError:
         return None
     # The bake's own placement, so the overlay shows where the bake lands.
-    anchors, _ = solve.place_all_plants(
-        fk.frames, {foot: fk.legs[foot] for foot in steps}, steps, terrain, obj.footfall.bake_settings()
-    )
+    anchors, _ = solve.place_all_plants(fk.frames, {foot: fk.legs[foot] for foot in steps}, steps, terrain, settings)
     first, last = int(fk.frames[0]), int(fk.frames[-1])
     out = {}
     for foot, foot_steps in steps.items():

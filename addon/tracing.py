@@ -66,9 +66,11 @@ def world_triangles(collection: bpy.types.Collection, armature, depsgraph) -> tu
 
 
 class TerrainTracer:
-    """The terrain of one bake, traced straight down (world -Z), in batches."""
+    """The terrain of one bake, traced straight down (world -Z), in batches, with the bake's
+    trace window: ``above`` and ``below`` are the ``settings``' Trace Above and Trace Below (a
+    :class:`.core.clip.BakeSettings`, or the armature's settings group)."""
 
-    def __init__(self, collection: bpy.types.Collection, armature, depsgraph) -> None:
+    def __init__(self, collection: bpy.types.Collection, armature, depsgraph, settings) -> None:
         vertices, triangles = world_triangles(collection, armature, depsgraph)
         if len(triangles) == 0:
             raise TerrainError(
@@ -76,6 +78,7 @@ class TerrainTracer:
                 "ground meshes to it"
             )
         self.triangle_count = len(triangles)
+        self.above, self.below = settings.trace_above, settings.trace_below
         self.rays = 0  # traced so far, and the time they took: for the report's phases
         self.seconds = 0.0
         self._caster = VerticalCaster(vertices, triangles)

@@ -60,7 +60,7 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
     fk = _soles(obj, output.footfall.source, frames)
     ik = _soles(obj, output, frames)
     terrain = footfall.addon.tracing.TerrainTracer(
-        obj.footfall.terrain, obj, bpy.context.evaluated_depsgraph_get()
+        obj.footfall.terrain, obj, bpy.context.evaluated_depsgraph_get(), obj.footfall
     )
     steps = footfall.addon.step_storage.read_steps(output)
 
@@ -86,9 +86,8 @@ def picture(baked: pathlib.Path, report: dict, path: pathlib.Path) -> None:
         planted = footfall.addon.core.steps.planted_mask(steps[foot], frames)
         side.plot(-ik_point[planted, 1], ik_point[planted, 2], "o", ms=3, color=colours[foot])
         clearance = footfall.addon.core.quality.lowest_clearance
-        above, below = obj.footfall.trace_above, obj.footfall.trace_below
-        fk_error = clearance(fk[foot], terrain, above, below, trace_from=ik[foot])
-        ik_error = clearance(ik[foot], terrain, above, below)
+        fk_error = clearance(fk[foot], terrain, terrain.above, terrain.below, trace_from=ik[foot])
+        ik_error = clearance(ik[foot], terrain, terrain.above, terrain.below)
         error.plot(frames, fk_error * 100, "--", color=colours[foot], alpha=0.5, lw=1)
         error.plot(frames, ik_error * 100, "-", color=colours[foot], lw=1.6, label=f"{foot} baked")
         error.fill_between(frames, -2, 2, where=planted, color=colours[foot], alpha=0.12, step="mid")

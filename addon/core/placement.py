@@ -38,7 +38,15 @@ class TraceHits:
 
 
 class Terrain(Protocol):
-    """The level geometry, traced as ``trace(from, to, geometry)``: vertically, down onto it."""
+    """The level geometry, traced as ``trace(from, to, geometry)``: vertically, down onto it.
+
+    ``above`` and ``below`` are its trace window (metres): how far above and below a point a
+    trace looks where the method traces the ground under a foot. Calls that look elsewhere
+    give their own window.
+    """
+
+    above: float
+    below: float
 
     def cast_down(self, points: np.ndarray, above: float, below: float) -> TraceHits:
         """First hit going down from ``points + above * UP`` to ``points - below * UP``."""
@@ -108,8 +116,10 @@ def place_plants(
     terrain: Terrain,
     origin_lifts: np.ndarray,
     settings,
+    window: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Place plants on the terrain, all at once.
+    """Place plants on the terrain, all at once, tracing within the terrain's window (or
+    ``window``: above, below).
 
     Parameters
     ----------
@@ -119,7 +129,7 @@ def place_plants(
         FK sole points (heel to toe tip) at the reference frames.
     origin_lifts : array, shape (K,)
         How far the terrain is already known to be above the animation's floor at each
-        plant: its traces start ``settings.trace_above`` above that, so a climbing character
+        plant: its traces start the terrain's ``above`` over that, so a climbing character
         keeps finding the steps under it without tracing from the sky (and hitting overhangs).
 
     Returns
@@ -129,11 +139,12 @@ def place_plants(
     tilts : array, shape (K, 3, 3) — rotation of the foot about its ankle, to the surface
     """
     shift = origin_lifts[:, None] * UP
-    centre = terrain.cast_down(soles.mean(axis=1) + shift, settings.trace_above, settings.trace_below)
+    above, below = (terrain.above, terrain.below) if window is None else window
+    centre = terrain.cast_down(soles.mean(axis=1) + shift, above, below)
     tilts = limited_tilt(centre.normal, settings.tilt_limit)
     tilted = ankles[:, None] + rotations.rotate_points(tilts, soles - ankles[:, None])
     count, points, _ = tilted.shape
-    ground = terrain.heights((tilted + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    ground = terrain.heights((tilted + shift[:, None]).reshape(-1, 3), above, below)
     hit = np.isfinite(ground).reshape(count, points)
     # Lowest point touching, none inside: on a step edge the part over the lower tread hangs.
     rise = ground.reshape(count, points) - tilted[..., 2]
@@ -152,7 +163,7 @@ _OVERHANG = 0.02
 
 def edge_pivots(
     ankles: np.ndarray, soles: np.ndarray, terrain: Terrain, origin_lifts: np.ndarray,
-    lifts: np.ndarray, tilts: np.ndarray, settings, toe_joints: np.ndarray | None = None,
+    lifts: np.ndarray, tilts: np.ndarray, toe_joints: np.ndarray | None = None,
 ) -> tuple[list, list]:
     """How each placed plant's heel strike and roll turn where its heel or ball overhangs an
     edge across the foot (down stairs the ball hangs over the tread's nosing, up them the heel;
@@ -171,7 +182,7 @@ def edge_pivots(
     """
     placed, lines = _placed_samples(ankles, soles, tilts)
     shift = origin_lifts[:, None] * UP
-    ground = terrain.heights((placed + shift[:, None]).reshape(-1, 3), settings.trace_above, settings.trace_below)
+    ground = terrain.heights((placed + shift[:, None]).reshape(-1, 3), terrain.above, terrain.below)
     gap = placed[..., 2] + lifts[:, None] - ground.reshape(placed.shape[:2])  # inf: no ground
     line = placed[:, :lines]
     offsets = line - ankles[:, None]
@@ -185,8 +196,8 @@ def edge_pivots(
     forward = rotations.normalize(offsets[:, ball_at] - offsets[:, 0])
     normal = tilts @ UP  # the sole's up
     flat_toes = None if toe_joints is None else np.einsum("kij,kj->ki", tilts, toe_joints - ankles)
-    strike_edges = _edge_from(line, rearmost, -1, terrain, shift, lifts, settings) - ankles
-    roll_edges = _edge_from(line, frontmost, 1, terrain, shift, lifts, settings) - ankles
+    strike_edges = _edge_from(line, rearmost, -1, terrain, shift, lifts) - ankles
+    roll_edges = _edge_from(line, frontmost, 1, terrain, shift, lifts) - ankles
 
     # An edge across the foot: the whole heel (ball) row over it; for the roll, the whole heel
     # row on the ground behind it. Where only a corner of the heel (ball) row stands, or only a
@@ -222,7 +233,7 @@ def _placed_samples(ankles: np.ndarray, soles: np.ndarray, tilts: np.ndarray) ->
 
 
 def _edge_from(
-    line: np.ndarray, index: np.ndarray, step: int, terrain: Terrain, shift: np.ndarray, lifts: np.ndarray, settings,
+    line: np.ndarray, index: np.ndarray, step: int, terrain: Terrain, shift: np.ndarray, lifts: np.ndarray,
 ) -> np.ndarray:
     """Where the ground ends between each placed centre line's (``line``, ``(K, L, 3)``)
     point ``index`` ``(K,)`` (standing) and the next one ``step`` along, world ``(K, 3)``,
@@ -234,7 +245,7 @@ def _edge_from(
     beyond = line[plants, np.clip(index + step, 0, line.shape[1] - 1)]
     for _ in range(_EDGE_HALVINGS):
         middle = 0.5 * (standing_at + beyond)
-        height = terrain.heights(middle + shift, settings.trace_above, settings.trace_below)
+        height = terrain.heights(middle + shift, terrain.above, terrain.below)
         stands = (middle[:, 2] + lifts - height <= _TOUCHING)[:, None]
         standing_at, beyond = np.where(stands, middle, standing_at), np.where(stands, beyond, middle)
     return standing_at

@@ -129,11 +129,11 @@ SOLVE_NUMBERS = (
 )
 
 
-def leg_report(leg: LegPaths, terrain: Terrain, above: float, below: float, frames: np.ndarray | None = None) -> dict:
-    """One leg's numbers, as plain JSON-ready data. A :class:`.clip.LegResult` (the bake's)
+def leg_report(leg: LegPaths, terrain: Terrain, frames: np.ndarray | None = None) -> dict:
+    """One leg's numbers, as plain JSON-ready data, traced within the terrain's window. A :class:`.clip.LegResult` (the bake's)
     also gives what only the solve knows (unreachable frames, swing lift and delay, landing
     error, unsupported steps); the paths alone (a saved file's) leave those None."""
-    planted = leg.planted
+    planted, above, below = leg.planted, terrain.above, terrain.below
     # FK's feet stand whole treads deep in stairs: how far under the surface they are, not
     # how near a side, is what they are off by (and probing every side of every point deep in
     # the stairs would cost most of the bake).
@@ -232,12 +232,12 @@ def pelvis_report(
     }
 
 
-def clip_report(solution: ClipSolution, terrain: Terrain, above: float, below: float) -> dict:
+def clip_report(solution: ClipSolution, terrain: Terrain) -> dict:
     """The measured quality of a solved clip, as plain JSON-ready data."""
     return {
         "frames": [int(solution.frames[0]), int(solution.frames[-1])],
         "legs": {
-            foot: leg_report(leg, terrain, above, below, solution.frames)
+            foot: leg_report(leg, terrain, solution.frames)
             for foot, leg in solution.legs.items()
         },
         "pelvis": pelvis_report(

@@ -424,7 +424,7 @@ def _leg_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
     return np.concatenate([np.stack(joints, axis=1), sole_points(world, leg)], axis=1)
 
 
-def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -> np.ndarray:
+def _tolerances(points, leg: LegRig, planted, tolerance, terrain) -> np.ndarray:
     """Each point's tolerance on each frame (N, P): the tolerance; on planted frames the
     foot's :data:`PLANTED_TOLERANCE`; on swinging frames the footprint's and the ankle's
     clearance over the terrain, where that is less (so no swing goes into the ground the
@@ -438,7 +438,7 @@ def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -
         # What the report measures a swing's penetration on: the footprint, with the points
         # between its rows, and the ankle.
         near = np.concatenate([footprint.densify(points[swinging][:, sole]), points[swinging, 2:3]], axis=1)
-        clearance = quality.clearance(near, terrain, trace_above, tolerance)
+        clearance = quality.clearance(near, terrain, terrain.above, tolerance)
         lowest = np.fmin.reduce(np.where(np.isnan(clearance), np.inf, clearance), axis=1)
         limit = np.clip(lowest, exact, tolerance)[:, None]
         moved = np.concatenate([[_FOOT_FROM], sole])
@@ -560,7 +560,6 @@ def reduce_keys(
     pelvis_location: np.ndarray,
     tolerance: float,
     terrain: Terrain,
-    trace_above: float,
 ) -> ReducedKeys:
     """Reduce the keys of a solved clip (see the module's description).
 
@@ -572,14 +571,14 @@ def reduce_keys(
         bake turns: thigh, shin, foot, and the toe where it turns it
     pelvis_location : (N, 3) the pelvis bone's location channel as the bake keys it
     tolerance : how far (world units) a leg point may move from the per-frame bake
-    terrain, trace_above : the terrain, and how far above a sole it is looked for
+    terrain : the terrain (a sole's ground is looked for within its ``above``)
     """
     count = len(samples.frames)
     names = [name for leg in rig.legs for name in leg.bones if name in bone_rotations]
     pelvis = len(names)  # the last channel
     values, widths, modes, references = _channels(names, bone_rotations, pelvis_location, count)
     clip = _Clip(rig, samples, solution, names)
-    legs, to_world = clip.legs(references, tolerance, terrain, trace_above)
+    legs, to_world = clip.legs(references, tolerance, terrain)
 
     timeline = _Timeline(
         values, np.zeros((pelvis + 1, count), dtype=bool), samples.frames[0],
@@ -623,7 +622,7 @@ class _Clip:
         ), (len(samples.frames), 3, 3))
         self.hinges = {}
 
-    def legs(self, references, tolerance, terrain, trace_above) -> tuple[list[_Leg], np.ndarray]:
+    def legs(self, references, tolerance, terrain) -> tuple[list[_Leg], np.ndarray]:
         """The legs of the per-frame bake, for the linear model, and each channel's world
         frame (C, N, 3, 3): a bone's world axes, the pelvis location's world frame."""
         count, pelvis = len(self.samples.frames), len(self.names)
@@ -644,7 +643,7 @@ class _Clip:
             self.hinges[leg.foot] = to_world[turned[0], 0].T @ result.hinge[0]
             legs.append(_Leg(
                 leg, (*turned, pelvis), points,
-                _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
+                _tolerances(points, leg, result.planted, tolerance, terrain),
                 np.zeros(count), np.zeros((len(turned) + 1, count)),
             ))
         return legs, to_world

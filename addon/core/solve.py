@@ -156,8 +156,8 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     # A first guess from the topmost surface under each plant; the rounds then settle on what
     # plant-by-plant tracing finds (its rule has one solution: the first plant starts from
     # the floor, each next one from where its predecessor was found).
-    sky = dataclasses.replace(settings, trace_above=1e4, trace_below=1e4)
-    origins = _origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), sky)[:2])
+    sky = (1e4, 1e4)
+    origins = _origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), settings, sky)[:2])
     for _ in range(len(plants) + 1):
         placed, lifts, tilts = placement.place_plants(ankles, soles, terrain, origins, settings)
         following = _origins_after(placed, lifts)
@@ -165,7 +165,7 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
             break
         origins = following
     strike_edges, roll_edges = placement.edge_pivots(
-        ankles, outlines, terrain, origins, lifts, tilts, settings, toe_joints
+        ankles, outlines, terrain, origins, lifts, tilts, toe_joints
     )
     for (_, foot, step), reference, ankle, ok, lift, tilt, strike_edge, roll_edge in zip(
         plants, references, ankles, placed, lifts, tilts, strike_edges, roll_edges
@@ -473,7 +473,7 @@ def _traced_lift(fk: LegFK, sole: np.ndarray, nearest, terrain, settings) -> flo
     the highest terrain under it, traced from the height of the step ``nearest`` it follows,
     less that floor; None where nothing is under it."""
     floor = fk.sole[nearest.reference, :, 2].min()
-    ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], settings.trace_above, settings.trace_below)
+    ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], terrain.above, terrain.below)
     return float(np.max(ground[np.isfinite(ground)]) - floor) if np.isfinite(ground).any() else None
 
 
@@ -538,8 +538,7 @@ class _CarriedFoot:
             _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed,
         )
         plan = trajectory.plan_swings(
-            self.shapes, self.ankle, self.sole, self.margin, self.terrain, settings.trace_above,
-            settings.trace_below, knee, settings.swing_speedup,
+            self.shapes, self.ankle, self.sole, self.margin, self.terrain, knee, settings.swing_speedup,
         )
         ankle = self.ankle + plan.lift[:, None] * UP
         turn = self.target.rotation.copy()
@@ -579,7 +578,7 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, spans: _S
     )
     dense = footprint.densify(sole)
     shapes = trajectory.swing_shapes(
-        contact, dense, margin, terrain, settings.trace_above, settings.trace_below,
+        contact, dense, margin, terrain,
         settings.swing_substeps, spans.swing_smoothing,
     )
     return _CarriedFoot(ankle, foot, target, dense, margin, terrain, shapes)

@@ -48,14 +48,15 @@ def clearance_margin(distance_to_contact: np.ndarray, clearance: float, ramp: fl
     return clearance * smoothstep(distance_to_contact / max(ramp, 1e-9))
 
 
-def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain, above: float, below: float) -> np.ndarray:
+def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain) -> np.ndarray:
     """How far each footprint ``points`` ``(M, P, 3)`` must go up to keep the clearance
-    ``wanted`` ``(M,)`` over the terrain, the worst of its points, shape (M,); 0 where it does."""
+    ``wanted`` ``(M,)`` over the terrain (traced within its window), the worst of its points,
+    shape (M,); 0 where it does."""
     # Only ground above a point's margin below it can ask for a raise, so each trace need reach
     # no deeper than its margin, and most of the terrain far under a swinging foot is skipped
     # without looking at its triangles.
-    depth = np.repeat(np.minimum(below, wanted), points.shape[1])
-    ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
+    depth = np.repeat(np.minimum(terrain.below, wanted), points.shape[1])
+    ground = terrain.heights(points.reshape(-1, 3), terrain.above, depth).reshape(points.shape[:-1])
     return np.clip(arrays.reduce_last_axis(np.maximum, ground + wanted[:, None] - points[..., 2]), 0.0, None)
 
 
@@ -199,8 +200,6 @@ def swing_shapes(
     sole: np.ndarray,
     margin: np.ndarray,
     terrain: Terrain,
-    above: float,
-    below: float,
     substeps: int,
     radius: float,
 ) -> SwingShapes:
@@ -233,7 +232,7 @@ def swing_shapes(
     owner, offset = arrays.concatenated_ranges(np.zeros(len(first), dtype=np.int64), intervals + 1)
     frame = first[owner] + offset
     interval_rows = np.flatnonzero(offset < intervals[owner])  # nodes that start an interval
-    need = _interval_need(frame[interval_rows], sole, margin, terrain, above, below, substeps)
+    need = _interval_need(frame[interval_rows], sole, margin, terrain, substeps)
     node_need = np.zeros(len(frame))
     np.maximum.at(node_need, interval_rows, need)
     np.maximum.at(node_need, interval_rows + 1, need)
@@ -324,7 +323,7 @@ _CLEARING_ROUNDS = 3
 
 
 def plan_swings(shapes: SwingShapes, ankle: np.ndarray, sole: np.ndarray, margin: np.ndarray,
-                terrain: Terrain, above: float, below: float, knee: KneeModel,
+                terrain: Terrain, knee: KneeModel,
                 max_speedup: float) -> SwingPlan:
     """Time the swings (:func:`time_swings`) and make sure every frame clears the terrain.
 
@@ -344,7 +343,7 @@ def plan_swings(shapes: SwingShapes, ankle: np.ndarray, sole: np.ndarray, margin
         if moved.size == 0:
             return plan
         points = resample(sole, plan.progress[moved]) + plan.lift[moved, None, None] * np.array([0.0, 0.0, 1.0])
-        deficit = clearance_deficit(points, resample(margin, plan.progress[moved]), terrain, above, below)
+        deficit = clearance_deficit(points, resample(margin, plan.progress[moved]), terrain)
         short = deficit > 1e-4  # worth timing again for; less is raised on the frame
         if round == _CLEARING_ROUNDS or not short.any():
             lift = plan.lift.copy()
@@ -497,7 +496,7 @@ def _speedup(piece_least, owner, fixed, available, most) -> np.ndarray:
     return np.clip(np.divide(1.0, pace, out=np.full(swings, np.inf), where=pace > 0), 1.0, most)
 
 
-def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.ndarray:
+def _interval_need(starts, sole, margin, terrain, substeps) -> np.ndarray:
     """How far the footprint must go up, anywhere between frames ``starts`` and ``starts +
     1``, to keep its margin over the terrain, shape ``starts.shape``."""
     weights = np.linspace(0.0, 1.0, max(int(substeps), 1) + 1)
@@ -507,7 +506,7 @@ def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.
     for block in range(0, len(starts), _NEED_BLOCK):
         part = slice(block, block + _NEED_BLOCK)
         at = (starts[part, None] + weights[None, :]).ravel()
-        deficit = clearance_deficit(resample(sole, at), resample(margin, at), terrain, above, below)
+        deficit = clearance_deficit(resample(sole, at), resample(margin, at), terrain)
         need[part] = deficit.reshape(-1, len(weights)).max(axis=1)
     return need
 

@@ -86,9 +86,10 @@ def test_generated_rigify_rig_bakes_onto_its_controls(footfall, rigify_file):
     bones = rig.bones_to_sample(rest)
     rotated = [n for leg in rest.legs for n in (leg.thigh, leg.shin, leg.foot)]
     samples, _ = addon.sampling.sample_pose(scene, obj, bones, rotated, [rest.pelvis], FRAMES)
-    tracer = addon.tracing.TerrainTracer(terrain, obj, bpy.context.evaluated_depsgraph_get())
+    settings = obj.footfall.bake_settings()
+    tracer = addon.tracing.TerrainTracer(terrain, obj, bpy.context.evaluated_depsgraph_get(), settings)
     steps = addon.core.steps.from_pairs(STEPS)
-    solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, obj.footfall.bake_settings(), keep_poses=True)
+    solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, settings, keep_poses=True)
     # ... key the controls into a copy of the action, and check what the rig does with them.
     channels = rigify.control_channels(obj, solution, rest)
     source = obj.animation_data.action

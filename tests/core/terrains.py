@@ -6,10 +6,12 @@ from footfall.addon.core import placement
 
 
 class HeightField:
-    """A terrain given by a height function, traced exactly (for core tests)."""
+    """A terrain given by a height function, traced exactly (for core tests), with its trace
+    window (``above``, ``below``: the bake's default settings unless given)."""
 
-    def __init__(self, height, gradient, defined=lambda x, y: True):
+    def __init__(self, height, gradient, defined=lambda x, y: True, above=0.6, below=1.0):
         self.height, self.gradient, self.defined = height, gradient, defined
+        self.above, self.below = above, below
 
     def cast_down(self, points, above, below):
         z = np.array([self.height(x, y) for x, y, _ in points])

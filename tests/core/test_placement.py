@@ -257,7 +257,7 @@ def _over_a_nosing(edge_y, ahead_lower, drop=0.17):
     foot = path.foot[anchor.reference][None]
     sole = GEOMETRY.sole(anchor.ankle[None], foot, path.toe[anchor.reference][None])
     strikes, rolls = placement.edge_pivots(
-        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None], SETTINGS,
+        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None],
         GEOMETRY.toe_joint(anchor.ankle[None], foot),
     )
     anchor = placement.Anchor(anchor.step, anchor.reference, anchor.ankle, anchor.rotation, anchor.lift,

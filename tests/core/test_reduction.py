@@ -113,6 +113,8 @@ def _solution(samples, rig, planted):
 class _Sky:
     """No terrain anywhere."""
 
+    above, below = 0.6, 1.0
+
     def heights(self, points, above, below):
         return np.full(len(points), -np.inf)
 
@@ -150,7 +152,7 @@ def _reduce(samples, quaternions, location, planted, terrain=None, tolerance=TOL
         channels[name] = reduction.Channel(values, mode)
     reduced = reduction.reduce_keys(
         rig, samples, _solution(samples, rig, planted), channels, location, tolerance,
-        terrain or _Sky(), 0.6,
+        terrain or _Sky(),
     )
     frames = samples.frames.astype(float)
     curves = {}

@@ -13,7 +13,7 @@ from terrains import HeightField
 
 THIGH, SHIN = 0.45, 0.43
 UP = np.array([0.0, 0.0, 1.0])
-FLAT = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0))
+FLAT = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0), above=1.0)
 
 
 def _swing(frames=16, contact=3, length=0.6, rise=0.0, height=0.05):
@@ -38,8 +38,8 @@ def _knee(ankle, rate_deg=8.0):
 
 def _plan(mask, ankle, sole, terrain, substeps=4, radius=5.0, margin=0.0, rate_deg=8.0, speedup=2.0):
     margins = np.full(len(mask), margin)
-    shapes = trajectory.swing_shapes(mask, sole, margins, terrain, 1.0, 1.0, substeps, radius)
-    return shapes, trajectory.plan_swings(shapes, ankle, sole, margins, terrain, 1.0, 1.0, _knee(ankle, rate_deg), speedup)
+    shapes = trajectory.swing_shapes(mask, sole, margins, terrain, substeps, radius)
+    return shapes, trajectory.plan_swings(shapes, ankle, sole, margins, terrain, _knee(ankle, rate_deg), speedup)
 
 
 def _placed(values, plan):
@@ -48,7 +48,7 @@ def _placed(values, plan):
 
 def _riser(y, rise=0.16):
     """A riser at ``y``: ``rise`` higher past it (lower, for a negative rise)."""
-    return HeightField(lambda x, yy: rise if yy < y else 0.0, lambda x, yy: (0.0, 0.0))
+    return HeightField(lambda x, yy: rise if yy < y else 0.0, lambda x, yy: (0.0, 0.0), above=1.0)
 
 
 def test_a_free_swing_is_left_alone():
@@ -65,18 +65,18 @@ def test_a_step_edge_in_the_way_is_cleared_and_contact_frames_stay():
     shapes, plan = _plan(mask, ankle, sole, terrain)
     assert shapes.height.max() > 0.05
     placed = _placed(sole, plan)
-    again = trajectory.swing_shapes(mask, placed, np.zeros(len(mask)), terrain, 1.0, 1.0, 1, 5.0)
+    again = trajectory.swing_shapes(mask, placed, np.zeros(len(mask)), terrain, 1, 5.0)
     assert again.height.max() < 1e-9  # nothing in the way on any frame any more
     assert np.all(plan.lift[mask] == 0) and np.all(plan.progress[mask] == np.flatnonzero(mask))
 
 
 def test_edges_between_frames_are_caught_by_substeps():
     # A thin 5 cm wall the toe passes between two frames.
-    wall = HeightField(lambda x, y: 0.05 if -0.33 < y < -0.31 else 0.0, lambda x, y: (0.0, 0.0))
+    wall = HeightField(lambda x, y: 0.05 if -0.33 < y < -0.31 else 0.0, lambda x, y: (0.0, 0.0), above=1.0)
     mask, _, sole = _swing(frames=9, contact=1, height=0.0)
     sole = sole[:, [0, 2]]  # heel and toe tip: both step over the wall between frames
-    coarse = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 1, 3.0)
-    fine = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 8, 3.0)
+    coarse = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1, 3.0)
+    fine = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 8, 3.0)
     assert coarse.height.max() == 0.0 and fine.height.max() > 0.04
 
 
