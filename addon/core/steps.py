@@ -278,14 +278,3 @@ def contact_phases(foot_steps: tuple[Step, ...], frames: np.ndarray) -> np.ndarr
     phases[inside & (frames < _event(foot_steps, "heel_off")[owner])] = FLAT
     phases[inside & (frames < _event(foot_steps, "plant")[owner])] = STRIKE
     return phases
-
-
-def step_index(foot_steps: tuple[Step, ...], frames: np.ndarray) -> np.ndarray:
-    """Index into ``foot_steps`` of the step each frame is in contact with, -1 in the swing,
-    shape ``frames.shape``."""
-    frames = np.asarray(frames)
-    if not foot_steps:
-        return np.full(frames.shape, -1)
-    index = _step_at(foot_steps, frames)
-    inside = (index >= 0) & (frames < _event(foot_steps, "lift")[np.clip(index, 0, None)])
-    return np.where(inside, index, -1)

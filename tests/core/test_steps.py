@@ -124,7 +124,6 @@ def test_contact_phases_follow_the_cycle():
     assert phases.tolist() == [S, T, T, F, F, F, R, R, R, S, S, F, F, S]
     assert steps.planted_mask(foot, frames).tolist() == [p in (F, R) for p in phases]
     assert steps.contact_mask(foot, frames).tolist() == [p != S for p in phases]
-    assert steps.step_index(foot, frames).tolist() == [-1, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1, 1, 1, -1]
 
 
 @pytest.mark.parametrize(("events", "problem"), [
