@@ -305,7 +305,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             if output is not None:
                 bpy.data.actions.remove(output)
             compat.assign_action(obj, subject.assigned, subject.slot)
-    report = file_report("bake", obj, output, subject.terrain, terrain, fps, subject.rig, numbers, fk_sampling, timings)
+    report = file_report("bake", subject, output, terrain, fps, numbers, fk_sampling, timings)
     return BakeOutcome(output, report)
 
 
@@ -393,26 +393,27 @@ def _replace_earlier_bake(source: bpy.types.Action, output: bpy.types.Action) ->
         source.use_fake_user = True
 
 
-def file_report(measured, obj, action, collection, terrain, fps, rig, numbers, fk_sampling, timings) -> dict:
-    """The per-file report (``core.report``) of ``action``, a bake of ``obj``, on ``terrain``
-    (the ``tracing.TerrainTracer`` of ``collection``): ``numbers`` are the measures
-    (``core.quality``: frames, legs, pelvis), ``measured`` is "bake" or "file"."""
+def file_report(measured, subject: Subject, action, terrain, fps, numbers, fk_sampling, timings) -> dict:
+    """The per-file report (``core.report``) of ``action``, a bake of the subject's armature, on
+    ``terrain`` (the ``tracing.TerrainTracer`` of its terrain collection): ``numbers`` are the
+    measures (``core.quality``: frames, legs, pelvis), ``measured`` is "bake" or "file"."""
+    obj = subject.obj
     return report_schema.file_report(
         dict(
             armature=obj.name,
             source_action=action.footfall.source.name,
             action=action.name,
-            terrain=collection.name,
+            terrain=subject.terrain.name,
             terrain_triangles=terrain.triangle_count,
             fps=fps,
-            pelvis_bone=rig.pelvis,
+            pelvis_bone=subject.rig.pelvis,
             **numbers,
             fk_sampling=fk_sampling,
             rays=terrain.rays,
             timings_s={k: round(v, 4) for k, v in timings.items()},
             blender=bpy.app.version_string,
         ),
-        measured=measured, ik_tolerance=obj.footfall.tolerance, rigify=rigify.is_generated_rigify(obj),
+        measured=measured, ik_tolerance=obj.footfall.tolerance, rigify=subject.controlled,
     )
 
 

@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import baking, compat, rig as rig_module, rigify, sampling, step_storage, tracing
+from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
 from .core.clip import LegPaths, LegRig
@@ -75,15 +75,16 @@ def _leg_paths(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) ->
     )
 
 
-def _keys(obj, action, slot, rig, frames) -> dict:
+def _keys(subject: Subject, action, slot) -> dict:
     """The report's ``keys`` as the file shows them: the keys the baked channels hold on the
     frames (``after``), and as many as keyed on every frame (``before``). What the bake was
     asked for and how far its keys are from keys on every frame only the bake knows; and a
     generated Rigify rig's keys are on its controls (None: the report says not measured)."""
     keys = dict.fromkeys(("tolerance_mm", "before", "after", "deviation_mm_max", "per_frame_because"))
-    if rigify.is_generated_rigify(obj):
+    if subject.controlled:
         return keys
-    paths = baking.keyed_paths(obj, rig)
+    frames = subject.frames
+    paths = baking.keyed_paths(subject.obj, subject.rig)
     before = after = 0
     for fcurve in compat.action_fcurves(action, compat.matching_slot(action, slot)):
         if fcurve.data_path in paths:
@@ -128,9 +129,8 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: BakeRequest)
         frames=[int(frames[0]), int(frames[-1])],
         legs=legs_report,
         pelvis=quality.pelvis_report(baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]),
-        keys=_keys(obj, action, slot, rig, frames),
+        keys=_keys(subject, action, slot),
     )
     return baking.file_report(
-        "file", obj, action, collection, terrain, fps, rig, numbers,
-        "depsgraph (the saved file as Blender plays it)", timings,
+        "file", subject, action, terrain, fps, numbers, "depsgraph (the saved file as Blender plays it)", timings,
     )
