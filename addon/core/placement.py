@@ -11,7 +11,6 @@ that the foot joins its own animated path without a jump.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -308,17 +307,6 @@ class FootPath:
     toe: np.ndarray | None
     toe_solved: bool = True
 
-    @functools.cached_property
-    def unit_foot(self) -> np.ndarray:
-        """The foot's rotation without the scale, ``(N, 3, 3)`` (the targets and each timing of
-        the swings turn from it)."""
-        return pose.orthonormalize(self.foot)
-
-    @functools.cached_property
-    def unit_toe(self) -> np.ndarray | None:
-        """The toe's rotation without the scale, ``(N, 3, 3)``; None without a toe."""
-        return None if self.toe is None else pose.orthonormalize(self.toe)
-
 
 @dataclass(frozen=True)
 class FootTargets:
@@ -402,13 +390,15 @@ def foot_targets(
     count = len(frames)
     correction = np.zeros((count, 3))
     quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
-    unit_foot = fk.unit_foot
-    fk_toe = None if fk.toe is None else np.swapaxes(unit_foot, -1, -2) @ fk.unit_toe
+    # (The rotations without scale, taken once here: a long clip's stacks are not kept.)
+    unit_foot = _unit(fk.foot)
+    unit_toe = None if fk.toe is None else _unit(fk.toe)
+    fk_toe = None if unit_toe is None else np.swapaxes(unit_foot, -1, -2) @ unit_toe
     toe = None if fk_toe is None else fk_toe.copy()
     if anchors:
         contact = _events(anchors, "contact")
         lift = _events(anchors, "lift")
-        stance = _stance(frames, fk, unit_foot, geometry, anchors)
+        stance = _stance(frames, fk, unit_foot, unit_toe, geometry, anchors)
         reach = int(np.ceil(blend_frames)) + 1
         first = np.clip(contact - reach - frames[0], 0, count)
         stop = np.clip(lift + reach - frames[0], 0, count)
@@ -529,8 +519,10 @@ class _Stance:
         return self.starts[owner] + frame - self.contact[owner]
 
 
-def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) -> _Stance:
-    """The heel-toe cycle of every anchor, frame by frame (see :func:`foot_targets`)."""
+def _stance(frames, fk: FootPath, unit_foot, unit_toe, geometry, anchors: list[Anchor]) -> _Stance:
+    """The heel-toe cycle of every anchor, frame by frame (see :func:`foot_targets`), given
+    the FK foot's and toe's rotations without scale ``(N, 3, 3)`` (``unit_toe`` None without a
+    toe)."""
     count, first_frame = len(frames), int(frames[0])
     contact = _events(anchors, "contact")
     lift = _events(anchors, "lift")
@@ -543,7 +535,7 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     heel_off = _events(anchors, "heel_off")[owner]
     phase = np.where(frame < plant, STRIKE, np.where(frame < heel_off, FLAT, ROLL))
 
-    tilt, held_ankle, held_foot, held_sole = _held_feet(fk, unit_foot, geometry, anchors)
+    tilt, held_ankle, held_foot, held_sole = _held_feet(fk, unit_foot, unit_toe, geometry, anchors)
     # The FK foot's turn since its first flat frame (strike) or its last (roll), in the
     # anchor's tilted frame: the foot pitches as animated, on the terrain's slope.
     since = np.where(phase == STRIKE, plant, np.where(phase == ROLL, heel_off - 1, frame))
@@ -584,11 +576,11 @@ def _stance(frames, fk: FootPath, unit_foot, geometry, anchors: list[Anchor]) ->
     lifted = fk.ankle[at] + np.array([a.lift for a in anchors])[owner, None] * UP
     unit_target = _unit(foot)
     relation = unit_target @ np.swapaxes(unit_foot[at], -1, -2)
-    toe_change = _toe_changes(fk, geometry, held_foot, unit_target, unit_foot, owner, at)
+    toe_change = _toe_changes(fk, geometry, held_foot, unit_target, unit_foot, unit_toe, owner, at)
     return _Stance(ankle - lifted, relation, toe_change, starts, contact)
 
 
-def _held_feet(fk: FootPath, unit_foot, geometry, anchors: list[Anchor]):
+def _held_feet(fk: FootPath, unit_foot, unit_toe, geometry, anchors: list[Anchor]):
     """Each anchor's foot as it holds it: its tilt from the FK foot ``(K, 3, 3)``, ankle
     ``(K, 3)``, foot's rotation ``(K, 3, 3)`` (with scale) and footprint ``(K, P, 3)``."""
     tilt = np.array([a.rotation for a in anchors])
@@ -597,12 +589,12 @@ def _held_feet(fk: FootPath, unit_foot, geometry, anchors: list[Anchor]):
     held_foot = tilt @ fk.foot[reference]  # (K, 3, 3), the anchor's foot, with scale
     # The footprint as held: flat toes, or the animated toes where the bake leaves them.
     held_toe = None if fk.toe_solved or fk.toe is None else (
-        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ fk.unit_toe[reference]
+        held_foot @ np.swapaxes(unit_foot[reference], -1, -2) @ unit_toe[reference]
     )
     return tilt, held_ankle, held_foot, geometry.sole(held_ankle, held_foot, held_toe)
 
 
-def _toe_changes(fk: FootPath, geometry, held_foot, unit_target, unit_foot, owner, at) -> np.ndarray:
+def _toe_changes(fk: FootPath, geometry, held_foot, unit_target, unit_foot, unit_toe, owner, at) -> np.ndarray:
     """The turn from the FK toe to the target toe on each stance row ``(M, 3, 3)``, both
     relative to the foot, given the held feet ``(K, 3, 3)``, the rows' target feet without
     scale ``(M, 3, 3)``, and their anchors ``owner`` and clip frames ``at`` ``(M,)``."""
@@ -612,6 +604,6 @@ def _toe_changes(fk: FootPath, geometry, held_foot, unit_target, unit_foot, owne
         # roll the foot turns about them.
         flat_toe = _unit(held_foot @ geometry.toe_turn)[owner]
         toe = np.swapaxes(unit_target, -1, -2) @ flat_toe
-        fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ fk.unit_toe[at]
+        fk_toe = np.swapaxes(unit_foot[at], -1, -2) @ unit_toe[at]
         toe_change = toe @ np.swapaxes(fk_toe, -1, -2)
     return toe_change

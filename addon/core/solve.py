@@ -9,7 +9,6 @@ with :class:`~.clip.RigRest`, passes a :class:`~.placement.Terrain` and gets bac
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -520,11 +519,6 @@ class _CarriedFoot:
     terrain: placement.Terrain
     shapes: trajectory.SwingShapes
 
-    @functools.cached_property
-    def unit_foot(self) -> np.ndarray:
-        """The carried foot's rotation without the scale (each timing of the swings turns it)."""
-        return pose.orthonormalize(self.foot)
-
     def raised_ik(self, weight) -> _FootIK:
         """The targets with the raises on the animated timing."""
         ankle = self.ankle + self.shapes.raised()[:, None] * UP
@@ -547,8 +541,8 @@ class _CarriedFoot:
         if moved.size:
             at = plan.progress[moved]
             ankle[moved] = trajectory.resample(self.ankle, at) + plan.lift[moved, None] * UP
-            foot = trajectory.resample_rotations(self.unit_foot, at)
-            turn[moved] = foot @ np.swapaxes(fk.foot.unit_foot[moved], -1, -2)
+            foot = trajectory.resample_rotations(pose.orthonormalize(self.foot), at)
+            turn[moved] = foot @ np.swapaxes(pose.orthonormalize(fk.foot.foot[moved]), -1, -2)
             if toe is not None:
                 toe[moved] = trajectory.resample_rotations(self.target.toe, at)
         return _FootIK(ankle, turn, toe, weight), plan
