@@ -337,15 +337,15 @@ def _solve(scene, subject: BakeSubject, timings: dict):
             release_evaluated=subject.long_clip and bpy.app.background and not controlled,
         )
     yield 0.3, "Tracing the terrain"
-    with _phase(timings, "build_terrain"):
+    with _phase(timings, "build_terrain"):  # (How it works: 2)
         terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get(), settings)
     yield 0.4, "Solving the legs"
     clock, fps = time.perf_counter(), samples.fps
-    solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)
+    solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)  # (3 to 9)
     baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
     reduced = None
     if subject.tolerance > 0 and not controlled:
-        yield 0.6, "Reducing the keys"
+        yield 0.6, "Reducing the keys"  # (10)
         started, traced = time.perf_counter(), terrain.seconds
         reduced = _reduce(solution, samples, rig, baked, subject.tolerance, terrain, settings)
         timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)

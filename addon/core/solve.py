@@ -1,5 +1,6 @@
-"""The bake, as the method reads: carry the body, place the feet, lower the pelvis, solve the
-legs, blend IK with FK — over all frames at once, on plain arrays.
+"""The bake, as the method reads (steps 3 to 9 of the README's "How it works"): place the
+feet, carry the body, plan the swings with the pelvis, solve the legs, blend IK with FK — over
+all frames at once, on plain arrays.
 
 The Blender side samples the FK pose into :class:`~.clip.PoseSamples`, describes the rig
 with :class:`~.clip.RigRest`, passes a :class:`~.placement.Terrain` and gets back a
@@ -238,7 +239,7 @@ def solve_clip(
     }
     _require_steps(rig, steps, frames)
 
-    # One anchor per step on the terrain (the feet's targets on every frame of its cycle come
+    # 3. One anchor per step on the terrain (the feet's targets on every frame of its cycle come
     # with the swings).
     anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
     offsets = {
@@ -246,11 +247,11 @@ def solve_clip(
         for leg in rig.legs
     }
 
-    # The body follows the ground its feet stand on, smoothed with look-ahead.
+    # 4. The body follows the ground its feet stand on, smoothed with look-ahead.
     spans = _Spans.of(settings, fps)
     body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), spans.body_smoothing)
 
-    # Each swing planned whole over what is in its way, with the pelvis; the IK weight by speed.
+    # 5-7. Each swing planned whole over what is in its way, with the pelvis; IK weighted by speed.
     speed_weight = trajectory.speed_weight(
         _translation(world[rig.pelvis]), fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
@@ -258,7 +259,7 @@ def solve_clip(
         frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans, settings
     )
 
-    # CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    # 8-9. CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
     composed, solved = _solve_legs(rig, samples, world, legs_fk, ik, (body_offset - pelvis_drop)[:, None] * UP,
                                    settings)
     poses = {} if keep_poses else None
