@@ -288,7 +288,9 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
             output, written, curves = _write_output(
                 obj, subject.source, subject.source_slot, solution, baked, subject.rig, request.steps, reduced
             )
-            numbers["keys"] = _keys_report(subject.tolerance, written, curves, subject.frames, reduced, subject.controlled)
+            numbers["keys"] = _keys_report(
+                subject.tolerance, written, curves, subject.frames, reduced, subject.controlled
+            )
             baked = reduced = None
         if subject.long_clip:
             memory.release_freed_memory()
