@@ -8,7 +8,9 @@ is kept untouched.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -16,27 +18,14 @@ import bpy
 import numpy as np
 
 from . import compat, keys, markers, memory, rig as rig_module, rigify, sampling, step_storage, tracing
-from .bone_names import LegBones, side_of
+from .subject import BakeRequest, Subject
 from .core import quality, reduction, report as report_schema, rotations
-from .core.errors import FootfallError, FrameRangeError, RigError, StepsError, TerrainError
-from .core.solve import BakeSettings, ClipSolution, RigRest, solve_clip
-from .core.steps import StepsByFoot, validate
+from .core.errors import FootfallError, RigError
+from .core.clip import BakeSettings, ClipSolution
+from .core.solve import solve_clip
 
 OUTPUT_SUFFIX = ".footfall"
 SUPPORTED_ROTATION_MODES = {'QUATERNION', *rotations.EULER_ORDERS}
-
-
-@dataclass(frozen=True)
-class BakeRequest:
-    """What to bake; None means "as the file says": the frames the source action's *Frames*
-    setting chooses (:func:`chosen_range`: the action's own range unless set otherwise), the
-    armature's Terrain setting, the action's steps."""
-
-    frame_start: int | None = None
-    frame_end: int | None = None
-    terrain: str | None = None
-    steps: StepsByFoot | None = None
-    key_tolerance: float | None = None  # world units (0: a key on every frame)
 
 
 @dataclass(frozen=True)
@@ -59,148 +48,6 @@ class BakeOutcome:
             f"planted error max {worst:.1f} mm, {unreachable} unreachable frames, "
             f"pelvis drop max {self.report['pelvis']['drop_max_m'] * 100:.1f} cm{reduced}"
         )
-
-
-def source_action(obj: bpy.types.Object) -> bpy.types.Action:
-    """The animator's action: the assigned one, or the one a Footfall output was baked from
-    (re-baking a bake would compound its changes)."""
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        raise FootfallError(f"Armature '{obj.name}' has no action to bake: animate it first")
-    if action.footfall.baked:
-        if action.footfall.source is None:
-            raise FootfallError(
-                f"'{action.name}' is a Footfall bake whose source action is gone: assign the "
-                "original action to bake again"
-            )
-        return action.footfall.source
-    return action
-
-
-def leg_bones(obj: bpy.types.Object) -> list[LegBones]:
-    """The legs set in the armature's Footfall settings, or found from the bone names."""
-    stored = obj.footfall.legs
-    if not stored:
-        return rig_module.find_legs(obj.data, obj)
-    return [
-        LegBones(
-            side_of(leg.foot) or str(index), leg.thigh, leg.shin, leg.foot, leg.toe or None
-        )
-        for index, leg in enumerate(stored)
-    ]
-
-
-def action_range(action) -> tuple[int, int]:
-    """The action's own frames, first and last as whole frames: its manual range where set
-    (``Action.use_frame_range``, *Manual Frame Range* in the Action properties), else its
-    first and last key. (Blender's ``Action.frame_range`` is exactly that.)"""
-    first, last = action.frame_range
-    return int(round(first)), int(round(last))
-
-
-# The frames of each *Frames* choice (``Action.footfall.bake_frames``), as messages name them.
-_FRAMES_CHOSEN = {'ACTION': "the action's range", 'SCENE': "the scene's range", 'CUSTOM': "a custom range"}
-
-
-def chosen_range(scene, action) -> tuple[int, int]:
-    """First and last frame that ``action``'s *Frames* setting chooses: its own range
-    (:func:`action_range`, the default), the scene's, or its custom Start and End."""
-    settings = action.footfall
-    if settings.bake_frames == 'SCENE':
-        return scene.frame_start, scene.frame_end
-    if settings.bake_frames == 'CUSTOM':
-        return settings.custom_start, settings.custom_end
-    return action_range(action)
-
-
-def requested_range(scene, request: BakeRequest, action=None) -> tuple[int, int]:
-    """First and last frame asked for: the request's, else those ``action`` chooses
-    (:func:`chosen_range`). Without an action to ask, the scene's."""
-    if action is None:
-        default = scene.frame_start, scene.frame_end
-    else:
-        default = chosen_range(scene, action)
-    start = default[0] if request.frame_start is None else request.frame_start
-    end = default[1] if request.frame_end is None else request.frame_end
-    return start, end
-
-
-def describe_rig(obj: bpy.types.Object):
-    """The core's description of ``obj``'s legs (a generated Rigify rig: its ORG chains,
-    which its controls place through constraints)."""
-    return rig_module.rig_rest(
-        obj, leg_bones(obj), obj.footfall.sole_height,
-        allow_constraints=rigify.is_generated_rigify(obj), sole_width=obj.footfall.sole_width,
-        heel_length=obj.footfall.heel_length,
-    )
-
-
-def frame_range(scene, action, request: BakeRequest) -> np.ndarray:
-    """The frames to bake, shape (N,): the request's, else those ``action``'s *Frames* setting
-    chooses. The one rule for the bake, step detection, the trajectories and ``footfall
-    report``. Raises FrameRangeError for a reversed range or one the action does not cover."""
-    start, end = requested_range(scene, request, action)
-    given = request.frame_start is not None or request.frame_end is not None
-    origin = "" if given else f" ({_FRAMES_CHOSEN[action.footfall.bake_frames]})"
-    if end < start:
-        raise FrameRangeError(
-            f"Frame range {start} to {end}{origin} is reversed: the end comes before the start"
-        )
-    first, last = action_range(action)
-    if start < first or end > last:
-        fix = "bake a range the action covers" if given else (
-            "choose Action under Frames, or press Fit to Action in Problems"
-        )
-        raise FrameRangeError(
-            f"Frames {start} to {end}{origin} are outside action '{action.name}' (frames "
-            f"{first} to {last}): {fix}"
-        )
-    return np.arange(start, end + 1)
-
-
-def range_refusal(scene, action) -> str | None:
-    """Why the bake would refuse the frames ``action`` chooses (what the Problems panel
-    shows), or None where they can be baked."""
-    try:
-        frame_range(scene, action, BakeRequest())
-    except FrameRangeError as error:
-        return str(error)
-    return None
-
-
-def terrain_collection(obj, request: BakeRequest) -> bpy.types.Collection:
-    if request.terrain is not None:
-        collection = bpy.data.collections.get(request.terrain)
-        if collection is None:
-            raise TerrainError(f"No collection named '{request.terrain}' to use as terrain")
-        return collection
-    if obj.footfall.terrain is None:
-        raise TerrainError(
-            f"No terrain set for '{obj.name}': pick the collection of ground meshes in the "
-            "Footfall panel"
-        )
-    return obj.footfall.terrain
-
-
-def _steps(action, request: BakeRequest, legs) -> StepsByFoot:
-    if request.steps is None:
-        step_storage.require_confirmed(action)  # suggestions wait for the animator's word
-    steps = request.steps if request.steps is not None else step_storage.read_steps(action)
-    if not any(steps.values()):
-        raise StepsError(
-            f"Action '{action.name}' has no steps: mark when each foot plants and lifts, or "
-            "import a steps JSON file"
-        )
-    feet = {leg.foot for leg in legs}
-    unknown = sorted(set(steps) - feet)
-    if unknown:
-        raise StepsError(
-            f"Steps name {', '.join(unknown)}, which are not feet of this armature's legs "
-            f"({', '.join(sorted(feet))})"
-        )
-    # Steps may reach past the baked frames (a part of the clip), not past the animation.
-    validate(steps, action_range(action))
-    return steps
 
 
 def _check_rotation_modes(obj, names) -> None:
@@ -277,7 +124,7 @@ def _reduce(solution, samples, rig, baked, tolerance, terrain, settings) -> redu
     rotations_to_key = {group: channel for group, channel in baked.values() if channel.rotation_mode}
     (location,) = [channel.values for group, channel in baked.values() if group == rig.pelvis]
     return reduction.reduce_keys(
-        rig, samples, solution, rotations_to_key, location, tolerance, terrain, settings.trace_above
+        rig, samples, solution, rotations_to_key, location, tolerance, terrain
     )
 
 
@@ -314,7 +161,7 @@ def _keys_report(tolerance, written, curves, frames, reduced, controlled) -> dic
     }
 
 
-def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, reduced):
+def _write_output(obj, source, slot, solution, baked, rig, new_steps, reduced):
     """Copy the source into the output action and key the solved channels into it; returns
     the action, the keys written and the F-curves they are in.
 
@@ -336,7 +183,7 @@ def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, r
         frames = solution.frames
         written, curves = 0, 0
         if baked is None:  # a generated Rigify rig: the controls an animator edits, not the ORG chain
-            for path, index, group, values in rigify.control_channels(obj, solution, samples, rig):
+            for path, index, group, values in rigify.control_channels(obj, solution, rig):
                 keys.write_channel(output, output_slot, path, index, group, frames, values)
                 written, curves = written + len(frames), curves + 1
             return output, written, curves
@@ -361,59 +208,63 @@ def _write_output(obj, source, slot, solution, baked, rig, new_steps, samples, r
     return output, written, curves
 
 
-@dataclass(frozen=True)
-class BakeSubject:
-    """What a bake works on, checked and resolved once: the armature object, the action it
-    plays (``assigned`` through ``slot``) and the animator's ``source`` action (through
-    ``source_slot``), its rig and whether it is a generated Rigify rig (``controlled``: baked
-    onto its controls), the frames, the ``terrain`` collection, the steps, the settings, the
-    key tolerance and the bones whose rotations the bake keys (``rotated``)."""
+class BakeSubject(Subject):
+    """A :class:`.subject.Subject` as a bake takes it, with what only a bake needs: the action
+    the armature plays (``assigned`` through ``slot``) and the source's matching slot
+    (``source_slot``), the settings, the key tolerance and the bones whose rotations the bake
+    keys (``rotated``)."""
 
-    obj: bpy.types.Object
-    assigned: bpy.types.Action
-    slot: object
-    source: bpy.types.Action
-    source_slot: object
-    rig: RigRest
-    controlled: bool
-    frames: np.ndarray
-    terrain: bpy.types.Collection
-    steps: StepsByFoot
-    settings: BakeSettings
-    tolerance: float
-    rotated: list[str]
+    @functools.cached_property
+    def assigned(self) -> bpy.types.Action:
+        return self.obj.animation_data.action
+
+    @functools.cached_property
+    def slot(self):
+        return compat.assigned_slot(self.obj)
+
+    @functools.cached_property
+    def source_slot(self):
+        return compat.matching_slot(self.source, self.slot)
+
+    @functools.cached_property
+    def settings(self) -> BakeSettings:
+        return self.obj.footfall.bake_settings()
+
+    @functools.cached_property
+    def tolerance(self) -> float:
+        """The key tolerance (world units): the request's, else the armature's setting."""
+        request = self.request.key_tolerance
+        return self.obj.footfall.key_tolerance if request is None else request
+
+    @functools.cached_property
+    def rotated(self) -> list[str]:
+        return turned_bones(self.rig, self.controlled)
+
+    @property
+    def long_clip(self) -> bool:
+        """Whether the clip is long enough to bake in a memory-frugal way (:mod:`.memory`)."""
+        return len(self.frames) >= memory.LONG_CLIP_FRAMES
 
 
 def resolve_subject(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest) -> BakeSubject:
-    """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks; raises FootfallError,
-    naming what is wrong, before anything changes."""
-    if obj is None:
-        raise FootfallError("No active object: select the armature to bake")
-    if obj.type != 'ARMATURE':
-        raise FootfallError(f"'{obj.name}' is not an armature ({obj.type.lower()}): select the character's armature")
-    source = source_action(obj)
-    rig = describe_rig(obj)
-    controlled = rigify.is_generated_rigify(obj)
-    _check_editable(obj, source)
-    frames = frame_range(scene, source, request)
-    collection = terrain_collection(obj, request)
-    steps = _steps(source, request, rig.legs)
-    settings = obj.footfall.bake_settings()
-    tolerance = obj.footfall.key_tolerance if request.key_tolerance is None else request.key_tolerance
-    rotated = turned_bones(rig, controlled)
-    _check_rotation_modes(obj, rotated)
-    assigned, slot = obj.animation_data.action, compat.assigned_slot(obj)
-    if compat.SLOTTED_ACTIONS and slot is None:
+    """The :class:`BakeSubject` of baking ``obj`` as ``request`` asks, every part found and
+    checked in the order an animator would put them right; raises FootfallError, naming what
+    is wrong, before anything changes."""
+    subject = BakeSubject(scene, obj, request)
+    subject.find("source", "rig")
+    _check_editable(obj, subject.source)
+    # (Everything found now: the bake takes the action off a long clip's armature, and puts
+    # back the one found here.)
+    subject.find("frames", "terrain", "steps", "settings", "tolerance", "rotated")
+    _check_rotation_modes(obj, subject.rotated)
+    subject.find("assigned", "slot")
+    if compat.SLOTTED_ACTIONS and subject.slot is None:
         raise FootfallError(
-            f"Action '{assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "
+            f"Action '{subject.assigned.name}' is assigned to '{obj.name}' without a slot: pick its slot "
             "in the Action editor"
         )
-    source_slot = compat.matching_slot(source, slot)
-    _check_unmirrored(obj, source, source_slot, rotated)
-    return BakeSubject(
-        obj, assigned, slot, source, source_slot, rig, controlled, frames, collection, steps, settings,
-        tolerance, rotated,
-    )
+    _check_unmirrored(obj, subject.source, subject.source_slot, subject.rotated)
+    return subject
 
 
 def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: BakeRequest):
@@ -425,85 +276,98 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     Validation runs (and raises FootfallError) before anything changes.
     """
     subject = resolve_subject(scene, obj, request)
-    source, source_slot, rig, frames = subject.source, subject.source_slot, subject.rig, subject.frames
-    controlled, settings, tolerance = subject.controlled, subject.settings, subject.tolerance
     timings = {}
-    yield 0.0, "Sampling the animation"
-    clock = time.perf_counter()
-    output = None
-    done = False
-    compat.assign_action(obj, source, source_slot)
+    output, done = None, False
+    compat.assign_action(obj, subject.source, subject.source_slot)
     try:
-        bones = rig_module.bones_to_sample(rig)
-        # (Rigify's controls are found by stepping the rig as the source action plays it.)
-        long_clip = len(frames) >= memory.LONG_CLIP_FRAMES
-        if long_clip and bpy.app.background:
-            memory.map_large_arrays()
-        samples, channels, fk_sampling = sampling.sample_fk(
-            scene, obj, bones, subject.rotated, [rig.pelvis], frames,
-            release_evaluated=long_clip and bpy.app.background and not controlled,
-        )
-        timings["sample_fk"] = time.perf_counter() - clock
-        yield 0.3, "Tracing the terrain"
-        clock = time.perf_counter()
-        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get())
-        timings["build_terrain"] = time.perf_counter() - clock
-        yield 0.4, "Solving the legs"
-        clock = time.perf_counter()
-        solution = solve_clip(samples, rig, subject.steps, terrain, settings)
-        fps = samples.fps
-        baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
-        reduced = None
-        if tolerance > 0 and not controlled:
-            yield 0.6, "Reducing the keys"
-            started, traced = time.perf_counter(), terrain.seconds
-            reduced = _reduce(solution, samples, rig, baked, tolerance, terrain, settings)
-            timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)
-            # The report measures the legs as the written keys put them.
-            solution = dataclasses.replace(solution, legs={
-                foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
-            })
-        if not controlled:
-            # Only Rigify's controls need the FK pose again: a long clip's samples (hundreds
-            # of megabytes; the FK joint paths the legs' results hold stay) go before the
-            # report measures the legs.
-            samples = None
-        numbers = quality.clip_report(solution, terrain, settings.trace_above, settings.trace_below)
-        timings["trace"] = terrain.seconds
-        timings["solve_blend_measure"] = (
-            time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
-        )
-        if not controlled:
-            # ... and the legs' measured paths before Blender copies the action.
-            solution = dataclasses.replace(solution, legs={})
-        if long_clip:
-            memory.release_freed_memory()
+        solved = yield from _solve(scene, subject, timings)
+        solution, baked, reduced, numbers, terrain, fps, fk_sampling = solved
+        solved = None
         yield 0.8, "Writing keys"
-        clock = time.perf_counter()
-        output, written, curves = _write_output(
-            obj, source, source_slot, solution, baked, rig, request.steps, samples, reduced
-        )
-        numbers["keys"] = _keys_report(tolerance, written, curves, frames, reduced, controlled)
-        baked = reduced = None
-        timings["write_keys"] = time.perf_counter() - clock
-        if long_clip:
+        with _phase(timings, "write_keys"):
+            output, written, curves = _write_output(
+                obj, subject.source, subject.source_slot, solution, baked, subject.rig, request.steps, reduced
+            )
+            numbers["keys"] = _keys_report(
+                subject.tolerance, written, curves, subject.frames, reduced, subject.controlled
+            )
+            baked = reduced = None
+        if subject.long_clip:
             memory.release_freed_memory()
 
         # (Assigning tags the armature: the next depsgraph update shows the baked pose, as
         # after any change made from Python. Stepping the frame here would evaluate it twice.)
-        compat.assign_action(obj, output, compat.matching_slot(output, source_slot))
-        if controlled:
-            numbers["rigify_controls_error_mm"] = _controls_error_mm(obj, solution, frames, scene)
-        _replace_earlier_bake(source, output)
+        compat.assign_action(obj, output, compat.matching_slot(output, subject.source_slot))
+        if subject.controlled:
+            numbers["rigify_controls_error_mm"] = _controls_error_mm(obj, solution, subject.frames, scene)
+        _replace_earlier_bake(subject.source, output)
         done = True
     finally:
         if not done:
             if output is not None:
                 bpy.data.actions.remove(output)
             compat.assign_action(obj, subject.assigned, subject.slot)
-
-    report = file_report("bake", obj, output, subject.terrain, terrain, fps, rig, numbers, fk_sampling, timings)
+    report = file_report("bake", subject, output, terrain, fps, numbers, fk_sampling, timings)
     return BakeOutcome(output, report)
+
+
+@contextlib.contextmanager
+def _phase(timings: dict, name: str):
+    """Time the block as the bake's phase ``name`` (seconds, into ``timings``)."""
+    clock = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - clock
+
+
+def _solve(scene, subject: BakeSubject, timings: dict):
+    """Sample, trace, solve, reduce the keys and measure, as a part of :func:`bake_steps`'
+    generator (it yields its progress). Returns the solution, the channels to key and their
+    reduced keys (None for a generated Rigify rig), the report's measures, the terrain, the
+    fps and how FK was sampled.
+
+    The memory a long clip needs is let go as soon as it can be: each thing lives only in
+    here until it is not needed.
+    """
+    obj, rig, settings, controlled = subject.obj, subject.rig, subject.settings, subject.controlled
+    yield 0.0, "Sampling the animation"
+    with _phase(timings, "sample_fk"):
+        # (Rigify's controls are found by stepping the rig as the source action plays it.)
+        if subject.long_clip and bpy.app.background:
+            memory.map_large_arrays()
+        samples, channels, fk_sampling = sampling.sample_fk(
+            scene, obj, rig_module.bones_to_sample(rig), subject.rotated, [rig.pelvis], subject.frames,
+            release_evaluated=subject.long_clip and bpy.app.background and not controlled,
+        )
+    yield 0.3, "Tracing the terrain"
+    with _phase(timings, "build_terrain"):  # (How it works: 2)
+        terrain = tracing.TerrainTracer(subject.terrain, obj, bpy.context.evaluated_depsgraph_get(), settings)
+    yield 0.4, "Solving the legs"
+    clock, fps = time.perf_counter(), samples.fps
+    solution = solve_clip(samples, rig, subject.steps, terrain, settings, keep_poses=controlled)  # (3 to 9)
+    baked = None if controlled else _channels_to_key(solution, channels, obj, rig)
+    reduced = None
+    if subject.tolerance > 0 and not controlled:
+        yield 0.6, "Reducing the keys"  # (10)
+        started, traced = time.perf_counter(), terrain.seconds
+        reduced = _reduce(solution, samples, rig, baked, subject.tolerance, terrain, settings)
+        timings["reduce_keys"] = time.perf_counter() - started - (terrain.seconds - traced)
+        # The report measures the legs as the written keys put them.
+        solution = dataclasses.replace(solution, legs={
+            foot: dataclasses.replace(leg, **reduced.legs[foot]) for foot, leg in solution.legs.items()
+        })
+    # Nothing needs the FK pose again (a Rigify rig's controls are placed from the solved
+    # poses): a long clip's samples (hundreds of megabytes; the FK joint paths the legs'
+    # results hold stay) go before the report measures the legs.
+    samples = None
+    numbers = quality.clip_report(solution, terrain)
+    timings["trace"] = terrain.seconds
+    timings["solve_blend_measure"] = time.perf_counter() - clock - terrain.seconds - timings.get("reduce_keys", 0.0)
+    if not controlled:
+        # ... and the legs' measured paths before Blender copies the action.
+        solution = dataclasses.replace(solution, legs={})
+    if subject.long_clip:
+        memory.release_freed_memory()
+    return solution, baked, reduced, numbers, terrain, fps, fk_sampling
 
 
 def _controls_error_mm(obj, solution: ClipSolution, frames, scene) -> float:
@@ -531,26 +395,27 @@ def _replace_earlier_bake(source: bpy.types.Action, output: bpy.types.Action) ->
         source.use_fake_user = True
 
 
-def file_report(measured, obj, action, collection, terrain, fps, rig, numbers, fk_sampling, timings) -> dict:
-    """The per-file report (``core.report``) of ``action``, a bake of ``obj``, on ``terrain``
-    (the ``tracing.TerrainTracer`` of ``collection``): ``numbers`` are the measures
-    (``core.quality``: frames, legs, pelvis), ``measured`` is "bake" or "file"."""
+def file_report(measured, subject: Subject, action, terrain, fps, numbers, fk_sampling, timings) -> dict:
+    """The per-file report (``core.report``) of ``action``, a bake of the subject's armature, on
+    ``terrain`` (the ``tracing.TerrainTracer`` of its terrain collection): ``numbers`` are the
+    measures (``core.quality``: frames, legs, pelvis), ``measured`` is "bake" or "file"."""
+    obj = subject.obj
     return report_schema.file_report(
         dict(
             armature=obj.name,
             source_action=action.footfall.source.name,
             action=action.name,
-            terrain=collection.name,
+            terrain=subject.terrain.name,
             terrain_triangles=terrain.triangle_count,
             fps=fps,
-            pelvis_bone=rig.pelvis,
+            pelvis_bone=subject.rig.pelvis,
             **numbers,
             fk_sampling=fk_sampling,
             rays=terrain.rays,
             timings_s={k: round(v, 4) for k, v in timings.items()},
             blender=bpy.app.version_string,
         ),
-        measured=measured, ik_tolerance=obj.footfall.tolerance, rigify=rigify.is_generated_rigify(obj),
+        measured=measured, ik_tolerance=obj.footfall.tolerance, rigify=subject.controlled,
     )
 
 

@@ -16,11 +16,13 @@ import time
 import bpy
 import numpy as np
 
-from . import baking, compat, rig as rig_module, rigify, sampling, step_storage, tracing
+from . import baking, compat, rig as rig_module, sampling, step_storage, tracing
 from .core import pose, quality
 from .core.errors import FootfallError
-from .core.solve import LegPaths, LegRig, hinge_axis_local, sole_points
+from .core.clip import LegPaths, LegRig
+from .core.solve import hinge_axis_local, sole_points
 from .core.steps import contact_mask, contact_phases
+from .subject import BakeRequest, Subject
 
 def baked_action(obj: bpy.types.Object) -> bpy.types.Action:
     """The Footfall output ``obj`` plays; raises FootfallError if it plays none."""
@@ -73,15 +75,16 @@ def _leg_paths(leg: LegRig, fk: dict, baked: dict, steps, frames: np.ndarray) ->
     )
 
 
-def _keys(obj, action, slot, rig, frames) -> dict:
+def _keys(subject: Subject, action, slot) -> dict:
     """The report's ``keys`` as the file shows them: the keys the baked channels hold on the
     frames (``after``), and as many as keyed on every frame (``before``). What the bake was
     asked for and how far its keys are from keys on every frame only the bake knows; and a
     generated Rigify rig's keys are on its controls (None: the report says not measured)."""
     keys = dict.fromkeys(("tolerance_mm", "before", "after", "deviation_mm_max", "per_frame_because"))
-    if rigify.is_generated_rigify(obj):
+    if subject.controlled:
         return keys
-    paths = baking.keyed_paths(obj, rig)
+    frames = subject.frames
+    paths = baking.keyed_paths(subject.obj, subject.rig)
     before = after = 0
     for fcurve in compat.action_fcurves(action, compat.matching_slot(action, slot)):
         if fcurve.data_path in paths:
@@ -93,15 +96,13 @@ def _keys(obj, action, slot, rig, frames) -> dict:
     return keys
 
 
-def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeRequest) -> dict:
+def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: BakeRequest) -> dict:
     """The quality numbers of the bake ``obj`` plays, over the request's frames (default: those
-    a bake covers, :func:`.baking.frame_range`) on the request's terrain (default: the
+    a bake covers, :func:`.subject.frame_range`) on the request's terrain (default: the
     armature's). The file is left as it was."""
     action = baked_action(obj)
-    source = action.footfall.source
-    rig = baking.describe_rig(obj)
-    frames = baking.frame_range(scene, source, request)
-    collection = baking.terrain_collection(obj, request)
+    subject = Subject(scene, obj, request)
+    source, rig, frames, collection = subject.source, subject.rig, subject.frames, subject.terrain
     steps = step_storage.read_steps(action)
     bones = rig_module.bones_to_sample(rig)
     slot = compat.assigned_slot(obj)
@@ -115,25 +116,21 @@ def measure(scene: bpy.types.Scene, obj: bpy.types.Object, request: baking.BakeR
         scene.frame_set(scene.frame_current)
     timings["sample_fk"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get())
+    terrain = tracing.TerrainTracer(collection, obj, bpy.context.evaluated_depsgraph_get(), obj.footfall)
     timings["build_terrain"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    settings = obj.footfall
     legs_report = {}
     for leg in rig.legs:
         paths = _leg_paths(leg, fk, baked, steps.get(leg.foot, ()), frames)
-        legs_report[leg.foot] = quality.leg_report(
-            paths, terrain, settings.trace_above, settings.trace_below, frames
-        )
+        legs_report[leg.foot] = quality.leg_report(paths, terrain, frames)
     timings["trace"] = terrain.seconds
     timings["measure"] = time.perf_counter() - clock - terrain.seconds
     numbers = dict(
         frames=[int(frames[0]), int(frames[-1])],
         legs=legs_report,
         pelvis=quality.pelvis_report(baked[rig.pelvis][:, 2, 3] - fk[rig.pelvis][:, 2, 3]),
-        keys=_keys(obj, action, slot, rig, frames),
+        keys=_keys(subject, action, slot),
     )
     return baking.file_report(
-        "file", obj, action, collection, terrain, fps, rig, numbers,
-        "depsgraph (the saved file as Blender plays it)", timings,
+        "file", subject, action, terrain, fps, numbers, "depsgraph (the saved file as Blender plays it)", timings,
     )

@@ -43,6 +43,7 @@ from ..addon import baking, batch, saving, temporaries
 from ..addon.core import steps as core_steps
 from ..addon.core.errors import FootfallError
 from ..addon.properties import FOOTFALL_PG_settings, SETTINGS
+from ..addon.subject import BakeRequest, Subject, requested_range, source_action
 
 # Under the bpy wheel there is no Blender binary: a batch's children run this script, from the
 # same extension folder as this file (an installed extension, or a checkout linked in).
@@ -248,7 +249,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.required = True
+    _add_bake_command(commands)
+    _add_batch_command(commands)
+    _add_validate_command(commands)
+    _add_detect_steps_command(commands)
+    _add_report_command(commands)
+    return parser
 
+
+def _add_bake_command(commands) -> None:
     bake = commands.add_parser(
         "bake", help="bake one .blend file",
         description="Bake the armature in INPUT onto its terrain and save the result as OUTPUT. "
@@ -262,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compress_option(bake)
     _add_bake_options(bake, "footfall.steps JSON to use instead of the steps stored in the file")
 
+
+def _add_batch_command(commands) -> None:
     run = commands.add_parser(
         "batch", help="bake many .blend files, in parallel processes",
         description="Bake each INPUT in its own process, JOBS at a time. A file that fails "
@@ -289,6 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bake_options(run, "steps JSON for every file; {stem} is replaced by the input's name "
                       "without .blend (steps/{stem}.json)")
 
+
+def _add_validate_command(commands) -> None:
     validate = commands.add_parser(
         "validate", help="check that .blend files can be baked (saves nothing)",
         description="Check that each INPUT can be baked: armature, legs, steps, terrain, frame "
@@ -299,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="write each file's status, reason and quality numbers as JSON")
     _add_bake_options(validate, "footfall.steps JSON to check instead of the steps in the file")
 
+
+def _add_detect_steps_command(commands) -> None:
     detect = commands.add_parser(
         "detect-steps", help="suggest the steps of a .blend file, as steps JSON",
         description="Find when each foot plants and lifts in the armature's animation and write "
@@ -309,6 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="where to write the suggested steps")
     _add_scene_options(detect, terrain=False)
 
+
+def _add_report_command(commands) -> None:
     report = commands.add_parser(
         "report", help="measure a baked .blend file",
         description="Measure the Footfall bake the armature in INPUT plays against its source "
@@ -318,7 +335,6 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--report", metavar="REPORT.json", type=pathlib.Path,
                         help="write the numbers as JSON (a summary is printed either way)")
     _add_scene_options(report)
-    return parser
 
 
 # --- Shared steps ---------------------------------------------------------------------------
@@ -454,9 +470,9 @@ def _read_steps(path: str | None) -> core_steps.StepsByFoot | None:
     return core_steps.from_json_text(text, source=f"Steps file '{path}'")
 
 
-def _request(args, steps=None) -> baking.BakeRequest:
+def _request(args, steps=None) -> BakeRequest:
     start, end = args.frames if args.frames else (None, None)
-    return baking.BakeRequest(
+    return BakeRequest(
         frame_start=start, frame_end=end, terrain=getattr(args, "terrain", None), steps=steps
     )
 
@@ -491,7 +507,7 @@ def _bake_open_file(args, steps, console) -> baking.BakeOutcome:
     _apply_settings(obj, _settings(args))
     request = _request(args, steps)
     scene = bpy.context.scene
-    start, end = baking.requested_range(scene, request, baking.source_action(obj))
+    start, end = requested_range(scene, request, source_action(obj))
     frames = end - start + 1
     loud = frames >= PROGRESS_MIN_FRAMES  # short clips bake in a blink: no progress lines
     phases = baking.bake_steps(scene, obj, request)
@@ -714,12 +730,8 @@ def _detect_steps(args, console) -> int:
     _check_written([args.input], {"--output": args.output})
     _open(args.input, console)
     obj = _find_armature(args.armature)
-    scene = bpy.context.scene
-    # Default: the detector's own, the frames a bake would cover.
-    frames = None
-    if args.frames is not None:
-        frames = baking.frame_range(scene, baking.source_action(obj), _request(args))
-    steps = detection.suggest_steps(scene, obj, frames)
+    # The frames a bake would cover, unless --frames says otherwise.
+    steps = detection.suggest_steps(Subject(bpy.context.scene, obj, _request(args)))
     if not any(steps.values()):
         raise FootfallError(f"No steps found in the animation of '{obj.name}'")
     _write_json(args.output, core_steps.to_json_dict(steps))

@@ -43,7 +43,8 @@ import numpy as np
 
 from . import arrays, curves, footprint, pose, quality, rotations
 from .placement import Terrain
-from .solve import ClipSolution, LegRig, PoseSamples, RigRest, evaluate_legs, legs_lift, sole_points
+from .clip import ClipSolution, LegRig, PoseSamples, RigRest
+from .solve import evaluate_legs, sole_points
 
 # On planted frames the foot stays this close to the per-frame bake (world units): the
 # planted error then changes by at most this, the slide from one frame to the next by twice.
@@ -129,7 +130,7 @@ class ReducedKeys:
     deviation : the largest distance (world units) of any leg point on any frame from the
         per-frame bake, as the reduced keys evaluate
     legs : foot -> ``hip``, ``knee``, ``ankle`` (N, 3), ``sole`` (N, P, 3) and ``hinge``
-        (N, 3): the fields of the leg's :class:`.solve.LegResult` as the reduced keys put them
+        (N, 3): the fields of the leg's :class:`.clip.LegResult` as the reduced keys put them
     """
 
     rotations: dict[str, ChannelKeys]
@@ -423,7 +424,7 @@ def _leg_points(world: dict[str, np.ndarray], leg: LegRig) -> np.ndarray:
     return np.concatenate([np.stack(joints, axis=1), sole_points(world, leg)], axis=1)
 
 
-def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -> np.ndarray:
+def _tolerances(points, leg: LegRig, planted, tolerance, terrain) -> np.ndarray:
     """Each point's tolerance on each frame (N, P): the tolerance; on planted frames the
     foot's :data:`PLANTED_TOLERANCE`; on swinging frames the footprint's and the ankle's
     clearance over the terrain, where that is less (so no swing goes into the ground the
@@ -437,7 +438,7 @@ def _tolerances(points, leg: LegRig, planted, tolerance, terrain, trace_above) -
         # What the report measures a swing's penetration on: the footprint, with the points
         # between its rows, and the ankle.
         near = np.concatenate([footprint.densify(points[swinging][:, sole]), points[swinging, 2:3]], axis=1)
-        clearance = quality.clearance(near, terrain, trace_above, tolerance)
+        clearance = quality.clearance(near, terrain, terrain.above, tolerance)
         lowest = np.fmin.reduce(np.where(np.isnan(clearance), np.inf, clearance), axis=1)
         limit = np.clip(lowest, exact, tolerance)[:, None]
         moved = np.concatenate([[_FOOT_FROM], sole])
@@ -518,30 +519,10 @@ def _settle(timeline: _Timeline, misses: _Misses, legs: list[_Leg], changed: np.
         changed = timeline.split(need.reshape(-1), shares.reshape(-1)).reshape(changed.shape)
 
 
-def reduce_keys(
-    rig: RigRest,
-    samples: PoseSamples,
-    solution: ClipSolution,
-    bone_rotations: dict[str, Channel],
-    pelvis_location: np.ndarray,
-    tolerance: float,
-    terrain: Terrain,
-    trace_above: float,
-) -> ReducedKeys:
-    """Reduce the keys of a solved clip (see the module's description).
-
-    Parameters
-    ----------
-    rig, samples, solution : the bake's rig, FK samples and solution
-    bone_rotations : bone name -> its rotation channel as the bake keys it on every frame
-        (the solution's rotations, in the bone's rotation mode), for the bones of every leg the
-        bake turns: thigh, shin, foot, and the toe where it turns it
-    pelvis_location : (N, 3) the pelvis bone's location channel as the bake keys it
-    tolerance : how far (world units) a leg point may move from the per-frame bake
-    terrain, trace_above : the terrain, and how far above a sole it is looked for
-    """
-    count = len(samples.frames)
-    names = [name for leg in rig.legs for name in leg.bones if name in bone_rotations]
+def _channels(names: list[str], bone_rotations: dict[str, Channel], pelvis_location: np.ndarray, count: int):
+    """The channels of the bones ``names`` and then of the pelvis location, C of them: their
+    ``values`` (C, N, 4) padded with zeros, their ``widths`` and ``modes`` (C,), and a
+    rotation's per-frame unit quaternions ``references`` (C, N, 4)."""
     pelvis = len(names)  # the last channel
     # The channels as the per-frame bake writes them, in single precision: at a key the
     # reduced curve is exactly the per-frame one.
@@ -554,8 +535,50 @@ def reduce_keys(
     references = np.zeros((pelvis + 1, count, 4))
     for channel, name in enumerate(names):
         references[channel] = unit_quaternions(values[channel, :, :widths[channel]], modes[channel])
+    return values, widths, modes, references
+
+
+def _measure_curves(clip: _Clip, legs: list[_Leg], timeline: _Timeline, widths: list[int], modes: list[str]):
+    """The exact measure of the timeline's curves (see :meth:`_Clip.measure`): the curves as
+    written, the legs as the solve composes them."""
+    pelvis = len(clip.names)
+    curve = timeline.values.copy()  # on a key, its value
+    between = np.flatnonzero(~timeline.keyed)
+    curve.reshape(-1, 4)[between] = timeline.evaluate(between)
+    rotations_now = {
+        name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
+        for channel, name in enumerate(clip.names)
+    }
+    return clip.measure(legs, rotations_now, curve[pelvis, :, :3] - timeline.values[pelvis, :, :3])
+
+
+def reduce_keys(
+    rig: RigRest,
+    samples: PoseSamples,
+    solution: ClipSolution,
+    bone_rotations: dict[str, Channel],
+    pelvis_location: np.ndarray,
+    tolerance: float,
+    terrain: Terrain,
+) -> ReducedKeys:
+    """Reduce the keys of a solved clip (see the module's description).
+
+    Parameters
+    ----------
+    rig, samples, solution : the bake's rig, FK samples and solution
+    bone_rotations : bone name -> its rotation channel as the bake keys it on every frame
+        (the solution's rotations, in the bone's rotation mode), for the bones of every leg the
+        bake turns: thigh, shin, foot, and the toe where it turns it
+    pelvis_location : (N, 3) the pelvis bone's location channel as the bake keys it
+    tolerance : how far (world units) a leg point may move from the per-frame bake
+    terrain : the terrain (a sole's ground is looked for within its ``above``)
+    """
+    count = len(samples.frames)
+    names = [name for leg in rig.legs for name in leg.bones if name in bone_rotations]
+    pelvis = len(names)  # the last channel
+    values, widths, modes, references = _channels(names, bone_rotations, pelvis_location, count)
     clip = _Clip(rig, samples, solution, names)
-    legs, to_world = clip.legs(references, tolerance, terrain, trace_above)
+    legs, to_world = clip.legs(references, tolerance, terrain)
 
     timeline = _Timeline(
         values, np.zeros((pelvis + 1, count), dtype=bool), samples.frames[0],
@@ -565,15 +588,7 @@ def reduce_keys(
     changed = np.ones((pelvis + 1, count), dtype=bool)
     while True:
         _settle(timeline, misses, legs, changed)
-        # The exact measure: the curves as written, the legs as the solve composes them.
-        curve = timeline.values.copy()  # on a key, its value
-        between = np.flatnonzero(~timeline.keyed)
-        curve.reshape(-1, 4)[between] = timeline.evaluate(between)
-        rotations_now = {
-            name: unit_quaternions(curve[channel, :, :widths[channel]], modes[channel])
-            for channel, name in enumerate(names)
-        }
-        paths, off = clip.measure(legs, rotations_now, curve[pelvis, :, :3] - values[pelvis, :, :3])
+        paths, off = _measure_curves(clip, legs, timeline, widths, modes)
         missed = [
             channel * count + np.flatnonzero((leg_off > leg.tolerance).any(axis=1))
             for leg, leg_off in zip(legs, off) for channel in leg.channels
@@ -597,7 +612,7 @@ class _Clip:
 
     def __init__(self, rig: RigRest, samples: PoseSamples, solution: ClipSolution, names: list[str]):
         self.rig, self.samples, self.solution, self.names = rig, samples, solution, names
-        self.lift = legs_lift(solution, samples.object_matrix)
+        self.lift = solution.armature_lift
         parent = rig.parent[rig.pelvis]
         # A change d of the pelvis location moves the legs by location_frame @ d (armature).
         self.location_frame = np.broadcast_to(pose.location_frame(
@@ -607,7 +622,7 @@ class _Clip:
         ), (len(samples.frames), 3, 3))
         self.hinges = {}
 
-    def legs(self, references, tolerance, terrain, trace_above) -> tuple[list[_Leg], np.ndarray]:
+    def legs(self, references, tolerance, terrain) -> tuple[list[_Leg], np.ndarray]:
         """The legs of the per-frame bake, for the linear model, and each channel's world
         frame (C, N, 3, 3): a bone's world axes, the pelvis location's world frame."""
         count, pelvis = len(self.samples.frames), len(self.names)
@@ -628,7 +643,7 @@ class _Clip:
             self.hinges[leg.foot] = to_world[turned[0], 0].T @ result.hinge[0]
             legs.append(_Leg(
                 leg, (*turned, pelvis), points,
-                _tolerances(points, leg, result.planted, tolerance, terrain, trace_above),
+                _tolerances(points, leg, result.planted, tolerance, terrain),
                 np.zeros(count), np.zeros((len(turned) + 1, count)),
             ))
         return legs, to_world
@@ -636,7 +651,7 @@ class _Clip:
     def measure(self, legs: list[_Leg], rotations_now: dict[str, np.ndarray], moved: np.ndarray):
         """The legs with bone rotations ``rotations_now`` (unit quaternions (N, 4)) and the
         pelvis location ``moved`` (N, 3) from the per-frame bake's: each leg's fields of its
-        :class:`.solve.LegResult`, and how far (N, P) each point is from the per-frame bake."""
+        :class:`.clip.LegResult`, and how far (N, P) each point is from the per-frame bake."""
         lift = self.lift + np.einsum("nij,nj->ni", self.location_frame, moved)
         paths, off = {}, []
         for leg in legs:

@@ -1,198 +1,41 @@
-"""The bake, as the method reads: carry the body, place the feet, lower the pelvis, solve the
-legs, blend IK with FK — over all frames at once, on plain arrays.
+"""The bake, as the method reads (steps 3 to 9 of the README's "How it works"): place the
+feet, carry the body, plan the swings with the pelvis, solve the legs, blend IK with FK — over
+all frames at once, on plain arrays.
 
-The Blender side samples the FK pose into :class:`PoseSamples`, describes the rig with
-:class:`RigRest`, passes a :class:`~.placement.Terrain` and gets back a
-:class:`ClipSolution`: the local channels to key and what they do.
+The Blender side samples the FK pose into :class:`~.clip.PoseSamples`, describes the rig
+with :class:`~.clip.RigRest`, passes a :class:`~.placement.Terrain` and gets back a
+:class:`~.clip.ClipSolution`: the local channels to key and what they do.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import arrays, ccd, footprint, pelvis, placement, pose, rotations, trajectory
 from .errors import RigError, StepsError
 from .placement import UP
+from .clip import BakeSettings, ClipSolution, LegResult, LegRig, PoseSamples, RigRest, SolePoint
 from .steps import Step, StepsByFoot, contact_mask, contact_phases
 
 
 @dataclass(frozen=True)
-class BakeSettings:
-    """How the bake adapts the animation. Times in seconds, lengths in metres, angles in
-    radians."""
-
-    tilt_limit: float = np.radians(30.0)
-    blend_time: float = 0.12
-    body_smoothing: float = 0.25
-    pelvis_smoothing: float = 0.25
-    max_extension: float = 0.98
-    trace_above: float = 0.6
-    trace_below: float = 1.0
-    swing_clearance: float = 0.01
-    swing_substeps: int = 4
-    swing_smoothing: float = 0.2
-    # How a swing is reshaped in time where it must rise or come down in place: its knee may
-    # turn this much faster than the clip's own fastest knee, and its forward progress may go
-    # this much faster to make the held-back time good again.
-    swing_knee_speed: float = 1.25
-    swing_speedup: float = 2.0
-    walk_speed: float = 2.8
-    run_speed: float = 3.5
-    run_ik_weight: float = 0.5
-    ccd: ccd.CCDSettings = field(default_factory=ccd.CCDSettings)
-
-
-@dataclass(frozen=True)
 class _Spans:
-    """The settings' times (given in seconds) as frames of the clip, converted once."""
+    """The settings' times (given in seconds) as frames of the clip, converted once; and the
+    clip's ``fps``, for the method's own times."""
 
     blend: float
     body_smoothing: float
     pelvis_smoothing: float
     swing_smoothing: float
+    fps: float
 
     @classmethod
     def of(cls, settings: BakeSettings, fps: float) -> "_Spans":
         return cls(settings.blend_time * fps, settings.body_smoothing * fps, settings.pelvis_smoothing * fps,
-                   settings.swing_smoothing * fps)
-
-
-@dataclass(frozen=True)
-class SolePoint:
-    """A point of the sole, fixed in a bone's rest frame (homogeneous ``local``, shape (4,))."""
-
-    bone: str
-    local: np.ndarray
-
-
-@dataclass(frozen=True)
-class LegRig:
-    """One leg: the bone chain and its footprint (nine sole points, :mod:`.footprint`).
-    ``foot`` names the leg in step annotations."""
-
-    thigh: str
-    shin: str
-    foot: str
-    toe: str | None
-    sole: tuple[SolePoint, ...]
-
-    @property
-    def bones(self) -> tuple[str, ...]:
-        return tuple(b for b in (self.thigh, self.shin, self.foot, self.toe) if b)
-
-
-@dataclass(frozen=True)
-class RigRest:
-    """What the bake needs of the armature at rest.
-
-    rest : bone name -> ``Bone.matrix_local``, shape (4, 4), for the pelvis, its parent and
-        every leg bone
-    parent : bone name -> parent bone name or None
-    pelvis : the bone whose location carries the body (an ancestor of every thigh)
-    """
-
-    pelvis: str
-    legs: tuple[LegRig, ...]
-    rest: dict[str, np.ndarray]
-    parent: dict[str, str | None]
-
-    def foot_is_target(self, leg: LegRig) -> bool:
-        """Whether ``leg``'s foot hangs from another bone than its shin (an IK-target foot,
-        as many game rigs key it): the bake moves it to the solved shin's end."""
-        return self.parent[leg.foot] != leg.shin
-
-
-@dataclass(frozen=True)
-class PoseSamples:
-    """The FK animation, sampled.
-
-    frames : array, shape (N,), consecutive integer frames
-    object_matrix : array, shape (N, 4, 4), the armature object's world matrix
-    pose : bone name -> armature-space pose matrices, shape (N, 4, 4)
-    basis : bone name -> the local transform its channels give, as Blender applies it
-        (``PoseBone.matrix_basis``; no location for a connected bone), shape (N, 4, 4), for
-        the bones below those the bake turns (a toe: the bake moves it, not its channels)
-    basis_rotation, basis_location, basis_scale : bone name -> that transform of a bone the
-        bake turns, in parts (a long clip's (N, 4, 4) stacks are large): its rotation as unit
-        quaternions (w, x, y, z), shape (N, 4); its translation, (N, 3); the length of each
-        of its columns, (N, 1, 3)
-
-    constrained : bones whose constraints place them, so that their channels do not give their
-        pose (a generated Rigify rig's ORG chain): the bake turns them on every frame
-
-    Read only: a value that never changes may be one row broadcast over the frames.
-    """
-
-    frames: np.ndarray
-    fps: float
-    object_matrix: np.ndarray
-    pose: dict[str, np.ndarray]
-    basis: dict[str, np.ndarray]
-    basis_rotation: dict[str, np.ndarray]
-    basis_location: dict[str, np.ndarray]
-    basis_scale: dict[str, np.ndarray]
-    constrained: frozenset[str] = frozenset()
-
-
-@dataclass(frozen=True)
-class LegPaths:
-    """One leg over the clip as its poses show it, baked and FK: what a bake and a saved file
-    (``footfall report``) both tell, and what :func:`.quality.leg_report` measures. Positions
-    in world space, shape (N, ...)."""
-
-    planted: np.ndarray  # (N,) on the ground (strike to lift, annotated and traced)
-    phases: np.ndarray  # (N,) the contact phase of each frame (steps.SWING, STRIKE, FLAT, ROLL)
-    hip: np.ndarray  # (N, 3) final hip joint
-    knee: np.ndarray  # (N, 3)
-    ankle: np.ndarray  # (N, 3)
-    sole: np.ndarray  # (N, 9, 3) final footprint
-    fk_knee: np.ndarray  # (N, 3) FK joint positions, for comparisons
-    fk_hip: np.ndarray
-    fk_ankle: np.ndarray
-    fk_sole: np.ndarray  # (N, 9, 3)
-    fk_hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the FK pose
-    hinge: np.ndarray  # (N, 3) knee hinge axis (world) of the baked pose
-
-
-@dataclass(frozen=True)
-class LegResult(LegPaths):
-    """What the bake did to one leg: its paths, and what only the solve knows."""
-
-    unsupported: tuple[Step, ...]  # plants with nothing under the foot: kept FK
-    target: np.ndarray  # (N, 3) IK ankle target
-    weight: np.ndarray  # (N,) IK weight
-    reached: np.ndarray  # (N,) IK target reached (only meaningful where weight > 0)
-    swing_lift: np.ndarray  # (N,) how far the swing path was raised to clear the terrain
-    swing_delay: np.ndarray  # (N,) frames the swing's progress was held back (negative: ahead)
-    landing_frames: np.ndarray  # (K,) frame index of each supported plant
-    landing_points: np.ndarray  # (K, 3) predicted landing ankle: the FK ankle traced there
-
-
-@dataclass(frozen=True)
-class ClipSolution:
-    """Local channels to key, and what they do.
-
-    rotations : bone name -> basis quaternions, shape (N, 4), (w, x, y, z)
-    locations : bone name -> location channels, shape (N, 3), of the bones the bake moves
-        (IK-target feet, :meth:`RigRest.foot_is_target`)
-    pelvis_location_delta : (N, 3) change of the pelvis bone's location channels
-    body_offset : (N,) world-vertical carry of the body over the terrain
-    pelvis_drop : (N,) how far the pelvis was lowered below the carried body for reach
-    pelvis_required : (N,) the least drop each frame needed (``pelvis_drop`` is a smooth
-        curve never below it)
-    """
-
-    frames: np.ndarray
-    rotations: dict[str, np.ndarray]
-    pelvis_location_delta: np.ndarray
-    body_offset: np.ndarray
-    pelvis_drop: np.ndarray
-    pelvis_required: np.ndarray
-    legs: dict[str, LegResult]
-    locations: dict[str, np.ndarray] = field(default_factory=dict)
+                   settings.swing_smoothing * fps, fps)
 
 
 def _translation(matrices: np.ndarray) -> np.ndarray:
@@ -306,6 +149,39 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
     unsupported = {foot: [] for foot in steps}
     if not plants:
         return anchors, unsupported
+    references, ankles, outlines, toe_joints = _plant_poses(plants, legs_fk, frames)
+    # The whole footprint flat, with the points between its rows: a stone under the arch is
+    # found too.
+    soles = footprint.densify(outlines)
+    # A first guess from the topmost surface under each plant; the rounds then settle on what
+    # plant-by-plant tracing finds (its rule has one solution: the first plant starts from
+    # the floor, each next one from where its predecessor was found).
+    sky = (1e4, 1e4)
+    origins = _origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), settings, sky)[:2])
+    for _ in range(len(plants) + 1):
+        placed, lifts, tilts = placement.place_plants(ankles, soles, terrain, origins, settings)
+        following = _origins_after(placed, lifts)
+        if np.array_equal(following, origins):
+            break
+        origins = following
+    strike_edges, roll_edges = placement.edge_pivots(
+        ankles, outlines, terrain, origins, lifts, tilts, toe_joints
+    )
+    for (_, foot, step), reference, ankle, ok, lift, tilt, strike_edge, roll_edge in zip(
+        plants, references, ankles, placed, lifts, tilts, strike_edges, roll_edges
+    ):
+        if ok:
+            anchors[foot].append(placement.Anchor(
+                step, int(reference), ankle + lift * UP, tilt, float(lift), strike_edge, roll_edge))
+        else:
+            unsupported[foot].append(step)
+    return anchors, unsupported
+
+
+def _plant_poses(plants, legs_fk: dict[str, LegFK], frames):
+    """Per plant ``(plant, foot, step)``, in order: the frame its anchor is taken from
+    (:func:`flattest_frames`) ``(K,)``, and there the FK ankle ``(K, 3)``, the footprint with
+    the toes flat ``(K, 9, 3)`` and the point the toes turn about over an edge ``(K, 3)``."""
     references = np.empty(len(plants), dtype=np.int64)
     ankles = np.empty((len(plants), 3))
     outlines = np.empty((len(plants), footprint.POINTS, 3))
@@ -321,39 +197,15 @@ def place_all_plants(frames, legs_fk: dict[str, LegFK], steps: StepsByFoot, terr
             legs_fk[foot].geometry.toe_joint(ankles[mine], legs_fk[foot].foot.foot[references[mine]])
             if legs_fk[foot].foot.toe_solved else outlines[mine][:, footprint.BALL]
         )
-    # The whole footprint flat, with the points between its rows: a stone under the arch is
-    # found too.
-    soles = footprint.densify(outlines)
+    return references, ankles, outlines, toe_joints
 
-    def origins_after(placed, lifts):
-        # Each plant starts from the last placed plant before it (the floor before any).
-        latest = np.maximum.accumulate(np.where(placed, np.arange(len(plants)), -1))
-        before = np.concatenate([[-1], latest[:-1]])
-        return np.where(before >= 0, lifts[np.maximum(before, 0)], 0.0)
 
-    # A first guess from the topmost surface under each plant; the rounds then settle on what
-    # plant-by-plant tracing finds (its rule has one solution: the first plant starts from
-    # the floor, each next one from where its predecessor was found).
-    sky = dataclasses.replace(settings, trace_above=1e4, trace_below=1e4)
-    origins = origins_after(*placement.place_plants(ankles, soles, terrain, np.zeros(len(plants)), sky)[:2])
-    for _ in range(len(plants) + 1):
-        placed, lifts, tilts = placement.place_plants(ankles, soles, terrain, origins, settings)
-        following = origins_after(placed, lifts)
-        if np.array_equal(following, origins):
-            break
-        origins = following
-    strike_edges, roll_edges = placement.edge_pivots(
-        ankles, outlines, terrain, origins, lifts, tilts, settings, toe_joints
-    )
-    for (_, foot, step), reference, ankle, ok, lift, tilt, strike_edge, roll_edge in zip(
-        plants, references, ankles, placed, lifts, tilts, strike_edges, roll_edges
-    ):
-        if ok:
-            anchors[foot].append(placement.Anchor(
-                step, int(reference), ankle + lift * UP, tilt, float(lift), strike_edge, roll_edge))
-        else:
-            unsupported[foot].append(step)
-    return anchors, unsupported
+def _origins_after(placed: np.ndarray, lifts: np.ndarray) -> np.ndarray:
+    """Where each plant's trace starts, ``(K,)``: from the last placed plant before it (the
+    floor before any), given which plants were placed and at what lift."""
+    latest = np.maximum.accumulate(np.where(placed, np.arange(len(placed)), -1))
+    before = np.concatenate([[-1], latest[:-1]])
+    return np.where(before >= 0, lifts[np.maximum(before, 0)], 0.0)
 
 
 # Rounds of swing timing and pelvis: the second times the swings on the pelvis the first gave.
@@ -368,33 +220,26 @@ def solve_clip(
     steps: StepsByFoot,
     terrain: placement.Terrain,
     settings: BakeSettings = BakeSettings(),
+    keep_poses: bool = False,
 ) -> ClipSolution:
-    """Adapt the sampled FK animation to the terrain.
+    """Adapt the sampled FK animation to the terrain. With ``keep_poses`` the solution also
+    holds every leg bone's solved pose (:attr:`~.clip.ClipSolution.poses`, for a Rigify rig's
+    controls).
 
     Raises
     ------
     StepsError
         If a leg has no step inside the frames.
     """
-    frames = samples.frames
-    fps = samples.fps
+    frames, fps = samples.frames, samples.fps
     _check_uniform_scale(samples.object_matrix)
-    world = {
-        name: pose.to_world(samples.object_matrix, matrices)
-        for name, matrices in samples.pose.items()
-    }
+    world = {name: pose.to_world(samples.object_matrix, matrices) for name, matrices in samples.pose.items()}
     legs_fk = {
         leg.foot: LegFK.of(world, rig, leg, toe_solved=leg.toe in samples.basis_rotation) for leg in rig.legs
     }
-    for leg in rig.legs:
-        foot_steps = steps.get(leg.foot, ())
-        if not any(s.in_clip(frames[0], frames[-1]) for s in foot_steps):
-            raise StepsError(
-                f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
-                "it plants and lifts"
-            )
+    _require_steps(rig, steps, frames)
 
-    # One anchor per step on the terrain (the feet's targets on every frame of its cycle come
+    # 3. One anchor per step on the terrain (the feet's targets on every frame of its cycle come
     # with the swings).
     anchors, unsupported = place_all_plants(frames, legs_fk, steps, terrain, settings)
     offsets = {
@@ -402,27 +247,41 @@ def solve_clip(
         for leg in rig.legs
     }
 
-    # The body follows the ground its feet stand on, smoothed with look-ahead.
+    # 4. The body follows the ground its feet stand on, smoothed with look-ahead.
     spans = _Spans.of(settings, fps)
     body_offset = pelvis.smooth(np.mean(list(offsets.values()), axis=0), spans.body_smoothing)
 
-    # Each swing planned whole over what is in its way; the IK weight by speed.
-    pelvis_path = _translation(world[rig.pelvis])
+    # 5-7. Each swing planned whole over what is in its way, with the pelvis; IK weighted by speed.
     speed_weight = trajectory.speed_weight(
-        pelvis_path, fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
+        _translation(world[rig.pelvis]), fps, settings.walk_speed, settings.run_speed, settings.run_ik_weight
     )
-    ik, plans, pelvis_drop, pelvis_required, contact_weights = _timed_swings(
+    ik, plans, pelvis_drop, pelvis_required = _timed_swings(
         frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans, settings
     )
-    lift = (body_offset - pelvis_drop)[:, None] * UP
-    for leg in rig.legs:
-        ik[leg.foot] = _blend_within_hidden_error(
-            ik[leg.foot], legs_fk[leg.foot].ankle + lift, contact_weights[leg.foot], speed_weight, fps
+
+    # 8-9. CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
+    composed, solved = _solve_legs(rig, samples, world, legs_fk, ik, (body_offset - pelvis_drop)[:, None] * UP,
+                                   settings)
+    poses = {} if keep_poses else None
+    results = {
+        leg.foot: _leg_result(
+            leg, rig, samples, legs_fk[leg.foot], anchors[leg.foot], unsupported[leg.foot], ik[leg.foot],
+            plans[leg.foot], solved[leg.foot], composed, poses,
         )
+        for leg in rig.legs
+    }
+    return ClipSolution(
+        frames, composed.rotations, _pelvis_delta(rig, samples, composed.armature_lift), body_offset, pelvis_drop,
+        pelvis_required, results, composed.armature_lift, composed.locations, poses or {},
+    )
+
+
+def _solve_legs(rig, samples, world, legs_fk, ik, lift, settings):
+    """Every leg solved (:func:`_solve_leg`) with the pelvis carried by ``lift`` ``(N, 3)``
+    (world): the new channels as :class:`_Composed`, and per foot what the solve found
+    (reach, hinge and FK hinge). An IK-target foot is moved onto its solved shin's end."""
     to_armature = world_to_armature(samples.object_matrix)
     armature_lift = to_armature_space(lift, to_armature)
-
-    # CCD per leg from the FK pose carried with the pelvis, then slerp to FK.
     new_rotations, solved = {}, {}
     for leg in rig.legs:
         leg_rotations, solved[leg.foot] = _solve_leg(
@@ -433,50 +292,74 @@ def solve_clip(
         leg.foot: _target_foot_location(rig, samples, new_rotations, armature_lift, leg)
         for leg in rig.legs if rig.foot_is_target(leg)
     }
+    return _Composed(new_rotations, new_locations, armature_lift), solved
 
-    results = {}
+
+def _require_steps(rig: RigRest, steps: StepsByFoot, frames: np.ndarray) -> None:
+    """Raise :class:`StepsError` for a leg with no step inside the frames."""
     for leg in rig.legs:
-        fk = legs_fk[leg.foot]
-        reached, hinge_local, fk_hinge = solved[leg.foot]
-        supported = tuple(a.step for a in anchors[leg.foot])
-        results[leg.foot] = LegResult(
-            planted=contact_mask(supported, frames),
-            phases=contact_phases(supported, frames),
-            unsupported=tuple(unsupported[leg.foot]),
-            target=ik[leg.foot].ankle,
-            **_solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local),
-            fk_knee=fk.knee,
-            fk_hip=fk.hip,
-            fk_ankle=fk.ankle,
-            fk_sole=fk.sole,
-            fk_hinge=fk_hinge,
-            weight=ik[leg.foot].weight,
-            reached=reached,
-            swing_lift=plans[leg.foot].lift,
-            swing_delay=np.arange(len(frames)) - plans[leg.foot].progress,
-            landing_frames=np.array([a.reference for a in anchors[leg.foot]], dtype=int),
-            landing_points=np.array([a.ankle for a in anchors[leg.foot]]).reshape(-1, 3),
-        )
+        if not any(s.in_clip(frames[0], frames[-1]) for s in steps.get(leg.foot, ())):
+            raise StepsError(
+                f"Foot '{leg.foot}' has no step in frames {frames[0]}-{frames[-1]}: mark when "
+                "it plants and lifts"
+            )
 
+
+@dataclass(frozen=True)
+class _Composed:
+    """The new channels of the legs, as :func:`_posed_bones` composes them: rotations and
+    locations by bone, and the armature-space lift ``(N, 3)`` the pelvis carries."""
+
+    rotations: dict[str, np.ndarray]
+    locations: dict[str, np.ndarray]
+    armature_lift: np.ndarray
+
+
+def _leg_result(leg, rig, samples, fk: LegFK, anchors, unsupported, ik: "_FootIK", plan, solved, composed: _Composed,
+                poses: dict | None) -> LegResult:
+    """One leg's :class:`LegResult`: its baked paths and what the solve did to it (``solved``:
+    :func:`_solve_leg`'s reach, hinge and FK hinge). ``poses``, where given, takes its bones'
+    solved poses."""
+    frames = samples.frames
+    reached, hinge_local, fk_hinge = solved
+    supported = tuple(a.step for a in anchors)
+    return LegResult(
+        planted=contact_mask(supported, frames),
+        phases=contact_phases(supported, frames),
+        unsupported=tuple(unsupported),
+        target=ik.ankle,
+        **_solved_paths(rig, samples, composed, leg, hinge_local, poses),
+        fk_knee=fk.knee,
+        fk_hip=fk.hip,
+        fk_ankle=fk.ankle,
+        fk_sole=fk.sole,
+        fk_hinge=fk_hinge,
+        weight=ik.weight,
+        reached=reached,
+        swing_lift=plan.lift,
+        swing_delay=np.arange(len(frames)) - plan.progress,
+        landing_frames=np.array([a.reference for a in anchors], dtype=int),
+        landing_points=np.array([a.ankle for a in anchors]).reshape(-1, 3),
+    )
+
+
+def _pelvis_delta(rig: RigRest, samples: PoseSamples, armature_lift: np.ndarray) -> np.ndarray:
+    """The change of the pelvis bone's location channels that carries it by ``armature_lift``."""
     pelvis_parent = rig.parent[rig.pelvis]
-    pelvis_delta = pose.local_translation_delta(
+    return pose.local_translation_delta(
         armature_lift,
         samples.pose[pelvis_parent][:, :3, :3] if pelvis_parent else None,
         rig.rest[rig.pelvis],
         rig.rest[pelvis_parent] if pelvis_parent else None,
-    )
-    return ClipSolution(
-        frames, new_rotations, pelvis_delta, body_offset, pelvis_drop, pelvis_required, results,
-        new_locations,
     )
 
 
 def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offset, speed_weight, terrain, spans,
                   settings):
     """The feet's targets through each step's cycle (:func:`placement.foot_targets`) with
-    their swings raised and timed, each swing's plan, the pelvis drop (with the least drop each
-    frame needs) that goes with them, and each foot's weight from its steps (0 where it has no
-    ground to stand on).
+    their swings raised and timed, weighted by their steps (0 where the foot has no ground to
+    stand on) and the speed (:func:`_blend_within_hidden_error`); each swing's plan; and the
+    pelvis drop (with the least drop each frame needs) that goes with them.
 
     (The targets and the carried paths, a long clip's largest arrays, live only in here.)
     """
@@ -507,21 +390,29 @@ def _timed_swings(frames, rig, legs_fk, anchors, unsupported, offsets, body_offs
                 legs_fk[leg.foot], (body_offset - pelvis_drop)[:, None] * UP, weights[leg.foot], settings
             )
         pelvis_drop, pelvis_required = _pelvis_drop(rig, legs_fk, ik, body_offset, settings, spans)
-    return ik, plans, pelvis_drop, pelvis_required, {foot: target.weight for foot, target in targets.items()}
+    lift = (body_offset - pelvis_drop)[:, None] * UP
+    for leg in rig.legs:
+        ik[leg.foot] = _blend_within_hidden_error(
+            ik[leg.foot], legs_fk[leg.foot].ankle + lift, targets[leg.foot].weight, speed_weight, spans.fps
+        )
+    return ik, plans, pelvis_drop, pelvis_required
 
 
-def _solved_paths(rig, samples, new_rotations, new_locations, armature_lift, leg, hinge_local) -> dict:
+def _solved_paths(rig, samples, composed: _Composed, leg, hinge_local, poses: dict | None) -> dict:
     """The joints, sole and knee hinge of one leg as baked, for its :class:`LegResult`.
 
-    One leg at a time, and only these paths kept: for a long clip the (N, 4, 4) stacks of
-    every leg bone would be the largest thing the solve holds.
+    One leg at a time, and only these paths kept (unless ``poses`` takes the bones'
+    armature-space poses): for a long clip the (N, 4, 4) stacks of every leg bone would be the
+    largest thing the solve holds.
     """
     sole = np.full((len(samples.frames), len(leg.sole), 3), np.nan)
     paths = {"sole": sole}
     # Bone by bone, each bone's stack let go once the next is posed: what the paths need is
     # taken from each as it comes. (Copies: views would keep the stacks.)
     joints = {leg.thigh: "hip", leg.shin: "knee", leg.foot: "ankle"}
-    for name, posed in _posed_bones(rig, samples, new_rotations, new_locations, armature_lift, leg):
+    for name, posed in _posed_bones(rig, samples, composed.rotations, composed.locations, composed.armature_lift, leg):
+        if poses is not None:
+            poses[name] = posed
         world = pose.to_world(samples.object_matrix, posed)
         if name in joints:
             paths[joints[name]] = _translation(world).copy()
@@ -582,7 +473,7 @@ def _traced_lift(fk: LegFK, sole: np.ndarray, nearest, terrain, settings) -> flo
     the highest terrain under it, traced from the height of the step ``nearest`` it follows,
     less that floor; None where nothing is under it."""
     floor = fk.sole[nearest.reference, :, 2].min()
-    ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], settings.trace_above, settings.trace_below)
+    ground = terrain.heights(footprint.densify(sole[None] + nearest.lift * UP)[0], terrain.above, terrain.below)
     return float(np.max(ground[np.isfinite(ground)]) - floor) if np.isfinite(ground).any() else None
 
 
@@ -642,8 +533,7 @@ class _CarriedFoot:
             _fk_knee_rate(fk, thigh, shin) * settings.swing_knee_speed,
         )
         plan = trajectory.plan_swings(
-            self.shapes, self.ankle, self.sole, self.margin, self.terrain, settings.trace_above,
-            settings.trace_below, knee, settings.swing_speedup,
+            self.shapes, self.ankle, self.sole, self.margin, self.terrain, knee, settings.swing_speedup,
         )
         ankle = self.ankle + plan.lift[:, None] * UP
         turn = self.target.rotation.copy()
@@ -652,9 +542,8 @@ class _CarriedFoot:
         if moved.size:
             at = plan.progress[moved]
             ankle[moved] = trajectory.resample(self.ankle, at) + plan.lift[moved, None] * UP
-            unit_foot = pose.orthonormalize(fk.foot.foot)
             foot = trajectory.resample_rotations(pose.orthonormalize(self.foot), at)
-            turn[moved] = foot @ np.swapaxes(unit_foot[moved], -1, -2)
+            turn[moved] = foot @ np.swapaxes(pose.orthonormalize(fk.foot.foot[moved]), -1, -2)
             if toe is not None:
                 toe[moved] = trajectory.resample_rotations(self.target.toe, at)
         return _FootIK(ankle, turn, toe, weight), plan
@@ -684,7 +573,7 @@ def _carried_foot(frames, fk: LegFK, target, offset, anchors, terrain, spans: _S
     )
     dense = footprint.densify(sole)
     shapes = trajectory.swing_shapes(
-        contact, dense, margin, terrain, settings.trace_above, settings.trace_below,
+        contact, dense, margin, terrain,
         settings.swing_substeps, spans.swing_smoothing,
     )
     return _CarriedFoot(ankle, foot, target, dense, margin, terrain, shapes)
@@ -872,17 +761,11 @@ def to_armature_space(world_offset: np.ndarray, to_armature: np.ndarray | None) 
     return (to_armature @ world_offset[..., None])[..., 0]
 
 
-def legs_lift(solution: ClipSolution, object_matrix: np.ndarray) -> np.ndarray:
-    """The body's carry less the pelvis drop as an armature-space offset, ``(N, 3)``: what
-    :func:`evaluate_legs` takes as ``armature_lift``."""
-    lift = (solution.body_offset - solution.pelvis_drop)[:, None] * UP
-    return to_armature_space(lift, world_to_armature(object_matrix))
-
-
 def evaluate_legs(rig, samples, new_rotations, armature_lift, legs=None, new_locations=None):
     """World matrices of every bone of ``legs`` (by default all the rig's) as Blender will
     evaluate the keys: the same composition, ``parent_pose @ rest_relative @ basis``, with
-    the new rotations (and the new locations of the bones the bake moves)."""
+    the new rotations (and the new locations of the bones the bake moves), the pelvis carried
+    by ``armature_lift`` ``(N, 3)`` (:attr:`~.clip.ClipSolution.armature_lift`)."""
     solved_world = {}
     for leg in rig.legs if legs is None else legs:
         for name, posed in _posed_leg(rig, samples, new_rotations, new_locations or {}, armature_lift, leg).items():

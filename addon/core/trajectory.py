@@ -29,10 +29,6 @@ from . import arrays, rotations
 from .pelvis import bend_at_distance, smooth
 from .placement import Terrain, smoothstep
 
-# Bisection steps for a swing's catch-up factor: 2^-40 of its range.
-_BISECTION_STEPS = 40
-
-
 def frames_to_contact(contact: np.ndarray) -> np.ndarray:
     """For each frame, the distance in frames to the nearest contact frame (inf if none)."""
     count = len(contact)
@@ -52,14 +48,15 @@ def clearance_margin(distance_to_contact: np.ndarray, clearance: float, ramp: fl
     return clearance * smoothstep(distance_to_contact / max(ramp, 1e-9))
 
 
-def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain, above: float, below: float) -> np.ndarray:
+def clearance_deficit(points: np.ndarray, wanted: np.ndarray, terrain: Terrain) -> np.ndarray:
     """How far each footprint ``points`` ``(M, P, 3)`` must go up to keep the clearance
-    ``wanted`` ``(M,)`` over the terrain, the worst of its points, shape (M,); 0 where it does."""
+    ``wanted`` ``(M,)`` over the terrain (traced within its window), the worst of its points,
+    shape (M,); 0 where it does."""
     # Only ground above a point's margin below it can ask for a raise, so each trace need reach
     # no deeper than its margin, and most of the terrain far under a swinging foot is skipped
     # without looking at its triangles.
-    depth = np.repeat(np.minimum(below, wanted), points.shape[1])
-    ground = terrain.heights(points.reshape(-1, 3), above, depth).reshape(points.shape[:-1])
+    depth = np.repeat(np.minimum(terrain.below, wanted), points.shape[1])
+    ground = terrain.heights(points.reshape(-1, 3), terrain.above, depth).reshape(points.shape[:-1])
     return np.clip(arrays.reduce_last_axis(np.maximum, ground + wanted[:, None] - points[..., 2]), 0.0, None)
 
 
@@ -203,8 +200,6 @@ def swing_shapes(
     sole: np.ndarray,
     margin: np.ndarray,
     terrain: Terrain,
-    above: float,
-    below: float,
     substeps: int,
     radius: float,
 ) -> SwingShapes:
@@ -237,7 +232,7 @@ def swing_shapes(
     owner, offset = arrays.concatenated_ranges(np.zeros(len(first), dtype=np.int64), intervals + 1)
     frame = first[owner] + offset
     interval_rows = np.flatnonzero(offset < intervals[owner])  # nodes that start an interval
-    need = _interval_need(frame[interval_rows], sole, margin, terrain, above, below, substeps)
+    need = _interval_need(frame[interval_rows], sole, margin, terrain, substeps)
     node_need = np.zeros(len(frame))
     np.maximum.at(node_need, interval_rows, need)
     np.maximum.at(node_need, interval_rows + 1, need)
@@ -328,7 +323,7 @@ _CLEARING_ROUNDS = 3
 
 
 def plan_swings(shapes: SwingShapes, ankle: np.ndarray, sole: np.ndarray, margin: np.ndarray,
-                terrain: Terrain, above: float, below: float, knee: KneeModel,
+                terrain: Terrain, knee: KneeModel,
                 max_speedup: float) -> SwingPlan:
     """Time the swings (:func:`time_swings`) and make sure every frame clears the terrain.
 
@@ -348,7 +343,7 @@ def plan_swings(shapes: SwingShapes, ankle: np.ndarray, sole: np.ndarray, margin
         if moved.size == 0:
             return plan
         points = resample(sole, plan.progress[moved]) + plan.lift[moved, None, None] * np.array([0.0, 0.0, 1.0])
-        deficit = clearance_deficit(points, resample(margin, plan.progress[moved]), terrain, above, below)
+        deficit = clearance_deficit(points, resample(margin, plan.progress[moved]), terrain)
         short = deficit > 1e-4  # worth timing again for; less is raised on the frame
         if round == _CLEARING_ROUNDS or not short.any():
             lift = plan.lift.copy()
@@ -387,7 +382,6 @@ class _Clock:
         height, first, last = shapes.height, shapes.first, shapes.last
         owner, offset = shapes.owner, shapes.offset
         intervals = last - first
-        swings = np.arange(len(first))
         node_start = np.concatenate([[0], np.cumsum(intervals + 1)[:-1]]).astype(np.int64)
         end_rows = node_start + intervals
         interval_rows = np.flatnonzero(offset < intervals[owner])
@@ -396,11 +390,7 @@ class _Clock:
         down = ~shapes.open_end & (height[end_rows] > 0)
         # Vertices: the take-off on the ground, the nodes, the landing on the ground (a swing
         # cut by the clip starts or ends at its height there instead).
-        vertex_owner = np.concatenate([swings, owner, swings])
-        order = np.lexsort((np.concatenate([np.zeros(len(first)), 1.0 + offset, intervals + 2.0]), vertex_owner))
-        vertex_owner = vertex_owner[order]
-        start = np.searchsorted(vertex_owner, swings)
-        stop = np.append(start[1:], len(vertex_owner))
+        order, vertex_owner, start, stop = _vertex_order(owner, offset, intervals)
         node_vertex = start[owner] + 1 + offset
         least = np.zeros(len(vertex_owner)) if least is None else least
 
@@ -415,19 +405,13 @@ class _Clock:
         knee_time = np.maximum(knee_time, least[node_vertex[interval_rows + 1]])
         interval_owner = owner[interval_rows]
 
-        def total(speedup):
-            times = np.maximum(1.0 / speedup[interval_owner], knee_time)
-            return up_time + down_time + np.bincount(interval_owner, weights=times, minlength=len(first))
-
         # A swing the clip ends in has no landing to make on time: it keeps its pace.
-        low = np.ones(len(first))
-        high = np.where(shapes.open_end, 1.0, max(max_speedup, 1.0))
-        for _ in range(_BISECTION_STEPS):
-            middle = 0.5 * (low + high)
-            late = total(middle) > intervals
-            low, high = np.where(late, middle, low), np.where(late, high, middle)
+        most = np.where(shapes.open_end, 1.0, max(max_speedup, 1.0))
+        high = _speedup(knee_time, interval_owner, up_time + down_time, intervals, most)
+        times = np.maximum(1.0 / high[interval_owner], knee_time)
+        total = up_time + down_time + np.bincount(interval_owner, weights=times, minlength=len(first))
         # Past the largest speed-up, everything goes faster alike to land on time.
-        squeeze = np.where(shapes.open_end, 1.0, np.minimum(1.0, intervals / np.maximum(total(high), 1e-12)))
+        squeeze = np.where(shapes.open_end, 1.0, np.minimum(1.0, intervals / np.maximum(total, 1e-12)))
         node_dt = np.zeros(len(height))
         node_dt[interval_rows + 1] = np.maximum(1.0 / high[interval_owner], knee_time) * squeeze[interval_owner]
         node_dt[node_start] = up_time * squeeze
@@ -471,7 +455,48 @@ class _Clock:
                 self.z[segment] * (1 - t) + self.z[segment + 1] * t)
 
 
-def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.ndarray:
+def _vertex_order(owner, offset, intervals):
+    """Every swing's vertices in order. Laid out as the take-offs (S,), the nodes (M,), each of
+    swing ``owner`` at ``offset`` in it, and the landings (S,) of swings ``intervals`` (S,)
+    nodes long past the first: the ``order`` (S + M + S,) that sorts them, each sorted
+    vertex's swing, and each swing's first vertex and the one after its last (S,)."""
+    swings = np.arange(len(intervals))
+    vertex_owner = np.concatenate([swings, owner, swings])
+    order = np.lexsort((np.concatenate([np.zeros(len(intervals)), 1.0 + offset, intervals + 2.0]), vertex_owner))
+    vertex_owner = vertex_owner[order]
+    start = np.searchsorted(vertex_owner, swings)
+    stop = np.append(start[1:], len(vertex_owner))
+    return order, vertex_owner, start, stop
+
+
+def _speedup(piece_least, owner, fixed, available, most) -> np.ndarray:
+    """Per swing, the least speed-up ``s`` in ``1 .. most`` with which its pieces, each taking
+    the longer of ``1 / s`` frames and its least time ``piece_least`` (pieces of swing
+    ``owner``, grouped by swing), and ``fixed`` frames more take at most ``available``;
+    ``most`` where none does.
+
+    The time taken, as a function of ``t = 1 / s``, is ``fixed`` plus ``t`` for each piece
+    shorter than ``t`` plus the longer pieces' own: piecewise linear and rising. Between two
+    of a swing's least times in order it is a line, solved for ``available`` exactly.
+    """
+    swings = len(fixed)
+    order = np.lexsort((piece_least, owner))
+    least, swing = piece_least[order], owner[order]
+    first = np.searchsorted(swing, np.arange(swings))
+    rank = np.arange(1, len(least) + 1) - first[swing]  # pieces no longer than this one
+    running = np.cumsum(least)
+    before = np.concatenate([[0.0], running])[first]
+    longer = np.bincount(swing, weights=least, minlength=swings)[swing] - (running - before[swing])
+    # At each least time t_j the pieces take j t_j and the longer ones theirs: those within the
+    # time available come first in each swing, and the last of them starts the line it is on.
+    fits = fixed[swing] + rank * least + longer <= available[swing]
+    count = np.bincount(swing, weights=fits, minlength=swings).astype(np.int64)
+    last = first + np.maximum(count, 1) - 1
+    pace = np.divide(available - fixed - longer[last], count, out=np.full(swings, -np.inf), where=count > 0)
+    return np.clip(np.divide(1.0, pace, out=np.full(swings, np.inf), where=pace > 0), 1.0, most)
+
+
+def _interval_need(starts, sole, margin, terrain, substeps) -> np.ndarray:
     """How far the footprint must go up, anywhere between frames ``starts`` and ``starts +
     1``, to keep its margin over the terrain, shape ``starts.shape``."""
     weights = np.linspace(0.0, 1.0, max(int(substeps), 1) + 1)
@@ -481,7 +506,7 @@ def _interval_need(starts, sole, margin, terrain, above, below, substeps) -> np.
     for block in range(0, len(starts), _NEED_BLOCK):
         part = slice(block, block + _NEED_BLOCK)
         at = (starts[part, None] + weights[None, :]).ravel()
-        deficit = clearance_deficit(resample(sole, at), resample(margin, at), terrain, above, below)
+        deficit = clearance_deficit(resample(sole, at), resample(margin, at), terrain)
         need[part] = deficit.reshape(-1, len(weights)).max(axis=1)
     return need
 

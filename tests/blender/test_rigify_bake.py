@@ -86,11 +86,12 @@ def test_generated_rigify_rig_bakes_onto_its_controls(footfall, rigify_file):
     bones = rig.bones_to_sample(rest)
     rotated = [n for leg in rest.legs for n in (leg.thigh, leg.shin, leg.foot)]
     samples, _ = addon.sampling.sample_pose(scene, obj, bones, rotated, [rest.pelvis], FRAMES)
-    tracer = addon.tracing.TerrainTracer(terrain, obj, bpy.context.evaluated_depsgraph_get())
+    settings = obj.footfall.bake_settings()
+    tracer = addon.tracing.TerrainTracer(terrain, obj, bpy.context.evaluated_depsgraph_get(), settings)
     steps = addon.core.steps.from_pairs(STEPS)
-    solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, obj.footfall.bake_settings())
+    solution = addon.core.solve.solve_clip(samples, rest, steps, tracer, settings, keep_poses=True)
     # ... key the controls into a copy of the action, and check what the rig does with them.
-    channels = rigify.control_channels(obj, solution, samples, rest)
+    channels = rigify.control_channels(obj, solution, rest)
     source = obj.animation_data.action
     slot = addon.compat.assigned_slot(obj)
     output = source.copy()
@@ -199,7 +200,7 @@ def test_legs_panel_and_its_operators_treat_the_rig_as_the_bake_does(footfall, r
     assert [text.split(":")[0] for kind, text in edited.calls if kind == "label" and "keys: " in text] == [
         "Left keys", "Right keys", "Body keys"]
     # The bake takes the stored chains as the legs it found: the same rig, the same controls.
-    assert [leg.foot for leg in footfall.addon.baking.leg_bones(obj)] == ["ORG-foot.L", "ORG-foot.R"]
-    assert footfall.addon.baking.describe_rig(obj).pelvis == "ORG-spine"
+    assert [leg.foot for leg in footfall.addon.subject.leg_bones(obj)] == ["ORG-foot.L", "ORG-foot.R"]
+    assert footfall.addon.subject.Subject(bpy.context.scene, obj).rig.pelvis == "ORG-spine"
     assert bpy.ops.footfall.clear_legs() == {'FINISHED'}
     assert len(obj.footfall.legs) == 0 and not bpy.ops.footfall.clear_legs.poll()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from footfall.addon.core import footprint, placement, rotations, solve
-from footfall.addon.core.solve import BakeSettings
+from footfall.addon.core.clip import BakeSettings
 from footfall.addon.core.steps import Step
 from terrains import HeightField
 
@@ -257,7 +257,7 @@ def _over_a_nosing(edge_y, ahead_lower, drop=0.17):
     foot = path.foot[anchor.reference][None]
     sole = GEOMETRY.sole(anchor.ankle[None], foot, path.toe[anchor.reference][None])
     strikes, rolls = placement.edge_pivots(
-        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None], SETTINGS,
+        anchor.ankle[None], sole, terrain, np.zeros(1), np.zeros(1), np.eye(3)[None],
         GEOMETRY.toe_joint(anchor.ankle[None], foot),
     )
     anchor = placement.Anchor(anchor.step, anchor.reference, anchor.ankle, anchor.rotation, anchor.lift,

@@ -13,7 +13,7 @@ from terrains import HeightField
 
 THIGH, SHIN = 0.45, 0.43
 UP = np.array([0.0, 0.0, 1.0])
-FLAT = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0))
+FLAT = HeightField(lambda x, y: 0.0, lambda x, y: (0.0, 0.0), above=1.0)
 
 
 def _swing(frames=16, contact=3, length=0.6, rise=0.0, height=0.05):
@@ -38,8 +38,8 @@ def _knee(ankle, rate_deg=8.0):
 
 def _plan(mask, ankle, sole, terrain, substeps=4, radius=5.0, margin=0.0, rate_deg=8.0, speedup=2.0):
     margins = np.full(len(mask), margin)
-    shapes = trajectory.swing_shapes(mask, sole, margins, terrain, 1.0, 1.0, substeps, radius)
-    return shapes, trajectory.plan_swings(shapes, ankle, sole, margins, terrain, 1.0, 1.0, _knee(ankle, rate_deg), speedup)
+    shapes = trajectory.swing_shapes(mask, sole, margins, terrain, substeps, radius)
+    return shapes, trajectory.plan_swings(shapes, ankle, sole, margins, terrain, _knee(ankle, rate_deg), speedup)
 
 
 def _placed(values, plan):
@@ -48,7 +48,7 @@ def _placed(values, plan):
 
 def _riser(y, rise=0.16):
     """A riser at ``y``: ``rise`` higher past it (lower, for a negative rise)."""
-    return HeightField(lambda x, yy: rise if yy < y else 0.0, lambda x, yy: (0.0, 0.0))
+    return HeightField(lambda x, yy: rise if yy < y else 0.0, lambda x, yy: (0.0, 0.0), above=1.0)
 
 
 def test_a_free_swing_is_left_alone():
@@ -65,18 +65,18 @@ def test_a_step_edge_in_the_way_is_cleared_and_contact_frames_stay():
     shapes, plan = _plan(mask, ankle, sole, terrain)
     assert shapes.height.max() > 0.05
     placed = _placed(sole, plan)
-    again = trajectory.swing_shapes(mask, placed, np.zeros(len(mask)), terrain, 1.0, 1.0, 1, 5.0)
+    again = trajectory.swing_shapes(mask, placed, np.zeros(len(mask)), terrain, 1, 5.0)
     assert again.height.max() < 1e-9  # nothing in the way on any frame any more
     assert np.all(plan.lift[mask] == 0) and np.all(plan.progress[mask] == np.flatnonzero(mask))
 
 
 def test_edges_between_frames_are_caught_by_substeps():
     # A thin 5 cm wall the toe passes between two frames.
-    wall = HeightField(lambda x, y: 0.05 if -0.33 < y < -0.31 else 0.0, lambda x, y: (0.0, 0.0))
+    wall = HeightField(lambda x, y: 0.05 if -0.33 < y < -0.31 else 0.0, lambda x, y: (0.0, 0.0), above=1.0)
     mask, _, sole = _swing(frames=9, contact=1, height=0.0)
     sole = sole[:, [0, 2]]  # heel and toe tip: both step over the wall between frames
-    coarse = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 1, 3.0)
-    fine = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1.0, 1.0, 8, 3.0)
+    coarse = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 1, 3.0)
+    fine = trajectory.swing_shapes(mask, sole, np.zeros(9), wall, 8, 3.0)
     assert coarse.height.max() == 0.0 and fine.height.max() > 0.04
 
 
@@ -169,3 +169,32 @@ def test_speed_weight_blends_runs_towards_fk():
     assert np.allclose(trajectory.speed_weight(run, fps, 2.0, 4.0, 0.5), 0.5)
     jog = walk * 2.5  # 3 m/s: in between
     assert np.all((trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) > 0.5) & (trajectory.speed_weight(jog, fps, 2.0, 4.0, 0.5) < 1.0))
+
+
+def test_a_swings_speedup_is_the_least_that_lands_it_on_time():
+    # Against bisection on the time the pieces take: swings that keep their pace, swings sped
+    # up between their pieces' own least times, swings no speed-up can land on time.
+    rng = np.random.default_rng(4)
+    pieces = rng.integers(1, 12, 300)
+    owner = np.repeat(np.arange(len(pieces)), pieces)
+    least = np.where(rng.random(len(owner)) < 0.6, 0.0, rng.uniform(0.0, 1.6, len(owner)))
+    fixed = np.where(rng.random(len(pieces)) < 0.5, 0.0, rng.uniform(0.0, 3.0, len(pieces)))
+    available = pieces.astype(float)
+    most = np.where(rng.random(len(pieces)) < 0.2, 1.0, 2.5)
+
+    def taken(speedup):
+        times = np.maximum(1.0 / speedup[owner], least)
+        return fixed + np.bincount(owner, weights=times, minlength=len(pieces))
+
+    low, high = np.ones(len(pieces)), most.copy()
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        late = taken(middle) > available
+        low, high = np.where(late, middle, low), np.where(late, high, middle)
+    shuffled = rng.permutation(len(owner))  # pieces come grouped by swing, in any order within it
+    order = np.lexsort((shuffled, owner))
+    found = trajectory._speedup(least[order], owner[order], fixed, available, most)
+    np.testing.assert_allclose(found, high, rtol=0, atol=1e-9)
+    sped, squeezed = (found > 1.0 + 1e-9) & (found < most - 1e-9), found >= most - 1e-9
+    assert sped.sum() > 30 and (squeezed & (taken(most) > available + 1e-9)).sum() > 10
+    assert np.all(taken(found)[~squeezed] <= available[~squeezed] + 1e-9)
