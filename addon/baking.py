@@ -280,9 +280,7 @@ def bake_steps(scene: bpy.types.Scene, obj: bpy.types.Object | None, request: Ba
     output, done = None, False
     compat.assign_action(obj, subject.source, subject.source_slot)
     try:
-        solved = yield from _solve(scene, subject, timings)
-        solution, baked, reduced, numbers, terrain, fps, fk_sampling = solved
-        solved = None
+        solution, baked, reduced, numbers, terrain, fps, fk_sampling = yield from _solve(scene, subject, timings)
         yield 0.8, "Writing keys"
         with _phase(timings, "write_keys"):
             output, written, curves = _write_output(
